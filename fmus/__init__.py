@@ -1,0 +1,1 @@
+"""semiactive-ftc FMUs: numerical cores, pythonfmu classes and the build."""

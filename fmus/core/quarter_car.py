@@ -1,0 +1,82 @@
+"""Quarter-car plant with a semi-active, possibly leaking damper (eq. 1-3).
+
+The damper force is re-evaluated at every internal sub-step: it is the projection of the
+held request F_req onto the dissipative domain D(zdef_dot) at the *current* deflection
+speed, times the efficiency alpha (eq. 3, Fig. 2-3). The plant therefore stays physical
+(semi-active) and accurate whatever communication step the master takes.
+
+Integration: classic RK4 on sub-steps no longer than ``max_substep``. Over one
+communication step the road is reconstructed as zr(t) = zr + zr_dot (t - t_k) (a
+first-order hold when the road rate is known, a zero-order hold when zr_dot = 0);
+F_req and alpha are held.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .model import TABLE1, QuarterCarParameters, delivered_force
+
+DEFAULT_MAX_SUBSTEP = 2.0e-4  # [s]; the wheel-hop mode is ~12 Hz, RK4 error << 1e-6 m
+
+
+class QuarterCar:
+    """State (zs, zs_dot, zus, zus_dot) and its integration over communication steps."""
+
+    def __init__(self, p: QuarterCarParameters = TABLE1,
+                 max_substep: float = DEFAULT_MAX_SUBSTEP,
+                 x0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)):
+        problems = p.problems()
+        if not (math.isfinite(max_substep) and max_substep > 0.0):
+            problems.append(f"max_substep = {max_substep!r} is not allowed: must be > 0")
+        if problems:
+            raise ValueError("; ".join(problems))
+        self.p = p
+        self.max_substep = float(max_substep)
+        self.x = tuple(float(v) for v in x0)
+
+    # -- physics --------------------------------------------------------------------
+    def damper_force(self, zdef_dot: float, F_req: float, alpha: float) -> float:
+        """alpha * proj_D(zdef_dot)(F_req): the force the damper delivers (eq. 3, 12)."""
+        return delivered_force(F_req, zdef_dot, alpha, self.p)
+
+    def derivative(self, x, zr: float, F_req: float, alpha: float):
+        """Right-hand side of eq. (1) with F_sa from :meth:`damper_force`."""
+        zs, vs, zus, vus = x
+        p = self.p
+        F_spring = p.ks * (zs - zus)
+        F_sa = self.damper_force(vs - vus, F_req, alpha)
+        F_tire = p.kt * (zus - zr)
+        return (
+            vs,
+            (-F_spring - F_sa) / p.ms,
+            vus,
+            (F_spring + F_sa - F_tire) / p.mus,
+        )
+
+    def accelerations(self, zr: float, F_req: float, alpha: float) -> tuple[float, float]:
+        """(zs_ddot, zus_ddot) at the current state with the given inputs."""
+        d = self.derivative(self.x, zr, F_req, alpha)
+        return d[1], d[3]
+
+    # -- integration ----------------------------------------------------------------
+    def step(self, h: float, zr: float, zr_dot: float, F_req: float, alpha: float) -> None:
+        """Advance the state by one communication step ``h`` (RK4 sub-steps)."""
+        n = max(1, math.ceil(h / self.max_substep - 1e-9))
+        dt = h / n
+        f = self.derivative
+        x = self.x
+        for i in range(n):
+            t0 = i * dt
+            r0 = zr + zr_dot * t0
+            r1 = zr + zr_dot * (t0 + 0.5 * dt)
+            r2 = zr + zr_dot * (t0 + dt)
+            k1 = f(x, r0, F_req, alpha)
+            k2 = f(tuple(xi + 0.5 * dt * ki for xi, ki in zip(x, k1)), r1, F_req, alpha)
+            k3 = f(tuple(xi + 0.5 * dt * ki for xi, ki in zip(x, k2)), r1, F_req, alpha)
+            k4 = f(tuple(xi + dt * ki for xi, ki in zip(x, k3)), r2, F_req, alpha)
+            x = tuple(
+                xi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d)
+                for xi, a, b, c, d in zip(x, k1, k2, k3, k4)
+            )
+        self.x = x

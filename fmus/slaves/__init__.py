@@ -1,0 +1,1 @@
+"""pythonfmu classes: thin FMI wrappers around the cores in ``fmus.core``."""

@@ -1,0 +1,186 @@
+"""Thin FMI wrapper shared by every semiactive-ftc FMU.
+
+Each FMU class declares its interface once, as a tuple of :class:`Var` (name,
+causality, unit, description, start, range, direct dependencies). The same declaration
+registers the pythonfmu variables at run time and completes modelDescription.xml at
+build time (units, ranges, ModelStructure), so the two cannot drift apart.
+
+Error policy (DESIGN.md): nothing raises out of an FMI callback, since pythonfmu turns a
+Python exception into fmi2Fatal. A bad parameter, input or step is reported through the
+FMI logger (status error, naming the variable, its value and the allowed range) and the
+next fmi2DoStep returns fmi2Discard, the only non-fatal error status pythonfmu offers.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu.enums import Fmi2Status
+
+
+@dataclass(frozen=True)
+class Var:
+    """One FMU variable as declared in DESIGN.md."""
+
+    name: str
+    causality: str  # "parameter", "input" or "output"
+    unit: str  # SI unit, "1" when dimensionless, "" for Booleans
+    description: str
+    start: float | bool | None = None
+    min: float | None = None
+    max: float | None = None
+    type: str = "Real"  # "Real" or "Boolean"
+    depends: tuple[str, ...] = ()  # outputs: inputs/parameters with direct feed-through
+
+
+# pythonfmu 0.7.0's loader (findClass in PySlaveInstance.cpp) calls Py_DECREF on the
+# *borrowed* dict of the FMU's entry module at every fmi2Instantiate. Unbalanced, the
+# second instance of an FMU in one process finds a freed module dict ("module has no
+# attribute ..."). The entry script holds one extra reference to its own globals, and
+# every instance adds one here, so the count never reaches zero.
+_ENTRY_DICT_REFS: list[dict] = []
+
+_CAUSALITY = {
+    "parameter": Fmi2Causality.parameter,
+    "input": Fmi2Causality.input,
+    "output": Fmi2Causality.output,
+}
+
+
+def _variability(v: Var) -> Fmi2Variability:
+    if v.causality == "parameter":
+        return Fmi2Variability.fixed
+    return Fmi2Variability.continuous if v.type == "Real" else Fmi2Variability.discrete
+
+
+class FtcSlave(Fmi2Slave):
+    """Base of the FMU classes: declared variables, input checks, safe callbacks."""
+
+    VARIABLES: ClassVar[tuple[Var, ...]] = ()
+    author = "semiactive-ftc developers"
+    license = "MIT"
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        entry = sys.modules.get(type(self).__module__)
+        if entry is not None and hasattr(entry, "_PYTHONFMU_DICT_REF"):
+            _ENTRY_DICT_REFS.append(vars(entry))
+        self.time = 0.0
+        self._error: str | None = None
+        self._by_name = {v.name: v for v in self.VARIABLES}
+        for v in self.VARIABLES:
+            if v.causality == "output":
+                getter = self._make_output_getter(v.name)
+                setter = self._make_output_setter(v.name)
+            else:
+                setattr(self, v.name, v.start)
+                getter = self._make_getter(v.name)
+                setter = self._make_setter(v.name)
+            cls = Real if v.type == "Real" else Boolean
+            self.register_variable(
+                cls(
+                    v.name,
+                    causality=_CAUSALITY[v.causality],
+                    variability=_variability(v),
+                    description=v.description,
+                    getter=getter,
+                    setter=setter,
+                )
+            )
+        self._configure()
+
+    # -- variable access ---------------------------------------------------------------
+    def _make_getter(self, name: str):
+        return lambda: getattr(self, name)
+
+    def _make_setter(self, name: str):
+        def setter(value: Any) -> None:
+            setattr(self, name, value)
+        return setter
+
+    def _make_output_getter(self, name: str):
+        return lambda: self.output(name)
+
+    def _make_output_setter(self, name: str):
+        def setter(value: Any) -> None:
+            self._fail(f"{name} is an output and cannot be set (tried {value!r})")
+        return setter
+
+    # -- hooks for subclasses ----------------------------------------------------------
+    def _configure(self) -> None:
+        """Build the numerical core from the parameters; raise ValueError if invalid."""
+
+    def output(self, name: str) -> float:
+        """Value of output ``name`` from the current state and inputs."""
+        raise NotImplementedError
+
+    def _advance(self, t: float, h: float) -> None:
+        """Advance the numerical core from t to t + h."""
+        raise NotImplementedError
+
+    # -- checks and logging -----------------------------------------------------------
+    def _fail(self, message: str) -> None:
+        """Log an error; the next do_step returns fmi2Discard."""
+        self._error = message
+        self.log(message, Fmi2Status.error)
+
+    def input_problems(self) -> list[str]:
+        """Non-finite or out-of-range inputs, one message per variable."""
+        out = []
+        for v in self.VARIABLES:
+            if v.causality != "input" or v.type != "Real":
+                continue
+            x = getattr(self, v.name)
+            if not math.isfinite(x):
+                out.append(f"input {v.name} = {x!r} is not allowed: must be finite")
+            elif (v.min is not None and x < v.min) or (v.max is not None and x > v.max):
+                out.append(
+                    f"input {v.name} = {x!r} is outside the allowed range "
+                    f"[{v.min if v.min is not None else '-inf'}, "
+                    f"{v.max if v.max is not None else 'inf'}] {v.unit}".rstrip()
+                )
+        return out
+
+    # -- FMI callbacks --------------------------------------------------------------------
+    def setup_experiment(self, start_time: float, stop_time: float | None = None,
+                         tolerance: float | None = None) -> None:
+        self.time = float(start_time)
+
+    def exit_initialization_mode(self) -> None:
+        try:
+            self._configure()
+        except ValueError as e:
+            self._fail(f"invalid parameters: {e}")
+        except Exception as e:  # never let an exception become fmi2Fatal
+            self._fail(f"initialization failed: {type(e).__name__}: {e}")
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        try:
+            if self._error is not None:
+                self.log(f"cannot step at t = {current_time:g} s: {self._error}",
+                         Fmi2Status.error)
+                return False
+            if not (math.isfinite(step_size) and step_size > 0.0):
+                self.log(f"communication step size = {step_size!r} s is not allowed: "
+                         f"must be finite and > 0 (at t = {current_time:g} s)", Fmi2Status.error)
+                return False
+            problems = self.input_problems()
+            if problems:
+                for msg in problems:
+                    self.log(f"{msg} (at t = {current_time:g} s)", Fmi2Status.error)
+                return False
+            self._advance(current_time, step_size)
+            self.time = current_time + step_size
+            return True
+        except Exception as e:  # never let an exception become fmi2Fatal
+            self.log(f"step from t = {current_time:g} s failed: {type(e).__name__}: {e}",
+                     Fmi2Status.error)
+            return False
+
+    def parameter(self, name: str) -> float:
+        """Current value of a declared parameter, as float."""
+        return float(getattr(self, name))

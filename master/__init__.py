@@ -1,0 +1,1 @@
+"""fmpy-based co-simulation master for the semiactive-ftc FMUs."""

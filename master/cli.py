@@ -1,0 +1,111 @@
+"""The ``semiactive-ftc`` command line (DESIGN.md, "Command-line contract")."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from . import metrics, results
+from .cosim import simulate, text_progress
+from .scenarios import SCENARIOS, STEP, STOP_TIME
+from .slave import MasterError, stderr_sink
+
+
+def _cmd_build(args: argparse.Namespace) -> int:
+    from fmus.build import build_all
+
+    for model, path in build_all(Path(args.out), force=args.force).items():
+        print(f"{model}: {path}")
+    return 0
+
+
+def _write_tables(out: Path, table: dict[str, dict]) -> None:
+    results.atomic_write(out / "metrics.json", json.dumps(table, indent=2, sort_keys=True) + "\n")
+    keys = ["peak_zs", "rms_zs", "peak_zus", "peak_zdef", "rms_zs_ddot", "peak_zs_ddot",
+            "rms_F_tire", "alpha_hat_final", "alpha_hat_settle_time"]
+    keys = [k for k in keys if any(k in m for m in table.values())]
+    lines = ["| run | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]
+    for name, m in table.items():
+        cells = ["-" if m.get(k) is None else f"{m[k]:.4g}" for k in keys]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    results.atomic_write(out / "metrics.md", "\n".join(lines) + "\n")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from fmus.build import build_all
+
+    from . import figures
+
+    out = Path(args.out or f"results/{args.scenario}")
+    fmu_dir = Path(args.fmus)
+    build_all(fmu_dir)
+    runs = SCENARIOS[args.scenario](fmu_dir)
+    table: dict[str, dict] = {}
+    done = []
+    for run in runs:
+        if not args.quiet:
+            print(f"running {run.name} ({run.label}) ...", file=sys.stderr)
+        progress = None if args.quiet else text_progress()
+        try:
+            res = simulate(run.system, args.stop, args.step, sink=stderr_sink(),
+                           progress=progress)
+        except MasterError as e:
+            if e.result is not None:
+                results.write(e.result, out / f"{run.name}.csv")
+            print(f"semiactive-ftc: run {run.name} failed: {e} "
+                  f"(partial results, marked incomplete, in {out})", file=sys.stderr)
+            if table:
+                _write_tables(out, table)
+            return 1
+        results.write(res, out / f"{run.name}.csv")
+        table[run.name] = metrics.run_metrics(res, run.alpha)
+        done.append((run, res))
+    _write_tables(out, table)
+    pngs = figures.scenario_figures(args.scenario, done, out)
+    print(f"results in {out}/: " + ", ".join(f"{r.name}.csv" for r, _ in done)
+          + ", metrics.json, metrics.md, " + ", ".join(p.name for p in pngs))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from fmus.build import DEFAULT_OUT
+
+    parser = argparse.ArgumentParser(
+        prog="semiactive-ftc",
+        description="LPV fault-tolerant semi-active suspension as FMI 2.0 co-simulation FMUs")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("build", help="build every FMU (rebuilds only stale ones)")
+    p.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default %(default)s)")
+    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    p.set_defaults(func=_cmd_build)
+
+    p = sub.add_parser("run", help="co-simulate a scenario with the fmpy master")
+    p.add_argument("scenario", choices=sorted(SCENARIOS))
+    p.add_argument("--out", default=None, help="results folder (default results/SCENARIO)")
+    p.add_argument("--step", type=float, default=STEP, help="communication step in s "
+                   "(default %(default)s)")
+    p.add_argument("--stop", type=float, default=STOP_TIME, help="stop time in s "
+                   "(default %(default)s)")
+    p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=_cmd_run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except MasterError as e:
+        print(f"semiactive-ftc: {e}", file=sys.stderr)
+        return 1
+    except (ValueError, OSError) as e:
+        print(f"semiactive-ftc: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""One FMU instance loaded with fmpy, with logging routed to the master."""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    defaultCallbacks,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+
+STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+
+LogSink = Callable[[str, int, str], None]  # (instance, status, message)
+
+
+class MasterError(Exception):
+    """A co-simulation failure, with the partial result when there is one."""
+
+    def __init__(self, message: str, result=None):
+        super().__init__(message)
+        self.result = result
+
+
+def stderr_sink(min_status: int = 1) -> LogSink:
+    """Print FMU log lines of at least ``min_status`` to stderr, prefixed by instance."""
+    def sink(instance: str, status: int, message: str) -> None:
+        if status >= min_status:
+            print(f"[{instance}] {STATUS.get(status, status)}: {message}", file=sys.stderr)
+    return sink
+
+
+class Slave:
+    """An instantiated co-simulation FMU (FMI 2.0) named after its system instance."""
+
+    def __init__(self, name: str, fmu: Path, sink: LogSink):
+        self.name = name
+        self.sink = sink
+        self.messages: list[tuple[int, str]] = []
+        self.unzipdir: str | None = None
+        self.fmu: FMU2Slave | None = None
+        self.initialized = False
+        path = Path(fmu)
+        if not path.is_file():
+            raise MasterError(f"instance {name!r}: FMU file {str(path)!r} does not exist")
+        try:
+            md = read_model_description(str(path))
+        except Exception as e:
+            raise MasterError(f"instance {name!r}: {str(path)!r} is not a readable FMU "
+                              f"({type(e).__name__}: {e})") from None
+        if md.fmiVersion != "2.0" or md.coSimulation is None:
+            raise MasterError(f"instance {name!r}: {path.name} is not an FMI 2.0 "
+                              f"co-simulation FMU (fmiVersion {md.fmiVersion})")
+        self.md = md
+        self.variables = {v.name: v for v in md.modelVariables}
+        try:
+            self.unzipdir = extract(str(path))
+            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
+                                 modelIdentifier=md.coSimulation.modelIdentifier,
+                                 instanceName=name)
+            self._callbacks = fmi2CallbackFunctions()
+            self._logger = fmi2CallbackLoggerTYPE(self._log)
+            self._callbacks.logger = self._logger
+            self._callbacks.allocateMemory = defaultCallbacks.allocateMemory
+            self._callbacks.freeMemory = defaultCallbacks.freeMemory
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception as e:
+            detail = self.last_error()
+            self.free()
+            raise MasterError(f"instance {name!r}: cannot instantiate {path.name}: {e}"
+                              + (f" ({detail})" if detail else "")) from None
+
+    def _log(self, env, instance_name, status, category, message) -> None:
+        text = message.decode("utf-8", "replace") if message else ""
+        self.messages.append((status, text))
+        self.sink(self.name, status, text)
+
+    def last_error(self) -> str:
+        """The most recent log message with status Discard or worse, or ''."""
+        for status, text in reversed(self.messages):
+            if status >= 2:
+                return text
+        return ""
+
+    def variable(self, name: str, causality: set[str] | None = None):
+        """The ScalarVariable ``name``; a clear error if unknown or of the wrong causality."""
+        v = self.variables.get(name)
+        if v is None:
+            raise MasterError(f"instance {self.name!r} has no variable {name!r}; "
+                              f"known: {sorted(self.variables)}")
+        if causality is not None and v.causality not in causality:
+            raise MasterError(f"{self.name}.{name} has causality {v.causality!r}, "
+                              f"expected {' or '.join(sorted(causality))}")
+        return v
+
+    def set_value(self, name: str, value: float | bool) -> None:
+        v = self.variable(name, {"parameter", "input"})
+        if v.type == "Real":
+            self.fmu.setReal([v.valueReference], [float(value)])
+        elif v.type == "Boolean":
+            self.fmu.setBoolean([v.valueReference], [bool(value)])
+        elif v.type == "Integer":
+            self.fmu.setInteger([v.valueReference], [int(value)])
+        else:
+            raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
+
+    def free(self) -> None:
+        """Terminate (if initialized), free the instance and delete the extracted files."""
+        try:
+            if self.fmu is not None and self.fmu.component is not None:
+                if self.initialized:
+                    try:
+                        self.fmu.terminate()
+                    except Exception:
+                        pass  # already reported through the logger
+                self.fmu.freeInstance()  # also unloads the shared library
+                self.fmu.component = None
+            elif self.fmu is not None:
+                self.fmu.freeLibrary()
+        finally:
+            self.fmu = None
+            if self.unzipdir is not None:
+                shutil.rmtree(self.unzipdir, ignore_errors=True)
+                self.unzipdir = None

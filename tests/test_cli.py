@@ -1,0 +1,39 @@
+"""The console script, run as a user would."""
+
+import json
+import subprocess
+import sys
+
+from master.results import read_csv
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "master.cli", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=600)
+
+
+def test_run_passive_writes_csv_metrics_and_plot(tmp_path, fmu_dir):
+    out = tmp_path / "passive"
+    r = _cli("run", "passive", "--out", str(out), "--fmus", str(fmu_dir), "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert str(out) in r.stdout
+    for name in ("passive_cmin.csv", "passive_cmin_healthy.csv", "metrics.json", "metrics.md",
+                 "passive.png"):
+        assert (out / name).is_file(), name
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["passive_cmin"]["peak_zdef"] > m["passive_cmin_healthy"]["peak_zdef"]
+    res = read_csv(out / "passive_cmin.csv")
+    assert res.names[0] == "time" and "plant.zs" in res.names and res.complete
+
+
+def test_bad_step_exits_nonzero_with_one_line_reason(tmp_path, fmu_dir):
+    r = _cli("run", "passive", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--step", "-1",
+             "--quiet")
+    assert r.returncode != 0
+    assert "communication step -1.0 s is not allowed" in r.stderr
+
+
+def test_help_on_every_subcommand():
+    for sub in ([], ["build"], ["run"]):
+        r = _cli(*sub, "--help")
+        assert r.returncode == 0 and "usage" in r.stdout
