@@ -24,20 +24,29 @@ def settle_time(t: np.ndarray, estimate: np.ndarray, truth: float,
     return float(t[outside[-1] + 1])
 
 
-def run_metrics(result: Result, alpha: float | None = None) -> dict[str, float | None]:
+def signal_metrics(t, zs, zus, zdef, zs_ddot, F_tire, alpha_hat=None,
+                   alpha: float | None = None) -> dict[str, float | None]:
     """Peaks and RMS values over the whole run; estimator metrics if it was in the loop."""
-    d = result.data
     m: dict[str, float | None] = {
-        "peak_zs": float(np.max(np.abs(d["plant.zs"]))),
-        "rms_zs": _rms(d["plant.zs"]),
-        "peak_zus": float(np.max(np.abs(d["plant.zus"]))),
-        "peak_zdef": float(np.max(np.abs(d["plant.zdef"]))),
-        "rms_zs_ddot": _rms(d["plant.zs_ddot"]),
-        "peak_zs_ddot": float(np.max(np.abs(d["plant.zs_ddot"]))),
-        "rms_F_tire": _rms(d["plant.F_tire"]),
+        "peak_zs": float(np.max(np.abs(zs))),
+        "rms_zs": _rms(zs),
+        "peak_zus": float(np.max(np.abs(zus))),
+        "peak_zdef": float(np.max(np.abs(zdef))),
+        "rms_zs_ddot": _rms(zs_ddot),
+        "peak_zs_ddot": float(np.max(np.abs(zs_ddot))),
+        "rms_F_tire": _rms(F_tire),
     }
-    if "estimator.alpha_hat" in d.dtype.names and alpha is not None:
-        a = d["estimator.alpha_hat"]
-        m["alpha_hat_final"] = float(a[-1])
-        m["alpha_hat_settle_time"] = settle_time(d["time"], a, alpha)
+    if alpha_hat is not None and alpha is not None:
+        m["alpha_hat_final"] = float(alpha_hat[-1])
+        m["alpha_hat_settle_time"] = settle_time(np.asarray(t), np.asarray(alpha_hat), alpha)
     return m
+
+
+def run_metrics(result: Result, alpha: float | None = None) -> dict[str, float | None]:
+    """:func:`signal_metrics` of a co-simulation result."""
+    d = result.data
+    names = d.dtype.names
+    return signal_metrics(d["time"], d["plant.zs"], d["plant.zus"], d["plant.zdef"],
+                          d["plant.zs_ddot"], d["plant.F_tire"],
+                          d["estimator.alpha_hat"] if "estimator.alpha_hat" in names else None,
+                          alpha)

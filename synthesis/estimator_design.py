@@ -1,0 +1,66 @@
+"""Design of the estimator actually used (fmus/core/fafe.py): tuning and its checks.
+
+The gains are those of a Kalman filter (Riccati design, the dual of an LMI/pole placement)
+of the LTV model [s; alpha] of fafe.py. Here: default noise levels, and the checks that
+(i) the state part (A0, C) is observable, (ii) with Fc frozen at a typical bump force the
+pair (A_aug(Fc), C) is observable (alpha is identifiable when excited) and the stationary
+continuous-time filter error matrix A_aug - L C is Hurwitz (its poles are reported).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from fmus.core.fafe import FafeEstimator
+from fmus.core.model import QuarterCarParameters
+
+TUNING = {
+    "alpha0": 1.0,  # prior: healthy damper
+    "gamma": 0.25,  # initial alpha variance: the learning rate
+    "q_alpha": 1.0,  # alpha drift intensity [1/s]: forgetting, re-learns after the bump
+    "q_road": 1e-6,  # road-rate intensity [m^2/s]: flat-road model
+    "r_zdef": 1e-4,  # zdef measurement std at H_REF [m] (filter poles ~ 130 rad/s)
+    "r_zdef_dot": 1e-3,  # zdef_dot measurement std at H_REF [m/s]
+    "p_state0": 1e-3,  # initial state std [m, m/s]
+    "z_gate": 0.2,  # unknown-input threshold on the detector's squared normalised error [1]
+    "t_hold": 0.2,  # [s] the alpha update stays frozen this long after the last detection
+    "q_road_gate": 1e-2,  # road-rate intensity while the unknown input dominates [m^2/s]
+}
+
+
+def design(p: QuarterCarParameters, Fc_typical: float = 500.0) -> dict:
+    """artifact["observer"]: model matrices, tuning, and stability/observability checks."""
+    est = FafeEstimator({"tuning": TUNING}, p)
+    C = np.hstack([np.eye(2), np.zeros((2, 3))])
+    A_aug = np.zeros((5, 5))
+    A_aug[:4, :4] = est.A0
+    A_aug[:4, 4] = est.bF * Fc_typical
+    obs_s = np.linalg.matrix_rank(np.vstack([C[:, :4] @ np.linalg.matrix_power(est.A0, k)
+                                             for k in range(4)]))
+    obs_aug = np.linalg.matrix_rank(np.vstack([C @ np.linalg.matrix_power(A_aug, k)
+                                               for k in range(5)]))
+    G = np.zeros((5, 2))
+    G[:4, 0] = est.br
+    G[4, 1] = 1.0
+    Qc = np.diag([TUNING["q_road"], TUNING["q_alpha"]])
+    Pc = sla.solve_continuous_are(A_aug.T, C.T, G @ Qc @ G.T, est.R)
+    L = Pc @ C.T @ np.linalg.inv(est.R)
+    poles = np.linalg.eigvals(A_aug - L @ C)
+    return {
+        "method": "Kalman filter of the LTV model [zdef, zdef_dot, zus-zr, zus_dot, alpha] "
+                  "with regressor Fc = proj_D(F_req); flat-road model, forgetting on alpha; "
+                  "alpha update frozen while a detector filter flags the unknown road",
+        "tuning": dict(TUNING),
+        "A0": est.A0.tolist(),
+        "bF": est.bF.tolist(),
+        "br": est.br.tolist(),
+        "checks": {
+            "rank_obsv_state": int(obs_s),
+            "rank_obsv_augmented_at_Fc_typical": int(obs_aug),
+            "Fc_typical": Fc_typical,
+            "stationary_error_poles_real_max": float(np.max(poles.real)),
+            "stationary_error_poles": sorted([[float(z.real), float(z.imag)] for z in poles]),
+            "stationary_gain_hurwitz": bool(np.max(poles.real) < 0.0),
+        },
+    }

@@ -1,0 +1,95 @@
+"""Polytopic LPV state feedback, LMI (18), with a common P and per-vertex levels.
+
+For each vertex i (rho_min, rho_max), with X = P (common) and Y_i = K_i X:
+
+    [ A X + B2 Y_i + (.)^T   B1    (C1(rho_i) X + D12 Y_i)^T ]
+    [        *               -I          D11^T              ]  <  0
+    [        *                *        -g_i I               ]
+
+g_i = gamma_i^2. Because B2, D12 are rho-independent (input filter, generalized_plant.py),
+the LMI is affine in (rho, Y, g): it then holds at every frozen rho with the interpolated
+Y(rho), g(rho), i.e. the closed loop with K(rho) of (19) has norm <= sqrt(g(rho)).
+
+Numerics: states are scaled by a diagonal T (open-loop Gramian magnitudes) so that CLARABEL
+returns status exactly "optimal"; any other status raises SynthesisError.
+"""
+
+from __future__ import annotations
+
+import cvxpy as cp
+import numpy as np
+import scipy.linalg as sla
+
+from .generalized_plant import UF, GeneralizedPlant
+
+MARGIN = 1e-6  # strictness of the LMIs (scaled units)
+
+
+class SynthesisError(RuntimeError):
+    """A convex problem did not return status 'optimal'."""
+
+
+def solve_checked(prob: cp.Problem, what: str) -> None:
+    """Solve with CLARABEL; anything but 'optimal' is an error with a clear message."""
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError as exc:  # pragma: no cover - solver crash
+        raise SynthesisError(f"{what}: CLARABEL failed ({exc})") from exc
+    if prob.status != cp.OPTIMAL:
+        raise SynthesisError(
+            f"{what}: solver status is {prob.status!r}, expected 'optimal'; "
+            "the solution is not used (infeasible or badly scaled problem)"
+        )
+
+
+def state_scaling(g: GeneralizedPlant) -> np.ndarray:
+    """Diagonal scaling from the open-loop (K = 0) controllability Gramian; uf scale 1."""
+    Wc = sla.solve_continuous_lyapunov(g.A, -g.B1 @ g.B1.T)
+    d = np.sqrt(np.maximum(np.diag(Wc), 0.0))
+    d[UF] = 1.0
+    d[d < 1e-9] = 1.0
+    return d
+
+
+class VertexLmi:
+    """The two vertex LMIs as a parametrised cvxpy problem (re-solved for the level scan)."""
+
+    def __init__(self, g: GeneralizedPlant, rho_min: float, rho_max: float,
+                 pole_radius: float):
+        self.g, self.rho = g, (rho_min, rho_max)
+        d = state_scaling(g)
+        self.T = np.diag(d)
+        Ti = np.diag(1.0 / d)
+        A, B1, B2 = Ti @ g.A @ self.T, Ti @ g.B1, Ti @ g.B2
+        n, nz = A.shape[0], g.C1a.shape[0]
+        self.X = cp.Variable((n, n), symmetric=True)
+        self.Y = [cp.Variable((1, n)) for _ in range(2)]
+        self.gam2 = cp.Variable(2)
+        self.cap = cp.Parameter(nonneg=True)  # upper bound on g at rho_max
+        cons = [self.X >> MARGIN * np.eye(n)]
+        for i, r in enumerate(self.rho):
+            C1 = g.C1(r) @ self.T
+            AX = A @ self.X + B2 @ self.Y[i]
+            Z = C1 @ self.X + g.D12 @ self.Y[i]
+            M = cp.bmat([
+                [AX + AX.T, B1, Z.T],
+                [B1.T, -np.eye(1), g.D11.T],
+                [Z, g.D11, -self.gam2[i] * np.eye(nz)],
+            ])
+            m = M.shape[0]
+            cons.append(0.5 * (M + M.T) << -MARGIN * np.eye(m))
+            # closed-loop poles in the disk |s| < pole_radius (implementable at 1 ms)
+            D = cp.bmat([[-pole_radius * self.X, AX], [AX.T, -pole_radius * self.X]])
+            cons.append(0.5 * (D + D.T) << -MARGIN * np.eye(2 * n))
+        cons.append(self.gam2[1] <= self.cap)
+        self.prob = cp.Problem(cp.Minimize(self.gam2[0] + 1e-3 * self.gam2[1]), cons)
+
+    def solve(self, cap_gamma_max: float):
+        """Minimise gamma_min^2 with gamma_max <= cap; returns (K_min, K_max, gammas)."""
+        self.cap.value = float(cap_gamma_max) ** 2
+        solve_checked(self.prob, f"LMI (18) with gamma(rho_max) <= {cap_gamma_max:.4g}")
+        Xs = self.X.value
+        Ti = np.linalg.inv(self.T)
+        Ks = [(Y.value @ np.linalg.inv(Xs)) @ Ti for Y in self.Y]
+        gam = np.sqrt(np.maximum(self.gam2.value, 0.0))
+        return Ks[0], Ks[1], gam, self.prob.status

@@ -1,0 +1,162 @@
+"""The whole synthesis: LMI (18) with per-vertex levels, verification, Theorem 1 analysis,
+estimator design, artifact, Bode plots. ``synthesize`` and the CLI hook ``main_synthesize``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fmus.core.model import TABLE1, QuarterCarParameters
+
+from . import artifact as art_io
+from . import estimator_design, observer_theorem1
+from . import generalized_plant as gp
+from .lpv_hinf import VertexLmi
+from .verify import freq_response, hinf_norm, is_stable
+from .weights import DEFAULT_WEIGHTS, LEVEL_CAP, POLE_RADIUS, Weights
+
+SCAN_CAPS = (1.0, 1.05, 1.1, 1.2, 1.5)
+N_GRID = 51
+
+
+def _gain_at(A, B, C, w: float, row: int = 0) -> float:
+    return float(abs(freq_response(A, B, C, np.array([w]))[0, row, 0]))
+
+
+def _band_peak(A, B, C, f_lo: float, f_hi: float, row: int) -> float:
+    w = 2 * np.pi * np.linspace(f_lo, f_hi, 200)
+    return float(np.max(np.abs(freq_response(A, B, C, w)[:, row, 0])))
+
+
+def build_artifact(p: QuarterCarParameters = TABLE1, w: Weights = DEFAULT_WEIGHTS) -> dict:
+    """Run every design step and check; returns the artifact dict (not yet rounded)."""
+    t0 = time.perf_counter()
+    g = gp.build(p, w)
+    passive_level = hinf_norm(*gp.closed_loop(g, np.zeros((1, gp.N_XI)), w.rho_max)[:3])[0]
+    lmi = VertexLmi(g, w.rho_min, w.rho_max, POLE_RADIUS)
+    scan = []
+    for cap in SCAN_CAPS:
+        _, _, gam, _ = lmi.solve(cap * passive_level)
+        scan.append({"cap_factor": cap, "gamma_rho_min": gam[0], "gamma_rho_max": gam[1]})
+    K0, K1, gam, status = lmi.solve(LEVEL_CAP * passive_level)
+    # independent verification: vertices and a grid of frozen rho
+    rhos = np.linspace(w.rho_min, w.rho_max, N_GRID)
+    grid = []
+    for rho in rhos:
+        K = gp.interpolate(K0, K1, rho, w.rho_min, w.rho_max)
+        A, B, C, _ = gp.closed_loop(g, K, rho)
+        lam = (rho - w.rho_min) / (w.rho_max - w.rho_min)
+        bound = float(np.sqrt((1 - lam) * gam[0] ** 2 + lam * gam[1] ** 2))
+        norm = hinf_norm(A, B, C)[0]
+        grid.append({"rho": rho, "hinf": norm, "bound": bound, "stable": is_stable(A),
+                     "max_abs_pole": float(np.max(np.abs(np.linalg.eigvals(A))))})
+    vertex_hinf = [grid[0]["hinf"], grid[-1]["hinf"]]
+    # frequency-domain comparison with passive c0 (zr [m] -> zs_ddot, zus, zdef)
+    Ap, Bp, Cp = gp.passive_channels(p, p.c0)
+    w_body = float(np.min(np.abs(np.linalg.eigvals(Ap))))
+    Acl, Bcl, Ccl = gp.physical_channels(p, w, K0)
+    Acl1, _, _ = gp.physical_channels(p, w, K1)
+    bmr = 1.0 - _gain_at(Acl, Bcl, Ccl, w_body) / _gain_at(Ap, Bp, Cp, w_body)
+    freq = {
+        "body_mode_rad_s": w_body,
+        "zs_ddot_at_body_mode": {"rho_min": _gain_at(Acl, Bcl, Ccl, w_body),
+                                 "rho_max": _gain_at(Acl1, Bcl, Ccl, w_body),
+                                 "passive_c0": _gain_at(Ap, Bp, Cp, w_body)},
+        "zs_ddot_peak_4_8Hz": {"rho_min": _band_peak(Acl, Bcl, Ccl, 4, 8, 0),
+                               "rho_max": _band_peak(Acl1, Bcl, Ccl, 4, 8, 0),
+                               "passive_c0": _band_peak(Ap, Bp, Cp, 4, 8, 0)},
+        "zus_peak_8_16Hz": {"rho_min": _band_peak(Acl, Bcl, Ccl, 8, 16, 1),
+                            "rho_max": _band_peak(Acl1, Bcl, Ccl, 8, 16, 1),
+                            "passive_c0": _band_peak(Ap, Bp, Cp, 8, 16, 1)},
+    }
+    th1 = observer_theorem1.analyse(p)
+    obs = estimator_design.design(p)
+    controller = {
+        "state_order": list(gp.STATE_NAMES),
+        "force_unit": w.force_unit, "rho_min": w.rho_min, "rho_max": w.rho_max,
+        "A_eta": g.A[4:, 4:], "B_eta_x": g.A[4:, :4], "B_eta_v": g.B2[4:, 0],
+        "K_rho_min": K0[0], "K_rho_max": K1[0],
+        "gamma_bound": [float(gam[0]), float(gam[1])],
+        "c0": p.c0,
+    }
+    verification = {
+        "passive_level": passive_level, "level_cap_factor": LEVEL_CAP,
+        "level_scan": scan,
+        "vertex_bound": [float(gam[0]), float(gam[1])], "vertex_hinf": vertex_hinf,
+        "grid": grid,
+        "grid_max_ratio": max(r["hinf"] / r["bound"] for r in grid),
+        "grid_stable": all(r["stable"] for r in grid),
+        "body_mode_reduction": bmr, "frequency": freq,
+        "theorem1": th1,
+    }
+    wall = time.perf_counter() - t0
+    return {
+        "schema_version": art_io.SCHEMA_VERSION,
+        "parameters": p.as_dict(), "weights": w.as_dict(),
+        "controller": controller, "observer": obs, "verification": verification,
+        "solver": {"name": "CLARABEL", "status": status,
+                   "pole_radius": POLE_RADIUS},
+        "_wall_time_s": wall,
+    }
+
+
+def summary(a: dict, wall: float | None = None) -> dict:
+    v = a["verification"]
+    return {
+        "vertex_bound": v["vertex_bound"], "vertex_hinf": v["vertex_hinf"],
+        "grid_max_ratio": v["grid_max_ratio"], "grid_stable": v["grid_stable"],
+        "solver_status": a["solver"]["status"],
+        "body_mode_reduction": v["body_mode_reduction"],
+        "theorem1_feasible": v["theorem1"]["feasible"],
+        "theorem1_reason": v["theorem1"]["reason"],
+        "wall_time_s": wall,
+    }
+
+
+def synthesize(out: Path | None = art_io.DEFAULT_PATH, plots: bool = True) -> dict:
+    """Run the synthesis, write the artifact (and Bode plots beside it); return the summary."""
+    t0 = time.perf_counter()
+    a = build_artifact()
+    a.pop("_wall_time_s")
+    wall = time.perf_counter() - t0
+    if out is not None:
+        out = Path(out)
+        art_io.write(a, out)
+        if plots:
+            from .bode import plot
+
+            p, w = TABLE1, DEFAULT_WEIGHTS
+            K0 = np.array(a["controller"]["K_rho_min"])[None, :]
+            K1 = np.array(a["controller"]["K_rho_max"])[None, :]
+            curves = {"LPV rho_min": gp.physical_channels(p, w, K0),
+                      "LPV rho_max": gp.physical_channels(p, w, K1)}
+            for name, c in (("c_min", p.c_min), ("c0", p.c0), ("c_max", p.c_max)):
+                curves[f"passive {name}"] = gp.passive_channels(p, c)
+            plot(curves, out.with_name("bode.png"))
+    return summary(a, wall)
+
+
+def main_synthesize(argv: list[str] | None = None) -> int:
+    """CLI: semiactive-ftc synthesize [--out FILE] [--json]."""
+    ap = argparse.ArgumentParser(prog="semiactive-ftc synthesize",
+                                 description="Run the LMI designs and their checks.")
+    ap.add_argument("--out", type=Path, default=art_io.DEFAULT_PATH,
+                    help="artifact JSON path (Bode plots go beside it as bode.png)")
+    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
+    ns = ap.parse_args(argv)
+    try:
+        s = synthesize(ns.out)
+    except Exception as exc:  # one-line reason, non-zero exit
+        print(f"synthesize: {exc}", file=sys.stderr)
+        return 1
+    if ns.json:
+        print(json.dumps(art_io._clean(s), sort_keys=True))
+    else:
+        for k, v in s.items():
+            print(f"{k}: {v}")
+    return 0
