@@ -37,9 +37,14 @@ class FmuSpec:
     resources: tuple[Path, ...] = field(default=())  # extra files under resources/
 
 
+ARTIFACT = ROOT / "synthesis" / "artifact.json"  # bundled as resources/artifact.json
+
 SPECS: tuple[FmuSpec, ...] = (
     FmuSpec("QuarterCar", "quarter_car", "QuarterCarSlave"),
     FmuSpec("RoadProfile", "road_profile", "RoadProfileSlave"),
+    FmuSpec("FafeEstimator", "fafe_estimator", "FafeEstimatorSlave", (ARTIFACT,)),
+    FmuSpec("LpvFtcController", "lpv_ftc_controller", "LpvFtcControllerSlave", (ARTIFACT,)),
+    FmuSpec("PassiveDamper", "passive_damper", "PassiveDamperSlave"),
 )
 
 
@@ -94,7 +99,13 @@ def _stage(spec: FmuSpec, pkg: str, stage: Path) -> Path:
         for f in sorted((HERE / sub).glob("*.py")):
             shutil.copy2(f, pkg_dir / sub / f.name)
     for res in spec.resources:
-        shutil.copy2(res, pkg_dir / res.name)
+        if res == ARTIFACT and not res.is_file():
+            from synthesis import synthesize  # "synthesize if needed" (DESIGN.md)
+
+            synthesize(ARTIFACT)
+        if not res.is_file():
+            raise FileNotFoundError(f"{spec.model} needs {res}; run `semiactive-ftc synthesize`")
+        shutil.copy2(res, stage / res.name)
     impl = getattr(importlib.import_module(f"fmus.slaves.{spec.module}"), spec.cls)
     doc = (impl.__doc__ or spec.model).strip().splitlines()[0]
     script = stage / f"{pkg}_fmu.py"
@@ -129,8 +140,9 @@ def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False) -
         stage.mkdir()
         script = _stage(spec, pkg, stage)
         raw = FmuBuilder.build_FMU(
-            script, dest=tmp / f"{spec.model}.fmu", project_files=[stage / pkg],
-            canGetAndSetFMUstate=False, canSerializeFMUstate=False,
+            script, dest=tmp / f"{spec.model}.fmu",
+            project_files=[stage / pkg] + [stage / r.name for r in spec.resources],
+            canGetAndSetFMUstate=True, canSerializeFMUstate=True,
             canHandleVariableCommunicationStepSize=True, needsExecutionTool=True)
         sys.path[:] = [p for p in sys.path if p != str(stage)]
         with zipfile.ZipFile(raw) as zin:

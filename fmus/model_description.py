@@ -25,6 +25,7 @@ UNITS: dict[str, dict[str, float]] = {
     "kg": {"kg": 1},
     "s": {"s": 1},
     "1/s": {"s": -1},
+    "m2/s": {"m": 2, "s": -1},
     "N": {"kg": 1, "m": 1, "s": -2},
     "N/m": {"kg": 1, "s": -2},
     "N.s/m": {"kg": 1, "s": -1},
@@ -83,10 +84,12 @@ def complete(xml_text: bytes, variables: tuple[Var, ...], *, description: str,
         typed = sv[0]
         if v.type == "Real":
             typed.set("unit", v.unit)
+        if v.type in ("Real", "Integer"):
+            fmt = _fmt if v.type == "Real" else (lambda x: str(int(x)))
             if v.min is not None:
-                typed.set("min", _fmt(v.min))
+                typed.set("min", fmt(v.min))
             if v.max is not None:
-                typed.set("max", _fmt(v.max))
+                typed.set("max", fmt(v.max))
     missing = set(declared) - set(index)
     if missing:
         raise KeyError(f"{model_name}: declared but not registered: {sorted(missing)}")

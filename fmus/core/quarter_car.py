@@ -80,3 +80,12 @@ class QuarterCar:
                 for xi, a, b, c, d in zip(x, k1, k2, k3, k4)
             )
         self.x = x
+
+    def get_state(self) -> dict:
+        return {"x": list(self.x)}
+
+    def set_state(self, d: dict) -> None:
+        x = tuple(float(v) for v in d["x"])
+        if len(x) != 4:
+            raise ValueError(f"plant state must have 4 entries, got {len(x)}")
+        self.x = x

@@ -30,3 +30,49 @@ def bump_problems(height: float, start: float, duration: float, speed: float) ->
     if not (math.isfinite(speed) and speed > 0.0):
         out.append(f"speed = {speed!r} is not allowed: must be finite and > 0 km/h")
     return out
+
+
+# ISO 8608 road classes A..H: displacement PSD Gd(n0) at n0 = 0.1 cycle/m (geometric
+# means of the class bounds), Gd(n) = Gd(n0) (n / n0)^-2.
+ISO8608_GD0 = {c: 16e-6 * 4.0**i for i, c in enumerate("ABCDEFGH")}
+ISO8608_N0 = 0.1  # [cycle/m]
+ISO8608_BAND = (0.011, 2.83)  # [cycle/m] spatial frequency band of the standard
+
+
+class Iso8608Road:
+    """Random road of an ISO 8608 class as a sum of cosines (deterministic for a seed).
+
+    zr(t) = w(t) sum_i A_i cos(2 pi n_i v t + phi_i), A_i = sqrt(2 Gd(n_i) dn), n_i evenly
+    spaced over the standard's band, phases uniform from ``seed``; w(t) a raised-cosine
+    fade-in over ``fade`` seconds so the car starts from rest on a flat road.
+    """
+
+    def __init__(self, road_class: str, speed_kmh: float, seed: int, n_waves: int = 200,
+                 fade: float = 1.0):
+        import numpy as np
+
+        if road_class not in ISO8608_GD0:
+            raise ValueError(f"road class {road_class!r} is not allowed: must be one of A..H")
+        if not (math.isfinite(speed_kmh) and speed_kmh > 0.0):
+            raise ValueError(f"speed = {speed_kmh!r} is not allowed: must be > 0 km/h")
+        lo, hi = ISO8608_BAND
+        dn = (hi - lo) / n_waves
+        n = lo + dn * (np.arange(n_waves) + 0.5)
+        gd = ISO8608_GD0[road_class] * (n / ISO8608_N0) ** -2
+        rng = np.random.default_rng(seed)
+        self._np = np
+        self.amp = np.sqrt(2.0 * gd * dn)
+        self.w = 2.0 * math.pi * n * speed_kmh / 3.6  # [rad/s]
+        self.phase = rng.uniform(0.0, 2.0 * math.pi, n_waves)
+        self.fade = float(fade)
+
+    def __call__(self, t: float) -> tuple[float, float]:
+        np = self._np
+        arg = self.w * t + self.phase
+        z = float(np.dot(self.amp, np.cos(arg)))
+        zd = float(-np.dot(self.amp * self.w, np.sin(arg)))
+        if t < self.fade:
+            k = math.pi / self.fade
+            f, fd = 0.5 * (1.0 - math.cos(k * t)), 0.5 * k * math.sin(k * t)
+            return f * z, f * zd + fd * z
+        return z, zd

@@ -13,12 +13,14 @@ next fmi2DoStep returns fmi2Discard, the only non-fatal error status pythonfmu o
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, ClassVar
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
 
@@ -33,7 +35,7 @@ class Var:
     start: float | bool | None = None
     min: float | None = None
     max: float | None = None
-    type: str = "Real"  # "Real" or "Boolean"
+    type: str = "Real"  # "Real", "Integer" or "Boolean"
     depends: tuple[str, ...] = ()  # outputs: inputs/parameters with direct feed-through
 
 
@@ -43,6 +45,8 @@ class Var:
 # attribute ..."). The entry script holds one extra reference to its own globals, and
 # every instance adds one here, so the count never reaches zero.
 _ENTRY_DICT_REFS: list[dict] = []
+
+DESIGN_RESOURCE = "artifact.json"  # synthesis output, bundled under resources/
 
 _CAUSALITY = {
     "parameter": Fmi2Causality.parameter,
@@ -72,15 +76,16 @@ class FtcSlave(Fmi2Slave):
         self.time = 0.0
         self._error: str | None = None
         self._by_name = {v.name: v for v in self.VARIABLES}
+        starts = self._starts()
         for v in self.VARIABLES:
             if v.causality == "output":
                 getter = self._make_output_getter(v.name)
                 setter = self._make_output_setter(v.name)
             else:
-                setattr(self, v.name, v.start)
+                setattr(self, v.name, starts.get(v.name, v.start))
                 getter = self._make_getter(v.name)
                 setter = self._make_setter(v.name)
-            cls = Real if v.type == "Real" else Boolean
+            cls = {"Real": Real, "Boolean": Boolean, "Integer": Integer}[v.type]
             self.register_variable(
                 cls(
                     v.name,
@@ -111,6 +116,10 @@ class FtcSlave(Fmi2Slave):
         return setter
 
     # -- hooks for subclasses ----------------------------------------------------------
+    def _starts(self) -> dict[str, float | bool]:
+        """Start values known only at instantiation (e.g. from a design resource)."""
+        return {}
+
     def _configure(self) -> None:
         """Build the numerical core from the parameters; raise ValueError if invalid."""
 
@@ -181,6 +190,42 @@ class FtcSlave(Fmi2Slave):
                      Fmi2Status.error)
             return False
 
+    # -- FMU state (fmi2Get/SetFMUstate, fmi2(De)SerializeFMUstate) -------------------
+    def _get_fmu_state(self) -> dict[str, Any]:
+        """Every parameter and input, the time, a pending error and the core's hidden
+        states (integrators, filters, observer, adaptive law), as plain JSON data."""
+        core = getattr(self, "core", None)
+        state = {
+            "variables": {v.name: getattr(self, v.name) for v in self.VARIABLES
+                          if v.causality != "output"},
+            "time": self.time,
+            "error": self._error,
+            "core": core.get_state() if hasattr(core, "get_state") else None,
+        }
+        return json.loads(json.dumps(state))  # a deep copy: later steps cannot alter it
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        try:
+            for name, value in state["variables"].items():
+                if name not in self._by_name:
+                    raise KeyError(f"unknown variable {name!r}")
+                setattr(self, name, value)
+            self.time = float(state["time"])
+            self._error = state["error"]
+            if state["core"] is not None:
+                self.core.set_state(state["core"])
+        except Exception as e:  # never let an exception become fmi2Fatal
+            self._fail(f"cannot restore FMU state: {type(e).__name__}: {e}")
+
     def parameter(self, name: str) -> float:
         """Current value of a declared parameter, as float."""
         return float(getattr(self, name))
+
+    def design(self) -> dict:
+        """The synthesis artifact bundled in the FMU's resources (``artifact.json``)."""
+        if getattr(self, "_design_cache", None) is None:
+            if not self.resources:
+                raise ValueError("no resources folder: the synthesis artifact is missing")
+            path = Path(self.resources) / DESIGN_RESOURCE
+            self._design_cache = json.loads(path.read_text())
+        return self._design_cache

@@ -5,39 +5,63 @@ from __future__ import annotations
 from ..core import road
 from .base import FtcSlave, Var
 
+BUMP, ISO8608 = 1, 2
+
 VARIABLES = (
+    Var("profile", "parameter", "", "Road profile: 1 = raised-cosine bump (section 5), "
+        "2 = ISO 8608 random road", BUMP, min=1, max=2, type="Integer"),
+    Var("road_class", "parameter", "", "ISO 8608 road class 1..8 = A..H (profile 2)", 4,
+        min=1, max=8, type="Integer"),
+    Var("seed", "parameter", "", "Random seed of the ISO 8608 road phases (profile 2)", 1,
+        min=0, type="Integer"),
     Var("bump_height", "parameter", "m", "Bump amplitude h", 0.03, min=-1.0, max=1.0),
     Var("bump_start", "parameter", "s", "Time t0 at which the wheel reaches the bump",
         1.0, min=0.0),
     Var("bump_duration", "parameter", "s", "Time T the wheel spends on the bump", 0.5,
         min=1e-6),
-    Var("speed", "parameter", "km/h", "Vehicle speed; bump length = speed * T", 30.0,
-        min=1e-6),
+    Var("speed", "parameter", "km/h", "Vehicle speed; bump length = speed * T; sets the "
+        "temporal frequencies of the ISO 8608 road", 30.0, min=1e-6),
     Var("zr", "output", "m", "Road height under the wheel"),
     Var("zr_dot", "output", "m/s", "Road height rate under the wheel"),
 )
 
 
 class RoadProfileSlave(FtcSlave):
-    """Raised-cosine bump zr = h/2 (1 - cos(2 pi (t - t0) / T)) on [t0, t0 + T]."""
+    """Raised-cosine bump zr = h/2 (1 - cos(2 pi (t - t0) / T)) on [t0, t0 + T], or an
+    ISO 8608 random road."""
 
     VARIABLES = VARIABLES
-    description = "Road profile source: raised-cosine bump (Nguyen, Sename, Dugard 2015, sec. 5)"
+    description = ("Road profile source: raised-cosine bump (Nguyen, Sename, Dugard 2015, "
+                   "sec. 5) or ISO 8608 random road")
 
     def _configure(self) -> None:
         problems = road.bump_problems(self.parameter("bump_height"),
                                       self.parameter("bump_start"),
                                       self.parameter("bump_duration"),
                                       self.parameter("speed"))
+        profile, cls = int(self.profile), int(self.road_class)
+        if profile not in (BUMP, ISO8608):
+            problems.append(f"profile = {profile} is not allowed: must be 1 (bump) or 2 "
+                            "(ISO 8608)")
+        if not 1 <= cls <= 8:
+            problems.append(f"road_class = {cls} is not allowed: must be in [1, 8] (A..H)")
+        if int(self.seed) < 0:
+            problems.append(f"seed = {int(self.seed)} is not allowed: must be >= 0")
         if problems:
             raise ValueError("; ".join(problems))
+        self.random = (road.Iso8608Road("ABCDEFGH"[cls - 1], self.parameter("speed"),
+                                        int(self.seed)) if profile == ISO8608 else None)
 
     def _advance(self, t: float, h: float) -> None:
         pass  # a pure function of time: outputs are evaluated at self.time
 
     def output(self, name: str) -> float:
-        zr, zr_dot = road.bump(self.time, self.parameter("bump_height"),
-                               self.parameter("bump_start"), self.parameter("bump_duration"))
+        if self.random is not None:
+            zr, zr_dot = self.random(self.time)
+        else:
+            zr, zr_dot = road.bump(self.time, self.parameter("bump_height"),
+                                   self.parameter("bump_start"),
+                                   self.parameter("bump_duration"))
         if name == "zr":
             return zr
         if name == "zr_dot":

@@ -1,0 +1,63 @@
+"""FMU state: get/set and serialize/deserialize restore every hidden state bit-identically."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from fmpy import read_model_description
+
+from fmus.build import SPECS
+from tests.fmu_driver import Driver
+
+H = 1e-3
+
+
+def _drive(d: Driver, inputs, k: int) -> None:
+    """Deterministic, exciting inputs inside each input's declared range."""
+    values = {}
+    for i, v in enumerate(inputs):
+        lo = float(v.min) if v.min is not None else -1.0
+        hi = float(v.max) if v.max is not None else 1.0
+        span = min(hi - lo, 0.1 if v.unit in ("m", "m/s") else 2e3 if v.unit == "N" else 1.0)
+        mid = 0.5 * (lo + hi) if v.unit == "1" else 0.0
+        values[v.name] = mid + 0.4 * span * math.sin(0.013 * k * (i + 1) + i)
+    if values:
+        d.set(**values)
+
+
+def _run(d: Driver, inputs, outputs, k0: int, k1: int) -> list[list[float]]:
+    rows = []
+    for k in range(k0, k1):
+        _drive(d, inputs, k)
+        d.step(H)
+        rows.append(d.get(*outputs))
+    return rows
+
+
+@pytest.mark.parametrize("model", [s.model for s in SPECS])
+def test_save_restore_is_bit_identical(fmu_dir, model):
+    path = fmu_dir / f"{model}.fmu"
+    md = read_model_description(str(path))
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    inputs = [v for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
+    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    starts = {"alpha": 0.6} if model == "QuarterCar" else {}
+    with Driver(path, starts) as d:
+        _run(d, inputs, outputs, 0, 700)  # t1 = 0.7 s
+        state = d.fmu.getFMUstate()
+        blob = d.fmu.serializeFMUstate(state)
+        t1 = d.t
+        first = _run(d, inputs, outputs, 700, 1400)  # to t2
+        d.fmu.setFMUstate(state)
+        d.t = t1
+        again = _run(d, inputs, outputs, 700, 1400)
+        assert again == first  # bit-identical floats
+        d.fmu.freeFMUstate(state)
+    with Driver(path, starts, name="restored") as d2:
+        restored = d2.fmu.deSerializeFMUstate(blob)
+        d2.fmu.setFMUstate(restored)
+        d2.t = t1
+        assert _run(d2, inputs, outputs, 700, 1400) == first
+        d2.fmu.freeFMUstate(restored)
+    assert any(abs(a - b) > 0 for a, b in zip(first[0], first[-1]))  # the FMU really moved
