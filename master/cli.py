@@ -21,6 +21,12 @@ def _cmd_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _synthesize(argv: list[str]) -> int:
+    from synthesis import main_synthesize
+
+    return main_synthesize(argv)
+
+
 def _write_tables(out: Path, table: dict[str, dict]) -> None:
     results.atomic_write(out / "metrics.json", json.dumps(table, indent=2, sort_keys=True) + "\n")
     keys = ["peak_zs", "rms_zs", "peak_zus", "peak_zdef", "rms_zs_ddot", "peak_zs_ddot",
@@ -30,7 +36,17 @@ def _write_tables(out: Path, table: dict[str, dict]) -> None:
     for name, m in table.items():
         cells = ["-" if m.get(k) is None else f"{m[k]:.4g}" for k in keys]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    for a, b in (("ftc", "nominal"), ("ftc_healthy", "nominal_healthy")):
+        if a in table and b in table:
+            cells = [_percent(table[a].get(k), table[b].get(k)) for k in keys]
+            lines.append(f"| {a} vs {b} (%) | " + " | ".join(cells) + " |")
     results.atomic_write(out / "metrics.md", "\n".join(lines) + "\n")
+
+
+def _percent(new: float | None, ref: float | None) -> str:
+    if new is None or ref is None or ref == 0:
+        return "-"
+    return f"{100.0 * (new - ref) / abs(ref):+.1f}"
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -69,6 +85,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_convergence(args: argparse.Namespace) -> int:
+    from fmus.build import build_all
+
+    from . import convergence
+
+    build_all(Path(args.fmus))
+    paths = []
+    for mode in args.mode:
+        report = convergence.study(Path(args.fmus), alpha=args.alpha, mode=mode,
+                                   sink=stderr_sink())
+        paths += convergence.write(report, Path(args.out))
+        print(Path(paths[-2]).read_text())
+    print("written: " + ", ".join(str(p) for p in paths))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from fmus.build import DEFAULT_OUT
 
@@ -82,6 +114,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
     p.set_defaults(func=_cmd_build)
 
+    p = sub.add_parser("synthesize", add_help=False,
+                       help="run the LMI designs and their checks ([--out FILE] [--json])")
+    p.set_defaults(func=None)  # its own parser: synthesis.main_synthesize
+
     p = sub.add_parser("run", help="co-simulate a scenario with the fmpy master")
     p.add_argument("scenario", choices=sorted(SCENARIOS))
     p.add_argument("--out", default=None, help="results folder (default results/SCENARIO)")
@@ -92,11 +128,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("convergence", help="co-simulation vs the monolithic reference at "
+                       "communication steps 4, 2, 1, 0.5 ms (table and log-log plot)")
+    p.add_argument("--out", default="results/convergence", help="folder (default %(default)s)")
+    p.add_argument("--alpha", type=float, default=0.5, help="true damper efficiency")
+    p.add_argument("--mode", nargs="+", default=["ftc", "nominal"], choices=["ftc", "nominal"])
+    p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
+    p.set_defaults(func=_cmd_convergence)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if args.command == "synthesize":
+        return _synthesize(extra)
+    if extra:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
     try:
         return args.func(args)
     except MasterError as e:

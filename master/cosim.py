@@ -173,11 +173,21 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
             s.fmu.exitInitializationMode()
         plan = [(s, links.get(s.name, ())) for s in order]
         jacobi = algorithm == "jacobi"
+        driven = []
+        for ref, f in system.signals.items():
+            inst, var = Connection.split(ref)
+            if inst not in slaves:
+                raise MasterError(f"driven signal {ref}: unknown instance {inst!r}")
+            v = slaves[inst].variable(var, {"input"})
+            driven.append((slaves[inst], [v.valueReference], f))
 
         def propagate() -> None:
             # Inputs at the communication point, in stepping order, so that chains of
             # direct feed-through resolve and every recorded output is consistent.
             nonlocal current
+            for s, vr, f in driven:
+                current = s.name
+                s.fmu.setReal(vr, [float(f(t))])
             for s, ls in plan:
                 current = s.name
                 for link in ls:

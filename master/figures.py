@@ -1,4 +1,4 @@
-"""Which figures each scenario draws."""
+"""Which figures each scenario draws (the bump ones in the style of the paper's Fig. 5-8)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,50 @@ from .plots import plot_signals
 from .results import Result
 from .scenarios import Run
 
+# The paper draws "LPV nominal without FTC" in blue and "LPV-FTC" in red.
+_STYLE = {"nominal": {"color": "tab:blue", "lw": 1.3}, "ftc": {"color": "tab:red", "lw": 1.3},
+          "passive_c0": {"color": "0.45", "lw": 1.0, "ls": "--"},
+          "passive_cmin": {"color": "0.7", "lw": 1.0, "ls": ":"}}
+
+
+def _pick(done: list[tuple[Run, Result]], names: list[str]) -> list[tuple[str, Result, str]]:
+    by = {r.name: (r, res) for r, res in done}
+    return [(by[n][0].label, by[n][1], n) for n in names if n in by]
+
+
+def _plot(runs, signals, path, title):
+    styles = {label: _STYLE.get(name.removesuffix("_healthy"), {}) for label, _, name in runs}
+    return plot_signals([(label, res) for label, res, _ in runs], signals, path, title, styles)
+
+
+def _alpha_figure(done, out: Path) -> Path:
+    import numpy as np
+
+    from .plots import plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.4), sharey=True)
+    for ax, suffix in zip(axes, ("", "_healthy")):
+        for label, res, name in _pick(done, [f"nominal{suffix}", f"ftc{suffix}"]):
+            ax.plot(res["time"], res["estimator.alpha_hat"], label=f"alpha_hat, {label}",
+                    **_STYLE[name.removesuffix(suffix) if suffix else name])
+        runs = _pick(done, [f"ftc{suffix}"])
+        if runs:
+            alpha = [r.alpha for r, _ in done if r.name == f"ftc{suffix}"][0]
+            t = runs[0][1]["time"]
+            ax.plot(t, np.full_like(t, alpha), "k--", lw=1, label=f"alpha = {alpha:g}")
+            ax.axhspan(alpha - 0.05, alpha + 0.05, color="0.9", zorder=0)
+        ax.set_xlabel("time (s)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small", loc="lower right")
+    axes[0].set_ylabel("damper efficiency (1)")
+    axes[0].set_title("50 % oil leak (Fig. 5)")
+    axes[1].set_title("healthy damper")
+    fig.tight_layout()
+    path = out / "fig5_alpha_hat.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
 
 def scenario_figures(scenario: str, done: list[tuple[Run, Result]], out: Path) -> list[Path]:
     runs = [(r.label or r.name, res) for r, res in done]
@@ -16,4 +60,25 @@ def scenario_figures(scenario: str, done: list[tuple[Run, Result]], out: Path) -
             runs,
             [("plant.zs", "zs (m)"), ("plant.zus", "zus (m)"), ("plant.zdef", "zdef (m)")],
             out / "passive.png", "Passive c_min damper over the 3 cm bump at 30 km/h")]
+    if scenario == "bump":
+        main = _pick(done, ["nominal", "ftc"])
+        with_passive = _pick(done, ["nominal", "ftc", "passive_c0", "passive_cmin"])
+        healthy = _pick(done, ["nominal_healthy", "ftc_healthy", "passive_c0_healthy"])
+        return [
+            _alpha_figure(done, out),
+            _plot(with_passive, [("plant.zs", "zs (m)")], out / "fig6_zs.png",
+                  "Sprung mass motion, alpha = 0.5 (Fig. 6)"),
+            _plot(with_passive, [("plant.zus", "zus (m)")], out / "fig7_zus.png",
+                  "Unsprung mass motion, alpha = 0.5 (Fig. 7)"),
+            _plot(with_passive, [("plant.zdef", "zdef (m)")], out / "fig8_zdef.png",
+                  "Suspension deflection, alpha = 0.5 (Fig. 8)"),
+            _plot(main, [("controller.rho", "rho (1)"), ("controller.eps", "eps (N)")],
+                  out / "scheduling.png", "Scheduling parameter and distance to the domain"),
+            _plot(main, [("controller.F_req", "F_req requested (N)"),
+                         ("plant.F_sa", "F_sa delivered (N)"), ("plant.zs_ddot", "zs_ddot (m/s2)")],
+                  out / "forces.png", "Requested and delivered damper force, alpha = 0.5"),
+            _plot(healthy, [("plant.zs", "zs (m)"), ("plant.zdef", "zdef (m)"),
+                            ("plant.zs_ddot", "zs_ddot (m/s2)")],
+                  out / "healthy.png", "Healthy damper (alpha = 1)"),
+        ]
     raise KeyError(f"no figures defined for scenario {scenario!r}")

@@ -28,20 +28,12 @@ class Run:
 
 
 def passive_system(fmu_dir: Path, alpha: float, name: str = "passive") -> System:
-    """RoadProfile + QuarterCar with F_req left at 0: the soft passive damper c_min."""
-    fmu_dir = Path(fmu_dir)
-    return System(
-        name=name,
-        # Stepping order: the plant first, so that in Gauss-Seidel it reads the road at
-        # the start of each step (zr(t), extrapolated inside the step with zr_dot).
-        instances=[
-            Instance("plant", fmu_dir / "QuarterCar.fmu", {"alpha": alpha}),
-            Instance("road", fmu_dir / "RoadProfile.fmu", dict(BUMP_ROAD)),
-        ],
-        connections=[Connection("road.zr", "plant.zr"),
-                     Connection("road.zr_dot", "plant.zr_dot")],
-        outputs=[f"plant.{v}" for v in PLANT_OUTPUTS],
-    )
+    """RoadProfile + QuarterCar with F_req left at 0: the soft passive damper c_min.
+
+    Stepping order: the plant first, so that in Gauss-Seidel it reads the road at the
+    start of each step (zr(t), extrapolated inside the step with zr_dot).
+    """
+    return passive_damper_system(fmu_dir, alpha, None, name)
 
 
 def passive_runs(fmu_dir: Path) -> list[Run]:
@@ -54,4 +46,78 @@ def passive_runs(fmu_dir: Path) -> list[Run]:
     ]
 
 
-SCENARIOS = {"passive": passive_runs}
+ESTIMATOR_OUTPUTS = ("alpha_hat", "f_hat", "zs_hat", "zus_hat")
+CONTROLLER_OUTPUTS = ("F_req", "u", "rho", "eps")
+
+
+def _plant_and_road(fmu_dir: Path, alpha: float) -> tuple[list[Instance], list[Connection]]:
+    return ([Instance("plant", fmu_dir / "QuarterCar.fmu", {"alpha": alpha})],
+            [Connection("road.zr", "plant.zr"), Connection("road.zr_dot", "plant.zr_dot")])
+
+
+def bump_system(fmu_dir: Path, alpha: float, fault_tolerant: bool, name: str) -> System:
+    """The four FMUs of DESIGN.md's signal flow.
+
+    Gauss-Seidel order plant, estimator, controller, road: the plant steps with the
+    request computed from x(t); estimator and controller then read the plant at t + h, so
+    F_req(t + h) is computed from x(t + h) without a one-step delay; the road is read at
+    the start of each step, consistent with the plant's zr_dot extrapolation.
+    """
+    fmu_dir = Path(fmu_dir)
+    plant, conns = _plant_and_road(fmu_dir, alpha)
+    instances = plant + [
+        Instance("estimator", fmu_dir / "FafeEstimator.fmu"),
+        Instance("controller", fmu_dir / "LpvFtcController.fmu",
+                 {"fault_tolerant": fault_tolerant}),
+        Instance("road", fmu_dir / "RoadProfile.fmu", dict(BUMP_ROAD)),
+    ]
+    conns += [
+        Connection("plant.zdef", "estimator.zdef"),
+        Connection("plant.zdef_dot", "estimator.zdef_dot"),
+        Connection("controller.F_req", "estimator.F_req"),
+        *(Connection(f"plant.{v}", f"controller.{v}")
+          for v in ("zs", "zs_dot", "zus", "zus_dot", "zdef_dot")),
+        Connection("estimator.alpha_hat", "controller.alpha_hat"),
+        Connection("controller.F_req", "plant.F_req"),
+    ]
+    outputs = ([f"plant.{v}" for v in PLANT_OUTPUTS]
+               + [f"estimator.{v}" for v in ESTIMATOR_OUTPUTS]
+               + [f"controller.{v}" for v in CONTROLLER_OUTPUTS])
+    return System(name, instances, conns, outputs)
+
+
+def passive_damper_system(fmu_dir: Path, alpha: float, c: float | None, name: str) -> System:
+    """Plant + road with a passive damper request F_req = c zdef_dot (None: F_req = 0)."""
+    fmu_dir = Path(fmu_dir)
+    plant, conns = _plant_and_road(fmu_dir, alpha)
+    instances = list(plant)
+    if c is not None:
+        instances.append(Instance("controller", fmu_dir / "PassiveDamper.fmu", {"c": c}))
+        conns += [Connection("plant.zdef_dot", "controller.zdef_dot"),
+                  Connection("controller.F_req", "plant.F_req")]
+    instances.append(Instance("road", fmu_dir / "RoadProfile.fmu", dict(BUMP_ROAD)))
+    return System(name, instances, conns, [f"plant.{v}" for v in PLANT_OUTPUTS])
+
+
+def bump_runs(fmu_dir: Path) -> list[Run]:
+    """Section 5: LPV nominal vs LPV-FTC with a 50 % leak, healthy runs and passive baselines."""
+    from fmus.core.model import TABLE1
+
+    runs = []
+    for suffix, alpha in (("", 0.5), ("_healthy", 1.0)):
+        tag = f"alpha = {alpha:g}"
+        runs += [
+            Run(f"nominal{suffix}", bump_system(fmu_dir, alpha, False, f"nominal{suffix}"),
+                alpha, f"LPV nominal without FTC, {tag}"),
+            Run(f"ftc{suffix}", bump_system(fmu_dir, alpha, True, f"ftc{suffix}"), alpha,
+                f"LPV-FTC, {tag}"),
+            Run(f"passive_c0{suffix}",
+                passive_damper_system(fmu_dir, alpha, TABLE1.c0, f"passive_c0{suffix}"), alpha,
+                f"passive c0, {tag}"),
+        ]
+    runs.append(Run("passive_cmin", passive_damper_system(fmu_dir, 0.5, None, "passive_cmin"),
+                    0.5, "passive c_min, alpha = 0.5"))
+    return runs
+
+
+SCENARIOS = {"passive": passive_runs, "bump": bump_runs}

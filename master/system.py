@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,6 +39,9 @@ class System:
     instances: list[Instance]
     connections: list[Connection] = field(default_factory=list)
     outputs: list[str] = field(default_factory=list)  # extra "instance.variable" to record
+    # Inputs driven by the master: "instance.variable" -> f(t), set at every
+    # communication point (e.g. a fault alpha(t)); recorded like connected signals.
+    signals: dict[str, Callable[[float], float]] = field(default_factory=dict)
 
     def instance(self, name: str) -> Instance:
         for inst in self.instances:
@@ -51,6 +55,6 @@ class System:
         seen: dict[str, None] = {}
         for c in self.connections:
             seen.setdefault(c.src, None)
-        for ref in self.outputs:
+        for ref in list(self.signals) + self.outputs:
             seen.setdefault(ref, None)
         return list(seen)

@@ -33,7 +33,16 @@ def test_bad_step_exits_nonzero_with_one_line_reason(tmp_path, fmu_dir):
     assert "communication step -1.0 s is not allowed" in r.stderr
 
 
+def test_same_command_twice_gives_byte_identical_csvs(tmp_path, fmu_dir):
+    for name in ("a", "b"):
+        r = _cli("run", "passive", "--out", str(tmp_path / name), "--fmus", str(fmu_dir),
+                 "--quiet", "--stop", "2")
+        assert r.returncode == 0, r.stderr
+    for csv in ("passive_cmin.csv", "passive_cmin_healthy.csv"):
+        assert (tmp_path / "a" / csv).read_bytes() == (tmp_path / "b" / csv).read_bytes()
+
+
 def test_help_on_every_subcommand():
-    for sub in ([], ["build"], ["run"]):
+    for sub in ([], ["build"], ["run"], ["synthesize"], ["convergence"]):
         r = _cli(*sub, "--help")
         assert r.returncode == 0 and "usage" in r.stdout
