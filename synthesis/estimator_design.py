@@ -4,7 +4,8 @@ The gains are those of a Kalman filter (Riccati design, the dual of an LMI/pole 
 of the LTV model [s; alpha] of fafe.py. Here: default noise levels, and the checks that
 (i) the state part (A0, C) is observable, (ii) with Fc frozen at a typical bump force the
 pair (A_aug(Fc), C) is observable (alpha is identifiable when excited) and the stationary
-continuous-time filter error matrix A_aug - L C is Hurwitz (its poles are reported).
+continuous-time filter error matrix A_aug - L C is Hurwitz (its poles are reported), for the
+flat-road model and for the smooth-road model (road rate an integrated random walk).
 """
 
 from __future__ import annotations
@@ -24,8 +25,8 @@ TUNING = {
     "r_zdef_dot": 1e-3,  # zdef_dot measurement std at H_REF [m/s]
     "p_state0": 1e-3,  # initial state std [m, m/s]
     "z_gate": 0.2,  # unknown-input threshold on the detector's squared normalised error [1]
-    "t_hold": 0.2,  # [s] the alpha update stays frozen this long after the last detection
-    "q_road_gate": 1e-2,  # road-rate intensity while the unknown input dominates [m^2/s]
+    "t_hold": 0.2,  # [s] the unknown-road flag holds this long after the last detection
+    "q_jerk": 1e4,  # road jerk intensity of the smooth-road model [m^2/s^5]
 }
 
 
@@ -47,10 +48,20 @@ def design(p: QuarterCarParameters, Fc_typical: float = 500.0) -> dict:
     Pc = sla.solve_continuous_are(A_aug.T, C.T, G @ Qc @ G.T, est.R)
     L = Pc @ C.T @ np.linalg.inv(est.R)
     poles = np.linalg.eigvals(A_aug - L @ C)
+    # smooth-road filter: [s, v, a, alpha], v' = a, a' = w (q_jerk)
+    As = np.zeros((7, 7))
+    As[:4, :4] = est.A0
+    As[:4, 4] = est.br
+    As[4, 5] = 1.0
+    As[:4, 6] = est.bF * Fc_typical
+    Cs = np.hstack([np.eye(2), np.zeros((2, 5))])
+    obs_smooth = np.linalg.matrix_rank(np.vstack([Cs @ np.linalg.matrix_power(As, k)
+                                                  for k in range(7)]))
     return {
-        "method": "Kalman filter of the LTV model [zdef, zdef_dot, zus-zr, zus_dot, alpha] "
-                  "with regressor Fc = proj_D(F_req); flat-road model, forgetting on alpha; "
-                  "alpha update frozen while a detector filter flags the unknown road",
+        "method": "Kalman filters of the LTV model [zdef, zdef_dot, zus-zr, zus_dot, zr_dot, "
+                  "zr_ddot, alpha] with regressor Fc = proj_D(F_req): while a flat-road "
+                  "detector flags the unknown road, alpha comes from a smooth-road filter "
+                  "(zr_dot integrated random walk); outside, from the flat-road filter",
         "tuning": dict(TUNING),
         "A0": est.A0.tolist(),
         "bF": est.bF.tolist(),
@@ -62,5 +73,9 @@ def design(p: QuarterCarParameters, Fc_typical: float = 500.0) -> dict:
             "stationary_error_poles_real_max": float(np.max(poles.real)),
             "stationary_error_poles": sorted([[float(z.real), float(z.imag)] for z in poles]),
             "stationary_gain_hurwitz": bool(np.max(poles.real) < 0.0),
+            "rank_obsv_smooth_road_at_Fc_typical": int(obs_smooth),
+            # with Fc frozen, alpha Fc is a constant force that a road ramp also explains
+            # (rank 5 of 7, no stationary gain): alpha is identified only from the time
+            # variation of Fc during the bump.
         },
     }

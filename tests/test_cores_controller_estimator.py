@@ -93,6 +93,7 @@ def test_state_roundtrip_bit_identical(art):
         e.step(1e-3, 0.01, 0.2, 500.0)
     sc, se = c.get_state(), e.get_state()
     assert se["hold"] > 0.0  # the gate's hold timer is part of the saved state
+    assert "s_road" in se and "P_road" in se  # and the smooth-road filter
     json.dumps(se)
     c.step(1e-3, (0.1, 0.1, 0.0, 0.0), 0.1, 0.5)
     e.step(1e-3, 0.02, 0.1, 300.0)
@@ -128,14 +129,33 @@ def test_bump_claims(art):
     assert nh["rms_zs_ddot"] <= 0.9 * pc["rms_zs_ddot"]
 
 
+def test_alpha_identified_during_bump(art):
+    """The smooth-road prior identifies alpha while the bump is on: a real FTC gain."""
+    nom = metrics(simulate(art, alpha=0.5, mode="nominal", t_end=3.0))
+    r = simulate(art, alpha=0.5, mode="ftc", t_end=3.0)
+    ftc = metrics(r)
+    assert np.interp(1.5, r["t"], r["alpha_hat"]) < 0.7
+    # at least half of the oracle gain (alpha_hat = 0.5 from t = 0: -4.8 %, -13.6 %)
+    assert ftc["peak_zs"] <= 0.976 * nom["peak_zs"]
+    assert ftc["peak_zdef"] <= 0.932 * nom["peak_zdef"]
+    # with a road rate free to move at any frequency (no smoothness prior) the gain is lost
+    r = simulate(art, alpha=0.5, mode="ftc", t_end=1.6, estimator_tuning={"q_jerk": 1e12})
+    sel = (r["t"] >= 1.0) & (r["t"] <= 1.5)
+    assert r["alpha_hat"][sel].min() < 0.2 or np.interp(1.5, r["t"], r["alpha_hat"]) > 0.7
+
+
 def test_estimator_state_validation(art):
     e = FafeEstimator(art["observer"], TABLE1)
     st0 = e.get_state()
-    assert set(st0) == {"s", "P", "s_det", "P_det", "hold"}
+    assert set(st0) == {"s", "P", "s_det", "P_det", "s_road", "P_road", "hold"}
     with pytest.raises(ValueError, match="hold"):
         e.set_state({**st0, "hold": -1.0})
     with pytest.raises(ValueError, match="P_det"):
-        e.set_state({**st0, "P_det": [[0.0] * 5] * 4})
+        e.set_state({**st0, "P_det": [[0.0] * 7] * 6})
+    with pytest.raises(ValueError, match="s_road"):
+        e.set_state({**st0, "s_road": [0.0] * 5})
+    with pytest.raises(ValueError, match="q_jerk"):
+        FafeEstimator(art["observer"], TABLE1, q_jerk=0.0)
     with pytest.raises(ValueError, match="t_hold"):
         FafeEstimator(art["observer"], TABLE1, t_hold=-0.1)
 

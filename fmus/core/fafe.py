@@ -9,30 +9,34 @@ f = (alpha - 1) Fc with Fc = proj_D(F_req) the healthy-damper force, so the deli
 alpha Fc with Fc a *known regressor*; alpha is estimated directly, projected onto [0, 1], and
 is well defined at Fc = 0 (no division).
 
-Model (road-relative coordinates, observable from y): s = [zdef, zdef_dot, zt = zus - zr,
-zus_dot], s' = A0 s + bF alpha Fc + br zr_dot, alpha' = 0 (+ slow drift). The road rate is the
-unknown input (zero outside the bump). The estimator is the Kalman filter of the LTV system
-[s; alpha] with the known, time-varying input matrix bF Fc(t): the update of alpha is
-K_alpha(t) e_y, a gain on the output error whose zdef_dot part acts on d/dt e_zdef -- the
+Model (road-relative coordinates, observable from y): x = [zdef, zdef_dot, zt = zus - zr,
+zus_dot, v = zr_dot, a = zr_ddot, alpha], x' = A x + bF alpha Fc + noise, alpha' = drift.
+Each filter is the Kalman filter of this LTV system (known, time-varying input matrix
+bF Fc(t)); the alpha row of its gain acts on e_zdef and on e_zdef_dot (~ d/dt e_zdef): the
 proportional + integral shape of (9)-(10), with the learning rate set by the covariance.
-Error dynamics: exponentially stable under uniform complete observability, i.e. while Fc is
-persistently exciting (Anderson & Moore); when Fc = 0 the state error still decays (the s
-part is an LTI observable pair) and the alpha error stays constant (alpha is invisible).
+Exponentially stable error dynamics under uniform complete observability (Fc persistently
+exciting); at Fc = 0 the alpha error stays constant (alpha is invisible at rest).
 
-Robustness to the unknown road (deviation: unknown-input gate). With y = [zdef, zdef_dot] the
-road and the fault enter the same channel, so alpha is not identifiable while the road moves; an
-ungated filter lets alpha absorb the bump (alpha_hat hits 0 and 1 in turn). Two copies of the
-filter run on the same data: the *detector* (alpha always free, flat road) and the *output
-filter*. The detector's prior output error, normalised by the noise levels at H_REF,
-z = (e_zdef / r_zdef)^2 + (e_zdef_dot / r_zdef_dot)^2 (a continuous-time signal, independent of
-the step), flags the unknown input when z > ``z_gate``; the output filter's alpha update is then
-frozen (alpha row of the gain set to 0, Joseph form keeps P consistent) until ``t_hold`` after
-the last detection, and its road-rate intensity is raised to ``q_road_gate`` so the state part,
-not alpha, absorbs the road. Alpha errors are seen by the detector (which adapts its own alpha
-and becomes consistent again), so the gate reopens after the bump and the output filter
-re-learns alpha. P_alpha is capped at ``gamma`` (bounded forgetting: no huge gain after a
-long rest). The noise levels are chosen so that the filter poles stay well below 1/h at the
-communication steps used (the estimate converges with the step).
+Identifiability during the bump (deviation: smooth-road prior). With y = [zdef, zdef_dot],
+for any alpha some road zr(t) explains y exactly; a wrong alpha by d needs the extra road
+dzr = -(1/ms) (double integral of d Fc) - ((1 + mus/ms)/kt) d Fc, whose rate carries Fc's
+wheel-hop (~12 Hz) content. A real bump is smooth and low-frequency, so the *road filter*
+models the road rate as an integrated random walk (v' = a, a' = w, E[w w] = ``q_jerk``):
+road-rate content at frequency f costs ~ f^4, a 2 Hz bump is cheap, the 12 Hz road a wrong
+alpha would need is expensive, and alpha is identified *during* the bump. The price is a
+small bias (the jumps of zr_ddot at the ends of a raised-cosine bump, and the body-mode
+free response a smooth road can partly explain), so the flat-road structure is kept for
+outside the bump, where it is exact:
+- the *detector* (flat road, alpha free) flags the unknown input when its prior output error,
+  normalised by the noise levels at H_REF, z = (e_zdef / r_zdef)^2 + (e_zdef_dot /
+  r_zdef_dot)^2 (a step-independent continuous-time signal), exceeds ``z_gate``; the flag
+  holds ``t_hold`` after the last detection;
+- the *output filter* runs the flat-road model (v, a decay at ROAD_LEAK, white road rate
+  ``q_road``) while the road is flat, and is replaced by the road filter's estimate and
+  covariance while the flag is up. So: alpha from the smooth-road filter during the bump,
+  refined by the exact flat-road model from the free response after it.
+P_alpha is capped at ``gamma`` in every filter (bounded forgetting). The noise levels keep the
+filter poles well below 1/h at the communication steps used (convergence with the step).
 
 Step semantics: step(h, y, F_req) first corrects with the measurement y at t, then predicts
 to t + h with Fc = proj_D(F_req, zdef_dot) held. outputs() returns the current (predicted)
@@ -49,8 +53,11 @@ from .lpv_controller import expm
 from .model import QuarterCarParameters, project
 
 H_REF = 1e-3  # [s] sampling period at which r_zdef, r_zdef_dot are standard deviations
+ROAD_LEAK = 50.0  # [1/s] decay of the road-rate states v, a in the flat-road model
+N = 7  # [zdef, zdef_dot, zt, zus_dot, v, a, alpha]
 TUNING = ("alpha0", "gamma", "q_alpha", "q_road", "r_zdef", "r_zdef_dot", "p_state0",
-          "z_gate", "t_hold", "q_road_gate")
+          "z_gate", "t_hold", "q_jerk")
+_FILTERS = (("s", "P"), ("s_det", "P_det"), ("s_road", "P_road"))
 
 
 class FafeEstimator:
@@ -84,36 +91,48 @@ class FafeEstimator:
             [ks / mus, 0.0, -kt / mus, 0.0],
         ])
         self.bF = np.array([0.0, -(1.0 / ms + 1.0 / mus), 0.0, 1.0 / mus])
-        self.br = np.array([0.0, 0.0, -1.0, 0.0])
+        self.br = np.array([0.0, 0.0, -1.0, 0.0])  # zt' = zus_dot - zr_dot
         self.R = np.diag([t["r_zdef"] ** 2, t["r_zdef_dot"] ** 2])
-        s0 = [0.0, 0.0, 0.0, 0.0, t["alpha0"]]
-        P0 = np.diag([t["p_state0"] ** 2] * 4 + [t["gamma"]]).tolist()
-        # the output filter (alpha update gated) and the detector (never gated)
+        s0 = [0.0] * (N - 1) + [t["alpha0"]]
+        P0 = np.diag([t["p_state0"] ** 2] * (N - 1) + [t["gamma"]]).tolist()
+        # output filter, detector (flat road, alpha free), road filter (smooth road, alpha free)
         self.s, self.P = list(s0), [list(r) for r in P0]
         self.sd, self.Pd = list(s0), [list(r) for r in P0]
-        self.hold = 0.0  # [s] remaining time during which the alpha update is frozen
-        self._cache: dict[tuple[float, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.sr, self.Pr = list(s0), [list(r) for r in P0]
+        self.hold = 0.0  # [s] remaining time of the unknown-input flag
+        self._cache: dict[tuple[float, bool], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
-    def _discrete(self, h: float, q_road: float):
-        key = (h, q_road)
+    def _discrete(self, h: float, smooth: bool):
+        """(Ad, bFd, Qd) of the 6 dynamic states (+ alpha drift), cached per (h, model)."""
+        key = (h, smooth)
         hit = self._cache.get(key)
         if hit is None:
-            n = 4
-            # Van Loan: Ad, bFd (ZOH of Fc) and the road-rate process noise Qd
-            M = np.zeros((2 * n + 1, 2 * n + 1))
-            M[:n, :n] = -self.A0
-            M[:n, n:2 * n] = q_road * np.outer(self.br, self.br)
-            M[n:2 * n, n:2 * n] = self.A0.T
+            n = N - 1
+            A = np.zeros((n, n))
+            A[:4, :4] = self.A0
+            A[:4, 4] = self.br  # road rate v enters zt
+            A[4, 5] = 1.0
+            Qc = np.zeros((n, n))
+            Qc[:4, :4] = self.tuning["q_road"] * np.outer(self.br, self.br)
+            if smooth:
+                Qc[5, 5] = self.tuning["q_jerk"]  # v' = a, a' = w: integrated random walk
+            else:
+                A[4, 4] = A[5, 5] = -ROAD_LEAK  # flat road: v, a decay to 0
+            # Van Loan: Ad and the process noise Qd; ZOH of Fc for bFd
+            M = np.zeros((2 * n, 2 * n))
+            M[:n, :n] = -A
+            M[:n, n:] = Qc
+            M[n:, n:] = A.T
             E = expm(M * h)
-            Ad = E[n:2 * n, n:2 * n].T
-            Qs = Ad @ E[:n, n:2 * n]
-            Qs = 0.5 * (Qs + Qs.T)
+            Ad = E[n:, n:].T
+            Qs = Ad @ E[:n, n:]
             Z = np.zeros((n + 1, n + 1))
-            Z[:n, :n], Z[:n, n] = self.A0, self.bF
+            Z[:n, :n] = A
+            Z[:4, n] = self.bF
             bFd = expm(Z * h)[:n, n]
-            Q = np.zeros((5, 5))
-            Q[:4, :4] = Qs
-            Q[4, 4] = self.tuning["q_alpha"] * h
+            Q = np.zeros((N, N))
+            Q[:n, :n] = 0.5 * (Qs + Qs.T)
+            Q[n, n] = self.tuning["q_alpha"] * h
             hit = (Ad, bFd, Q)
             if len(self._cache) > 16:
                 self._cache.clear()
@@ -128,33 +147,33 @@ class FafeEstimator:
         """(f_hat, alpha_hat, zs_hat, zs_dot_hat, zus_hat, zus_dot_hat); no state change.
 
         Absolute positions assume a flat road (zr = 0), exact outside the bump."""
-        zd, zdd, zt, vus, a = self.s
-        a = min(max(a, 0.0), 1.0)
+        zd, zdd, zt, vus = self.s[:4]
+        a = min(max(self.s[N - 1], 0.0), 1.0)
         Fc = self.healthy_force(zdef_dot, F_req)
         return (a - 1.0) * Fc, a, zd + zt, zdd + vus, zt, vus
 
     @property
     def frozen(self) -> bool:
-        """True while the alpha update of the output filter is frozen (unknown input)."""
+        """True while the unknown road is flagged (alpha from the smooth-road filter)."""
         return self.hold > 0.0
 
-    def _kf(self, s, P, e, R, alpha_gain: float, h: float, Fc: float, q_road: float):
+    def _kf(self, s, P, y, R, h: float, Fc: float, smooth: bool):
+        e = np.array([y[0] - s[0], y[1] - s[1]])
         S = P[:2, :2] + R
         K = P[:, :2] @ np.linalg.inv(S)
-        K[4, :] *= alpha_gain  # alpha update weighted (0: frozen); the state part is corrected
         s = s + K @ e
-        IKC = np.eye(5)
+        IKC = np.eye(N)
         IKC[:, :2] -= K
-        P = IKC @ P @ IKC.T + K @ R @ K.T  # Joseph form (valid for any gain)
-        s[4] = min(max(s[4], 0.0), 1.0)  # projection onto [0, 1]
-        Ad, bFd, Q = self._discrete(h, q_road)
-        Phi = np.eye(5)
-        Phi[:4, :4] = Ad
-        Phi[:4, 4] = bFd * Fc
+        P = IKC @ P @ IKC.T + K @ R @ K.T  # Joseph form
+        s[N - 1] = min(max(s[N - 1], 0.0), 1.0)  # projection onto [0, 1]
+        Ad, bFd, Q = self._discrete(h, smooth)
+        Phi = np.eye(N)
+        Phi[:N - 1, :N - 1] = Ad
+        Phi[:N - 1, N - 1] = bFd * Fc
         s = Phi @ s
         P = Phi @ P @ Phi.T + Q
         P = 0.5 * (P + P.T)
-        P[4, 4] = min(P[4, 4], self.tuning["gamma"])  # bounded forgetting
+        P[N - 1, N - 1] = min(P[N - 1, N - 1], self.tuning["gamma"])  # bounded forgetting
         return s, P
 
     def step(self, h: float, zdef: float, zdef_dot: float, F_req: float) -> None:
@@ -166,44 +185,49 @@ class FafeEstimator:
                 raise ValueError(f"{name} = {v!r} is not allowed: must be finite")
         t = self.tuning
         h = float(h)
+        y = (zdef, zdef_dot)
         Fc = self.healthy_force(zdef_dot, F_req)
         # Per-sample noise scaled with the sampling rate (R_d = R_c / h, R_c = R * H_REF):
         # the discrete filter is then a consistent discretisation of one continuous-time
         # filter, and its behaviour converges as the communication step shrinks.
         R = self.R * (H_REF / h)
-        # detector: flat road, alpha free; its output error (in units of the measurement
-        # noise at H_REF, a step-independent continuous-time signal) flags the unknown input
-        sd, Pd = np.array(self.sd), np.array(self.Pd)
-        ed = np.array([zdef - sd[0], zdef_dot - sd[1]])
-        z = float((ed[0] / t["r_zdef"]) ** 2 + (ed[1] / t["r_zdef_dot"]) ** 2)
+        z = float(((zdef - self.sd[0]) / t["r_zdef"]) ** 2
+                  + ((zdef_dot - self.sd[1]) / t["r_zdef_dot"]) ** 2)
         if z > t["z_gate"]:
             self.hold = t["t_hold"] + h
-        gated = self.hold > 0.0
-        w = 0.0 if gated else 1.0
-        sd, Pd = self._kf(sd, Pd, ed, R, 1.0, h, Fc, t["q_road"])
-        # output filter: alpha frozen and the road modelled while the unknown input dominates
-        s, P = np.array(self.s), np.array(self.P)
-        e = np.array([zdef - s[0], zdef_dot - s[1]])
-        s, P = self._kf(s, P, e, R, w, h, Fc, t["q_road_gate"] if gated else t["q_road"])
-        self.hold = max(self.hold - h, 0.0)
+        sd, Pd = self._kf(np.array(self.sd), np.array(self.Pd), y, R, h, Fc, False)
+        sr, Pr = self._kf(np.array(self.sr), np.array(self.Pr), y, R, h, Fc, True)
+        if self.hold > 0.0:  # unknown road: the smooth-road filter's estimate
+            s, P = sr, Pr
+        else:  # flat road: the exact model refines alpha from the free response
+            s, P = self._kf(np.array(self.s), np.array(self.P), y, R, h, Fc, False)
+        # Count the hold down; a remainder of rounding size is zero, so a host whose step
+        # is off by an ulp (libcosim's integer-nanosecond clock) releases on the same step.
+        self.hold = self.hold - h if self.hold - h > 1e-6 * h else 0.0
         self.s, self.P = [float(v) for v in s], P.tolist()
         self.sd, self.Pd = [float(v) for v in sd], Pd.tolist()
+        self.sr, self.Pr = [float(v) for v in sr], Pr.tolist()
 
     def get_state(self) -> dict:
-        return {"s": list(self.s), "P": [list(r) for r in self.P],
-                "s_det": list(self.sd), "P_det": [list(r) for r in self.Pd],
-                "hold": float(self.hold)}
+        d: dict = {"hold": float(self.hold)}
+        for (ks, kp), (s, P) in zip(_FILTERS, ((self.s, self.P), (self.sd, self.Pd),
+                                               (self.sr, self.Pr))):
+            d[ks], d[kp] = list(s), [list(r) for r in P]
+        return d
 
     def set_state(self, d: dict) -> None:
         out = []
-        for ks, kp in (("s", "P"), ("s_det", "P_det")):
+        for ks, kp in _FILTERS:
             s = [float(v) for v in d[ks]]
             P = [[float(v) for v in r] for r in d[kp]]
-            if len(s) != 5 or len(P) != 5 or any(len(r) != 5 for r in P):
-                raise ValueError(f"estimator state must have {ks} (5) and {kp} (5x5)")
+            if len(s) != N or len(P) != N or any(len(r) != N for r in P):
+                raise ValueError(f"estimator state must have {ks} ({N}) and {kp} ({N}x{N})")
+            if not all(math.isfinite(v) for v in s) or \
+                    not all(math.isfinite(v) for r in P for v in r):
+                raise ValueError(f"estimator state {ks}/{kp} must be finite")
             out.append((s, P))
         hold = float(d["hold"])
         if not (math.isfinite(hold) and hold >= 0.0):
             raise ValueError(f"hold = {hold!r} is not allowed: must be finite and >= 0")
-        (self.s, self.P), (self.sd, self.Pd) = out
+        (self.s, self.P), (self.sd, self.Pd), (self.sr, self.Pr) = out
         self.hold = hold

@@ -18,11 +18,11 @@ _TUNING_DOC: dict[str, tuple[str, str, float | None, float | None]] = {
     "r_zdef_dot": ("m/s", "Noise standard deviation of the zdef_dot measurement at 1 kHz",
                    0.0, None),
     "z_gate": ("1", "Detector threshold on the squared normalised output error: above it "
-               "the unknown road dominates and the alpha update is frozen", 0.0, None),
-    "t_hold": ("s", "How long the alpha update stays frozen after the last detection",
-               0.0, None),
-    "q_road_gate": ("m2/s", "Road-rate intensity while the alpha update is frozen", 0.0,
-                    None),
+               "the road is flagged as moving (smooth-road filter in charge)", 0.0, None),
+    "t_hold": ("s", "How long the road flag holds after the last detection", 0.0, None),
+    "q_jerk": ("m2/s5", "Road-jerk intensity of the smooth-road filter used while the road "
+               "is flagged: low makes a smooth bump cheap and wheel-hop road content "
+               "expensive, so alpha is identified during the bump", 0.0, None),
 }
 # p_state0 (initial state spread, in m and m/s at once) stays a design constant.
 _TUNING = tuple(k for k in TUNING if k != "p_state0")
