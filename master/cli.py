@@ -64,9 +64,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"running {run.name} ({run.label}) ...", file=sys.stderr)
         progress = None if args.quiet else text_progress()
+        stop = args.stop if args.stop is not None else run.extra.get("stop", STOP_TIME)
         try:
-            res = simulate(run.system, args.stop, args.step, sink=stderr_sink(),
-                           progress=progress)
+            res = simulate(run.system, stop, args.step, sink=stderr_sink(),
+                           progress=progress, output_interval=run.extra.get("output_interval"))
         except MasterError as e:
             if e.result is not None:
                 results.write(e.result, out / f"{run.name}.csv")
@@ -76,7 +77,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 _write_tables(out, table)
             return 1
         results.write(res, out / f"{run.name}.csv")
-        table[run.name] = metrics.run_metrics(res, run.alpha)
+        table[run.name] = metrics.run_metrics(res, None if run.alpha != run.alpha else run.alpha)
         done.append((run, res))
     _write_tables(out, table)
     pngs = figures.scenario_figures(args.scenario, done, out)
@@ -123,8 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="results folder (default results/SCENARIO)")
     p.add_argument("--step", type=float, default=STEP, help="communication step in s "
                    "(default %(default)s)")
-    p.add_argument("--stop", type=float, default=STOP_TIME, help="stop time in s "
-                   "(default %(default)s)")
+    p.add_argument("--stop", type=float, default=None, help=f"stop time in s (default "
+                   f"{STOP_TIME:g}; the rough scenario: 600)")
     p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_run)

@@ -127,8 +127,9 @@ class _Recorder:
 
 def simulate(system: System, stop_time: float, step: float, *, start_time: float = 0.0,
              algorithm: str = "gauss-seidel", sink: LogSink | None = None,
-             progress: Progress | None = None) -> Result:
-    """Run ``system`` from ``start_time`` to ``stop_time`` with communication step ``step``."""
+             progress: Progress | None = None, output_interval: float | None = None) -> Result:
+    """Run ``system`` from ``start_time`` to ``stop_time`` with communication step ``step``;
+    record every ``output_interval`` (a multiple of the step; default: every step)."""
     if algorithm not in ALGORITHMS:
         raise MasterError(f"algorithm {algorithm!r} is not known; choose one of {ALGORITHMS}")
     if not (math.isfinite(step) and step > 0.0):
@@ -140,8 +141,15 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
     if abs(start_time + n_steps * step - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
         raise MasterError(f"stop time {stop_time} s is not a whole number of {step} s steps "
                           f"from {start_time} s")
+    every = 1
+    if output_interval is not None:
+        every = round(output_interval / step)
+        if every < 1 or abs(every * step - output_interval) > 1e-9 * output_interval:
+            raise MasterError(f"output interval {output_interval} s is not a whole number of "
+                              f"{step} s steps")
     sink = sink or stderr_sink()
     meta = {"system": system.name, "algorithm": algorithm, "step": step,
+            "output_interval": every * step,
             "start_time": start_time, "stop_time": stop_time, "complete": False,
             "error": None}
     slaves: dict[str, Slave] = {}
@@ -156,7 +164,7 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
             current = inst.name
             slaves[inst.name] = Slave(inst.name, inst.fmu, sink)
         links = _links(system, slaves)
-        recorder = _Recorder(system.recorded(), slaves, n_steps + 1)
+        recorder = _Recorder(system.recorded(), slaves, n_steps // every + 2)
         order = [slaves[i.name] for i in system.instances]
 
         for s in order:
@@ -204,7 +212,8 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
                 s.fmu.doStep(t, step)
             t = start_time + (k + 1) * step
             propagate()
-            recorder.record(t)
+            if (k + 1) % every == 0 or k + 1 == n_steps:
+                recorder.record(t)
             if progress is not None:
                 progress(t - start_time, stop_time - start_time)
         meta["complete"] = True

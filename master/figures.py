@@ -42,7 +42,7 @@ def _alpha_figure(done, out: Path) -> Path:
             ax.axhspan(alpha - 0.05, alpha + 0.05, color="0.9", zorder=0)
         ax.set_xlabel("time (s)")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small", loc="lower right")
+        ax.legend(fontsize="small", loc="center right")
     axes[0].set_ylabel("damper efficiency (1)")
     axes[0].set_title("50 % oil leak (Fig. 5)")
     axes[1].set_title("healthy damper")
@@ -81,4 +81,10 @@ def scenario_figures(scenario: str, done: list[tuple[Run, Result]], out: Path) -
                             ("plant.zs_ddot", "zs_ddot (m/s2)")],
                   out / "healthy.png", "Healthy damper (alpha = 1)"),
         ]
+    if scenario == "rough":
+        return [plot_signals(
+            runs, [("plant.zs", "zs (m)"), ("plant.zdef", "zdef (m)"),
+                   ("plant.alpha", "alpha (1)"), ("estimator.alpha_hat", "alpha_hat (1)"),
+                   ("plant.F_sa", "F_sa (N)")],
+            out / "rough.png", "ISO 8608 class D road, alpha switching 1 <-> 0.3")]
     raise KeyError(f"no figures defined for scenario {scenario!r}")

@@ -120,4 +120,22 @@ def bump_runs(fmu_dir: Path) -> list[Run]:
     return runs
 
 
-SCENARIOS = {"passive": passive_runs, "bump": bump_runs}
+ROUGH_ROAD = {"profile": 2, "road_class": 4, "seed": 8608, "speed": 30.0}  # ISO 8608 class D
+ROUGH_STOP, ROUGH_SWITCH = 600.0, 60.0  # [s] duration; alpha toggles 1 <-> 0.3 this often
+
+
+def fault_square_wave(t: float, period: float = 2 * ROUGH_SWITCH, low: float = 0.3) -> float:
+    """alpha(t): healthy for half a period, then a 70 % leak, repeating."""
+    return 1.0 if (t % period) < 0.5 * period else low
+
+
+def rough_runs(fmu_dir: Path) -> list[Run]:
+    """Long hostile run: 600 s of ISO 8608 class D road, alpha switching 1 <-> 0.3."""
+    system = bump_system(fmu_dir, 1.0, True, "ftc_rough")
+    system.instance("road").start_values.update(ROUGH_ROAD)
+    system.signals["plant.alpha"] = fault_square_wave
+    return [Run("ftc_rough", system, float("nan"), "LPV-FTC, ISO 8608 D, alpha 1 <-> 0.3",
+                extra={"stop": ROUGH_STOP, "output_interval": 0.01})]
+
+
+SCENARIOS = {"passive": passive_runs, "bump": bump_runs, "rough": rough_runs}
