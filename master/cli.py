@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from . import metrics, results
-from .cosim import simulate, text_progress
+from .cosim import ALGORITHMS, simulate, text_progress
 from .scenarios import SCENARIOS, STEP, STOP_TIME
 from .slave import MasterError, stderr_sink
 
@@ -102,6 +102,44 @@ def _cmd_convergence(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export_ssp(args: argparse.Namespace) -> int:
+    from . import ssp
+
+    out = Path(args.out) if args.out else None
+    print(ssp.export(args.scenario, args.mode, out, Path(args.fmus)))
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from . import ssp
+
+    path = Path(args.system)
+    out = Path(args.out) if args.out else path.with_suffix(".csv")
+    try:
+        res = ssp.simulate_file(path, args.step, args.stop, args.algorithm, sink=stderr_sink(),
+                                progress=None if args.quiet else text_progress())
+    except MasterError as e:
+        if e.result is not None:
+            results.write(e.result, out)
+            print(f"semiactive-ftc: {e} (partial results, marked incomplete, in {out})",
+                  file=sys.stderr)
+            return 1
+        raise
+    except ssp.SspError as e:
+        print(f"semiactive-ftc: {path}: {e}", file=sys.stderr)
+        return 1
+    results.write(res, out)
+    print(f"results in {out} (metadata in {out.with_suffix('.json')})")
+    return 0
+
+
+def _cmd_host_env(args: argparse.Namespace) -> int:
+    from .interop import host_env_lines
+
+    print(host_env_lines())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from fmus.build import DEFAULT_OUT
 
@@ -129,6 +167,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_run)
+
+    from .ssp import SCENARIOS as SSP_SCENARIOS
+
+    p = sub.add_parser("export-ssp", help="write a self-contained SSP 1.0 archive of a "
+                       "scenario for third-party tools")
+    p.add_argument("scenario", choices=sorted(SSP_SCENARIOS))
+    p.add_argument("--mode", choices=["nominal", "ftc"], default="ftc",
+                   help="controller mode of the bump scenario (default %(default)s)")
+    p.add_argument("--out", default=None, help="output .ssp (default SCENARIO[_MODE].ssp)")
+    p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
+    p.set_defaults(func=_cmd_export_ssp)
+
+    p = sub.add_parser("simulate", help="run any SSP system with the fmpy master")
+    p.add_argument("system", help="SYSTEM.ssp (or .ssd, or an unpacked SSP folder)")
+    p.add_argument("--step", type=float, default=None, help="communication step in s "
+                   "(default: the file's, else 1 ms)")
+    p.add_argument("--stop", type=float, default=None, help="stop time in s (default: "
+                   "the file's)")
+    p.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel")
+    p.add_argument("--out", default=None, help="result CSV (default SYSTEM.csv)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("host-env", help="print the environment (LD_PRELOAD, PYTHONHOME, "
+                       "PYTHONPATH) a non-Python host needs to run these FMUs")
+    p.set_defaults(func=_cmd_host_env)
 
     p = sub.add_parser("convergence", help="co-simulation vs the monolithic reference at "
                        "communication steps 4, 2, 1, 0.5 ms (table and log-log plot)")

@@ -43,6 +43,32 @@ def test_same_command_twice_gives_byte_identical_csvs(tmp_path, fmu_dir):
 
 
 def test_help_on_every_subcommand():
-    for sub in ([], ["build"], ["run"], ["synthesize"], ["convergence"]):
+    for sub in ([], ["build"], ["run"], ["synthesize"], ["convergence"], ["export-ssp"],
+                ["simulate"], ["host-env"]):
         r = _cli(*sub, "--help")
         assert r.returncode == 0 and "usage" in r.stdout
+
+
+def test_export_ssp_then_simulate_it(tmp_path, fmu_dir):
+    ssp_file = tmp_path / "bump_nominal.ssp"
+    r = _cli("export-ssp", "bump", "--mode", "nominal", "--out", str(ssp_file), "--fmus",
+             str(fmu_dir))
+    assert r.returncode == 0, r.stderr
+    assert ssp_file.is_file()
+    r = _cli("simulate", str(ssp_file), "--stop", "2", "--quiet")
+    assert r.returncode == 0, r.stderr
+    res = read_csv(ssp_file.with_suffix(".csv"))
+    assert res.complete and res.names[0] == "time" and "estimator.alpha_hat" in res.names
+    assert len(res.data) == 2001
+
+
+def test_simulate_missing_file_is_one_clear_line(tmp_path):
+    r = _cli("simulate", str(tmp_path / "nope.ssp"))
+    assert r.returncode != 0
+    assert len(r.stderr.strip().splitlines()) == 1 and "nope.ssp" in r.stderr
+
+
+def test_host_env_names_the_python_library():
+    r = _cli("host-env")
+    assert r.returncode == 0
+    assert "LD_PRELOAD=" in r.stdout and "libpython" in r.stdout and "PYTHONHOME=" in r.stdout

@@ -1,0 +1,404 @@
+"""SSP 1.0 system files: write a :class:`~master.system.System` as an ``.ssp`` archive and
+read an ``.ssd`` / ``.ssp`` back (standard library XML only).
+
+Written archive (``SystemStructure.ssd`` + ``resources/*.fmu``):
+
+* one ``ssd:Component`` per instance, in stepping order, ``source="resources/X.fmu"``,
+  with every parameter, input and output of the FMU as an ``ssd:Connector``;
+* start values as a parameter binding, each in an ``ssv:ParameterSet`` named
+  :data:`PARAMETER_SET` (inline ``ssd:ParameterValues``, or one ``resources/NAME.ssv`` file
+  per instance with ``bindings="ssv"``). libcosim applies the first set of every component
+  by default; Ecos applies a set only when asked by name (``--parameterSet initialValues``);
+  OMSimulator and fmpy read both forms;
+* ``ssd:DefaultExperiment`` with the start/stop time and two algorithm annotations:
+  ``com.opensimulationplatform`` / ``osp:FixedStepAlgorithm baseStepSize`` (libcosim) and
+  ``org.openmodelica`` / ``oms:SimulationInformation`` (OMSimulator, whose fixed-step master
+  ``oms:FixedStepMaster stepSize`` is on the ``ssd:System``).
+
+The document validates against the SSP 1.0 schema shipped with fmpy (``fmpy/ssp/schema``).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from fmpy import read_model_description
+
+from .system import Connection, Instance, System
+
+NS = {
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
+}
+for _prefix, _uri in NS.items():
+    ET.register_namespace(_prefix, _uri)
+
+PARAMETER_SET = "initialValues"
+OSP_ANNOTATION = "com.opensimulationplatform"
+OMS_ANNOTATION = "org.openmodelica"
+SSD_NAME = "SystemStructure.ssd"
+FMU_MIME = "application/x-fmu-sharedlibrary"
+
+
+class SspError(ValueError):
+    """An SSD/SSP file that this master cannot run (one-line reason)."""
+
+
+@dataclass
+class Experiment:
+    """``ssd:DefaultExperiment`` and the fixed communication step of the annotations."""
+
+    start: float = 0.0
+    stop: float | None = None
+    step: float | None = None
+
+
+def _q(tag: str) -> str:
+    prefix, local = tag.split(":")
+    return f"{{{NS[prefix]}}}{local}"
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def _sub(parent: ET.Element, tag: str, **attrib: str) -> ET.Element:
+    return ET.SubElement(parent, _q(tag), attrib)
+
+
+# -- writing --------------------------------------------------------------------------------
+
+
+def _parameter_set(values: dict[str, float | bool | int], types: dict[str, str]) -> ET.Element:
+    pset = ET.Element(_q("ssv:ParameterSet"), {"version": "1.0", "name": PARAMETER_SET})
+    params = _sub(pset, "ssv:Parameters")
+    for name, value in values.items():
+        kind = types.get(name)
+        if kind is None:
+            raise SspError(f"start value {name!r}: the FMU has no such parameter or input")
+        p = _sub(params, "ssv:Parameter", name=name)
+        if kind == "Boolean":
+            _sub(p, "ssv:Boolean", value="true" if value else "false")
+        elif kind == "Integer":
+            _sub(p, "ssv:Integer", value=str(int(value)))
+        elif kind == "Real":
+            _sub(p, "ssv:Real", value=_num(value))
+        else:
+            raise SspError(f"start value {name!r}: type {kind} is not supported")
+    return pset
+
+
+def _annotation(parent: ET.Element, kind: str) -> ET.Element:
+    anns = _sub(parent, "ssd:Annotations")
+    return _sub(anns, "ssc:Annotation", type=kind)
+
+
+def system_to_ssd(system: System, step: float, stop: float, start: float = 0.0,
+                  bindings: str = "inline") -> tuple[bytes, dict[str, bytes]]:
+    """The SSD document of ``system`` and the ``.ssv`` files it refers to (path -> bytes).
+
+    FMU sources are written as ``resources/<file name>``; the FMUs must exist (their
+    modelDescription gives the connectors and the types of the start values).
+    """
+    if bindings not in ("inline", "ssv"):
+        raise SspError(f"bindings {bindings!r}: choose 'inline' or 'ssv'")
+    if not (math.isfinite(step) and step > 0 and math.isfinite(stop) and stop > start):
+        raise SspError(f"experiment start {start}, stop {stop}, step {step} is not valid")
+    root = ET.Element(_q("ssd:SystemStructureDescription"), {"name": system.name,
+                                                              "version": "1.0"})
+    sys_el = _sub(root, "ssd:System", name=system.name,
+                  description="semiactive-ftc co-simulation system")
+    elements = _sub(sys_el, "ssd:Elements")
+    extra: dict[str, bytes] = {}
+    for inst in system.instances:
+        md = read_model_description(str(inst.fmu), validate=False)
+        comp = _sub(elements, "ssd:Component", name=inst.name, type=FMU_MIME,
+                    source=f"resources/{Path(inst.fmu).name}")
+        conns = _sub(comp, "ssd:Connectors")
+        types: dict[str, str] = {}
+        for v in md.modelVariables:
+            if v.causality not in ("parameter", "input", "output"):
+                continue
+            if v.type not in ("Real", "Integer", "Boolean", "String"):
+                continue
+            c = _sub(conns, "ssd:Connector", name=v.name, kind=v.causality)
+            if v.description:
+                c.set("description", v.description)
+            _sub(c, f"ssc:{v.type}")
+            if v.causality in ("parameter", "input"):
+                types[v.name] = v.type
+        if inst.start_values:
+            pset = _parameter_set(inst.start_values, types)
+            pbs = _sub(comp, "ssd:ParameterBindings")
+            if bindings == "inline":
+                pb = _sub(pbs, "ssd:ParameterBinding")
+                _sub(pb, "ssd:ParameterValues").append(pset)
+            else:
+                path = f"resources/{inst.name}.ssv"
+                _sub(pbs, "ssd:ParameterBinding", source=path,
+                     type="application/x-ssp-parameter-set")
+                extra[path] = _to_bytes(pset)
+    if system.connections:
+        cons = _sub(sys_el, "ssd:Connections")
+        for c in system.connections:
+            s_inst, s_var = Connection.split(c.src)
+            d_inst, d_var = Connection.split(c.dst)
+            _sub(cons, "ssd:Connection", startElement=s_inst, startConnector=s_var,
+                 endElement=d_inst, endConnector=d_var)
+    oms = _annotation(sys_el, OMS_ANNOTATION)
+    info = _sub(_sub(oms, "oms:Annotations"), "oms:SimulationInformation")
+    _sub(info, "oms:FixedStepMaster", description="oms-ma", stepSize=_num(step))
+
+    exp = _sub(root, "ssd:DefaultExperiment", startTime=_num(start), stopTime=_num(stop))
+    anns = _sub(exp, "ssd:Annotations")
+    osp = _sub(anns, "ssc:Annotation", type=OSP_ANNOTATION)
+    alg = _sub(osp, "osp:Algorithm")
+    _sub(alg, "osp:FixedStepAlgorithm", baseStepSize=_num(step))
+    oms = _sub(anns, "ssc:Annotation", type=OMS_ANNOTATION)
+    _sub(_sub(oms, "oms:Annotations"), "oms:SimulationInformation",
+         resultFile=f"{system.name}_res.csv", loggingInterval="0", bufferSize="1")
+    return _to_bytes(root), extra
+
+
+def _to_bytes(el: ET.Element) -> bytes:
+    ET.indent(el)
+    buf = io.BytesIO()
+    ET.ElementTree(el).write(buf, encoding="UTF-8", xml_declaration=True)
+    return buf.getvalue()
+
+
+def write(system: System, out: Path, step: float, stop: float, start: float = 0.0,
+          bindings: str = "inline") -> Path:
+    """Write ``system`` as a self-contained ``.ssp`` archive at ``out`` (atomically)."""
+    out = Path(out)
+    ssd, extra = system_to_ssd(system, step, stop, start, bindings)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    try:
+        with open(fd, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr(SSD_NAME, ssd)
+            done: set[str] = set()
+            for inst in system.instances:
+                name = Path(inst.fmu).name
+                if name not in done:
+                    zf.write(inst.fmu, f"resources/{name}")
+                    done.add(name)
+            for path, data in extra.items():
+                zf.writestr(path, data)
+        Path(tmp).replace(out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return out
+
+
+def scenario_system(scenario: str, mode: str, fmu_dir: Path, alpha: float = 0.5) -> System:
+    """The system of a scenario: ``bump`` (``mode`` nominal or ftc), ``passive`` (c_min) or
+    ``passive_c0`` (PassiveDamper FMU with c0), with true damper efficiency ``alpha``."""
+    from . import scenarios
+
+    if mode not in ("nominal", "ftc"):
+        raise SspError(f"mode {mode!r}: choose 'nominal' or 'ftc'")
+    fmu_dir = Path(fmu_dir)
+    if scenario == "bump":
+        return scenarios.bump_system(fmu_dir, alpha, mode == "ftc", f"bump_{mode}")
+    if scenario == "passive":
+        return scenarios.passive_system(fmu_dir, alpha, "passive_cmin")
+    if scenario == "passive_c0":
+        from fmus.core.model import TABLE1
+
+        return scenarios.passive_damper_system(fmu_dir, alpha, TABLE1.c0, "passive_c0")
+    raise SspError(f"scenario {scenario!r} is not known; choose bump, passive or passive_c0")
+
+
+SCENARIOS = ("bump", "passive", "passive_c0")
+
+
+def export(scenario: str, mode: str = "ftc", out: Path | None = None,
+           fmu_dir: Path | None = None, *, alpha: float = 0.5, step: float | None = None,
+           stop: float | None = None, bindings: str = "inline") -> Path:
+    """``semiactive-ftc export-ssp``: build the FMUs if stale and write the scenario's
+    ``.ssp`` (default ``SCENARIO[_MODE].ssp`` in the current folder)."""
+    from fmus.build import DEFAULT_OUT, build_all
+
+    from .scenarios import STEP, STOP_TIME
+
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
+    build_all(fmu_dir)
+    system = scenario_system(scenario, mode, fmu_dir, alpha)
+    if out is None:
+        out = Path(f"{scenario}_{mode}.ssp" if scenario == "bump" else f"{scenario}.ssp")
+    return write(system, Path(out), STEP if step is None else step,
+                 STOP_TIME if stop is None else stop, bindings=bindings)
+
+
+# -- reading --------------------------------------------------------------------------------
+
+
+def _value(el: ET.Element) -> float | bool | int | str:
+    tag = el.tag.split("}")[-1]
+    raw = el.get("value")
+    if raw is None:
+        raise SspError(f"ssv:{tag} has no value attribute")
+    if tag == "Real":
+        return float(raw)
+    if tag == "Integer":
+        return int(raw)
+    if tag == "Boolean":
+        if raw.strip() not in ("true", "false", "1", "0"):
+            raise SspError(f"Boolean value {raw!r} is not valid")
+        return raw.strip() in ("true", "1")
+    if tag == "String":
+        return raw
+    raise SspError(f"parameter type ssv:{tag} is not supported")
+
+
+def _parse_parameter_set(pset: ET.Element) -> dict[str, float | bool | int | str]:
+    out: dict[str, float | bool | int | str] = {}
+    for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
+        children = list(p)
+        if not children:
+            raise SspError(f"parameter {p.get('name')!r} has no value")
+        out[p.get("name", "")] = _value(children[0])
+    return out
+
+
+def _experiment(root: ET.Element) -> Experiment:
+    exp = Experiment()
+    de = root.find("ssd:DefaultExperiment", NS)
+    if de is not None:
+        exp.start = float(de.get("startTime", "0"))
+        if de.get("stopTime") is not None:
+            exp.stop = float(de.get("stopTime"))
+        fsa = de.find("ssd:Annotations/ssc:Annotation/osp:Algorithm/osp:FixedStepAlgorithm", NS)
+        if fsa is not None and fsa.get("baseStepSize"):
+            exp.step = float(fsa.get("baseStepSize"))
+    if exp.step is None:
+        fsm = root.find(".//oms:FixedStepMaster", NS)
+        if fsm is not None and fsm.get("stepSize"):
+            exp.step = float(fsm.get("stepSize"))
+    return exp
+
+
+class _Source:
+    """An unpacked .ssp (temporary folder) or the folder of an .ssd file."""
+
+    def __init__(self, path: Path, workdir: Path | None):
+        path = Path(path)
+        if not path.exists():
+            raise SspError(f"{path}: no such file")
+        if path.is_dir():
+            self.dir, self.ssd = path, path / SSD_NAME
+        elif zipfile.is_zipfile(path):
+            target = Path(workdir) if workdir is not None else Path(
+                tempfile.mkdtemp(prefix=f"{path.stem}_ssp_"))
+            with zipfile.ZipFile(path) as zf:
+                zf.extractall(target)
+            self.dir, self.ssd = target, target / SSD_NAME
+        else:
+            self.dir, self.ssd = path.parent, path
+        if not self.ssd.is_file():
+            raise SspError(f"{path}: no {SSD_NAME} in it")
+
+
+def read(path: Path, workdir: Path | None = None) -> tuple[System, Experiment]:
+    """Read an ``.ssp`` archive, an unpacked SSP folder or an ``.ssd`` file.
+
+    An archive is unpacked into ``workdir`` (default: a new temporary folder, which the
+    caller may delete after the run); FMU paths in the returned system point into it.
+    Instances keep the document order (the stepping order of our master); start values
+    come from each component's first parameter binding (inline or ``.ssv``); the recorded
+    extra outputs are every output connector. Only flat systems of FMU components with
+    plain connections are accepted.
+    """
+    src = _Source(Path(path), workdir)
+    try:
+        root = ET.parse(src.ssd).getroot()
+    except ET.ParseError as e:
+        raise SspError(f"{src.ssd}: not valid XML: {e}") from None
+    if root.tag != _q("ssd:SystemStructureDescription"):
+        raise SspError(f"{src.ssd}: root element is not ssd:SystemStructureDescription")
+    if root.get("version") not in ("1.0", "2.0"):
+        raise SspError(f"{src.ssd}: SSP version {root.get('version')!r} is not supported")
+    sys_el = root.find("ssd:System", NS)
+    if sys_el is None:
+        raise SspError(f"{src.ssd}: no ssd:System")
+    if sys_el.find("ssd:Elements/ssd:System", NS) is not None:
+        raise SspError(f"{src.ssd}: nested systems are not supported")
+    instances: list[Instance] = []
+    outputs: list[str] = []
+    for comp in sys_el.findall("ssd:Elements/ssd:Component", NS):
+        name, source = comp.get("name"), comp.get("source")
+        if not name or not source:
+            raise SspError(f"{src.ssd}: a component lacks its name or source")
+        kind = comp.get("type", FMU_MIME)
+        if kind != FMU_MIME:
+            raise SspError(f"component {name!r}: type {kind!r} is not an FMU")
+        fmu = (src.dir / source).resolve()
+        if not fmu.is_file():
+            raise SspError(f"component {name!r}: source {source!r} not found")
+        starts: dict = {}
+        for pb in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+            if pb.get("prefix"):
+                raise SspError(f"component {name!r}: parameter binding prefixes are not "
+                               "supported")
+            if pb.get("source"):
+                ssv = src.dir / pb.get("source")
+                if not ssv.is_file():
+                    raise SspError(f"component {name!r}: {pb.get('source')!r} not found")
+                pset = ET.parse(ssv).getroot()
+            else:
+                pset = pb.find("ssd:ParameterValues/ssv:ParameterSet", NS)
+            if pset is not None:
+                starts = _parse_parameter_set(pset)
+                break  # the first binding, as libcosim does by default
+        instances.append(Instance(name, fmu, starts))
+        outputs += [f"{name}.{c.get('name')}"
+                    for c in comp.findall("ssd:Connectors/ssd:Connector", NS)
+                    if c.get("kind") == "output"]
+    connections = []
+    for c in sys_el.findall("ssd:Connections/ssd:Connection", NS):
+        lt = c.find("ssc:LinearTransformation", NS)
+        if lt is not None and (float(lt.get("factor", 1)) != 1 or float(lt.get("offset", 0))):
+            raise SspError("connections with a linear transformation are not supported")
+        if c.find("ssc:BooleanMappingTransformation", NS) is not None or \
+                c.find("ssc:IntegerMappingTransformation", NS) is not None:
+            raise SspError("connections with a mapping transformation are not supported")
+        connections.append(Connection(f"{c.get('startElement')}.{c.get('startConnector')}",
+                                      f"{c.get('endElement')}.{c.get('endConnector')}"))
+    name = sys_el.get("name") or root.get("name") or Path(path).stem
+    return System(name, instances, connections, outputs), _experiment(root)
+
+
+def simulate_file(path: Path, step: float | None = None, stop: float | None = None,
+                  algorithm: str = "gauss-seidel", record: list[str] | None = None,
+                  **kwargs):
+    """``semiactive-ftc simulate SYSTEM.ssp``: run an SSP with our fmpy master.
+
+    ``step`` / ``stop`` default to the file's annotations / DefaultExperiment (then 1 ms and
+    the stop time of the bump scenario); ``record`` adds signals (inputs too) to the
+    recorded ones. Returns the :class:`~master.results.Result`.
+    """
+    from .cosim import simulate
+    from .scenarios import STEP, STOP_TIME
+
+    work = Path(tempfile.mkdtemp(prefix="ssp_run_"))
+    try:
+        system, exp = read(Path(path), work)
+        system.outputs += [r for r in record or () if r not in system.outputs]
+        step = step if step is not None else (exp.step or STEP)
+        stop = stop if stop is not None else (exp.stop if exp.stop is not None else STOP_TIME)
+        return simulate(system, stop, step, start_time=exp.start, algorithm=algorithm,
+                        **kwargs)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
