@@ -75,7 +75,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                   f"(partial results, marked incomplete, in {out})", file=sys.stderr)
             if table:
                 _write_tables(out, table)
-            return 1
+            return 130 if "interrupted" in str(e) else 1
         results.write(res, out / f"{run.name}.csv")
         table[run.name] = metrics.run_metrics(res, None if run.alpha != run.alpha else run.alpha)
         done.append((run, res))
@@ -130,6 +130,17 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         return 1
     results.write(res, out)
     print(f"results in {out} (metadata in {out.with_suffix('.json')})")
+    return 0
+
+
+def _cmd_cross_check(args: argparse.Namespace) -> int:
+    from fmus.build import build_all
+
+    from .cross_check import generate
+
+    build_all(Path(args.fmus))
+    for folder in generate(Path(args.out), Path(args.fmus)):
+        print(folder)
     return 0
 
 
@@ -189,6 +200,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="result CSV (default SYSTEM.csv)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("cross-check", help="write FMI cross-check artefacts "
+                       "({Model}_ref.csv, _ref.opt, _in.csv) for every FMU")
+    p.add_argument("--out", default="results/cross-check", help="folder (default %(default)s)")
+    p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
+    p.set_defaults(func=_cmd_cross_check)
 
     p = sub.add_parser("host-env", help="print the environment (LD_PRELOAD, PYTHONHOME, "
                        "PYTHONPATH) a non-Python host needs to run these FMUs")

@@ -18,7 +18,9 @@ result recorded so far, marked incomplete.
 from __future__ import annotations
 
 import math
+import signal
 import sys
+import threading
 import time as _time
 from collections.abc import Callable
 
@@ -157,6 +159,12 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
     t = start_time
     current = ""
     wall0 = _time.perf_counter()
+    # Ctrl-C is deferred to the end of the current step: a KeyboardInterrupt raised
+    # inside an FMU's Python code would turn into fmi2Fatal.
+    interrupted = []
+    previous_handler = None
+    if threading.current_thread() is threading.main_thread():
+        previous_handler = signal.signal(signal.SIGINT, lambda *_: interrupted.append(True))
     try:
         for inst in system.instances:
             if inst.name in slaves:
@@ -211,6 +219,8 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
                         link.write(link.read())
                 s.fmu.doStep(t, step)
             t = start_time + (k + 1) * step
+            if interrupted:
+                raise KeyboardInterrupt
             propagate()
             if (k + 1) % every == 0 or k + 1 == n_steps:
                 recorder.record(t)
@@ -228,11 +238,17 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
         meta["error"] = str(e)
         e.result = _partial(recorder, meta, wall0)
         raise
+    except KeyboardInterrupt:
+        msg = f"interrupted by the user at t = {t:g} s"
+        meta["error"] = msg
+        raise MasterError(msg, _partial(recorder, meta, wall0)) from None
     except Exception as e:
         msg = f"instance {current!r} at t = {t:g} s: {type(e).__name__}: {e}"
         meta["error"] = msg
         raise MasterError(msg, _partial(recorder, meta, wall0)) from e
     finally:
+        if previous_handler is not None:
+            signal.signal(signal.SIGINT, previous_handler)
         for s in slaves.values():
             s.free()
     meta["wall_time"] = _time.perf_counter() - wall0

@@ -44,7 +44,7 @@ def test_same_command_twice_gives_byte_identical_csvs(tmp_path, fmu_dir):
 
 def test_help_on_every_subcommand():
     for sub in ([], ["build"], ["run"], ["synthesize"], ["convergence"], ["export-ssp"],
-                ["simulate"], ["host-env"]):
+                ["simulate"], ["host-env"], ["cross-check"]):
         r = _cli(*sub, "--help")
         assert r.returncode == 0 and "usage" in r.stdout
 
@@ -72,3 +72,23 @@ def test_host_env_names_the_python_library():
     r = _cli("host-env")
     assert r.returncode == 0
     assert "LD_PRELOAD=" in r.stdout and "libpython" in r.stdout and "PYTHONHOME=" in r.stdout
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_partial_results(tmp_path, fmu_dir):
+    """SIGINT mid-run: exit 130, every FMU freed, the CSV so far written, marked incomplete."""
+    import signal
+    import time
+
+    out = tmp_path / "rough"
+    p = subprocess.Popen([sys.executable, "-m", "master.cli", "run", "rough", "--out", str(out),
+                          "--fmus", str(fmu_dir), "--quiet"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)  # well into the 600 s run
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "interrupted by the user at t = " in err
+    res = read_csv(out / "ftc_rough.csv")
+    assert not res.complete and "interrupted" in res.metadata["error"]
+    assert 0 < len(res.data) < 60001 and res["time"][-1] > 0.5
+    assert not list(out.glob(".*"))  # no half-written temporary file left behind
