@@ -48,6 +48,38 @@ _ENTRY_DICT_REFS: list[dict] = []
 
 DESIGN_RESOURCE = "artifact.json"  # synthesis output, bundled under resources/
 
+# pythonfmu 0.7.0 (Linux) keeps its interpreter state in a static shared_ptr and resets it
+# again from an __attribute__((destructor)) that runs at exit *after* the static has been
+# destroyed: a double free, "corrupted double-linked list", SIGABRT at process exit. Its
+# libraries are never unloaded (fmi2FreeInstance + dlclose keep them mapped), so each
+# library's own `finalizePythonInterpreter` is registered as a C exit handler (pinned so
+# the pointer stays valid): registered after the library's static destructors, it runs
+# before them and leaves nothing for the late destructor to free twice.
+_EXIT_HANDLERS: dict[str, object] = {}
+
+
+def _contain_pythonfmu_exit_bug(resources: str | None, model_identifier: str) -> None:
+    if not sys.platform.startswith("linux") or not resources:
+        return
+    lib = Path(resources).parent / "binaries" / "linux64" / f"{model_identifier}.so"
+    try:
+        key = str(lib.resolve(strict=True))
+    except OSError:
+        return  # not running from an extracted FMU (e.g. the build instantiating us)
+    if key in _EXIT_HANDLERS:
+        return
+    import ctypes
+
+    handle = ctypes.CDLL(key)  # the library the host loaded; keeps it mapped until exit
+    finalize = getattr(handle, "finalizePythonInterpreter", None)
+    if finalize is None:
+        return
+    cxa_atexit = ctypes.CDLL(None).__cxa_atexit
+    cxa_atexit.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    cxa_atexit.restype = ctypes.c_int
+    if cxa_atexit(ctypes.cast(finalize, ctypes.c_void_p), None, None) == 0:
+        _EXIT_HANDLERS[key] = handle
+
 _CAUSALITY = {
     "parameter": Fmi2Causality.parameter,
     "input": Fmi2Causality.input,
@@ -73,6 +105,11 @@ class FtcSlave(Fmi2Slave):
         entry = sys.modules.get(type(self).__module__)
         if entry is not None and hasattr(entry, "_PYTHONFMU_DICT_REF"):
             _ENTRY_DICT_REFS.append(vars(entry))
+            try:
+                _contain_pythonfmu_exit_bug(self.resources, type(self).__name__)
+            except Exception as e:  # never fail instantiation over the work-around
+                self.log(f"could not register the pythonfmu exit work-around: {e}",
+                         Fmi2Status.warning)
         self.time = 0.0
         self._error: str | None = None
         self._by_name = {v.name: v for v in self.VARIABLES}
