@@ -1,0 +1,180 @@
+"""A Gauss-Seidel stepping order derived from the connection graph and the FMUs' declared
+output dependencies (``ModelStructure/Outputs/Unknown/@dependencies``).
+
+Every connection ``A.y -> B.u`` between two instances is one of:
+
+* **feed-through** (hard): ``u`` has direct feed-through to an output of ``B`` that is itself
+  connected to some input. ``B``'s coupled outputs at a communication point depend on ``A``'s
+  value at that point, so ``A`` must step (and be read) before ``B``. A cycle of such edges is
+  an algebraic loop, which a fixed-point-free master cannot resolve: :class:`MasterError`.
+* **integrating** (soft): ``u`` reaches no coupled output directly; ``B`` only integrates it.
+
+Soft edges on a cycle of the connection graph are kept forward (``A`` before ``B``: ``B``
+integrates ``A``'s output at the end of the step, the point of Gauss-Seidel) where that
+creates no cycle, first those whose source output has no feed-through itself (its value
+after ``A``'s step is final), then the others; a soft edge that would close a cycle is
+**broken**: ``B`` steps first and holds ``A``'s value at the start of the step.
+Soft edges on no cycle gain nothing from Gauss-Seidel (reading the source at ``t + h``
+only anticipates the signal by one step) and keep the FMI 2.0 meaning of an input set
+before ``fmi2DoStep(t, h)``: its value at ``t``. So their destination goes first.
+Remaining ties keep the system's declared instance order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fmpy import read_model_description
+
+from .slave import MasterError
+from .system import Connection, System
+
+
+@dataclass
+class _Edge:
+    src: str
+    dst: str
+    pairs: list[tuple[str, str]] = field(default_factory=list)  # (src var, dst var)
+    through: list[str] = field(default_factory=list)  # "u -> y" feed-through paths in dst
+    src_ft: bool = False  # some connected source output has feed-through in src
+    cyclic: bool = False
+    kind: str = ""  # "feed-through", "forward", "broken", "start-of-step", "free"
+
+
+def _feedthrough(fmu: Path) -> tuple[dict[str, set[str]], set[str]]:
+    """{input: outputs depending on it directly} and the inputs of one FMU."""
+    md = read_model_description(str(fmu))
+    inputs = {v.name for v in md.modelVariables if v.causality == "input"}
+    by_input: dict[str, set[str]] = {u: set() for u in inputs}
+    for out in md.outputs:
+        deps = out.dependencies
+        # FMI 2.0: no dependencies attribute means "depends on every input".
+        names = inputs if deps is None else {d.name for d in deps if d.name in inputs}
+        for u in names:
+            by_input[u].add(out.variable.name)
+    return by_input, inputs
+
+
+def _reaches(adj: dict[str, set[str]], a: str, b: str) -> bool:
+    seen, todo = {a}, [a]
+    while todo:
+        n = todo.pop()
+        if n == b:
+            return True
+        for m in adj[n] - seen:
+            seen.add(m)
+            todo.append(m)
+    return False
+
+
+def _toposort(names: list[str], adj: dict[str, set[str]]) -> list[str]:
+    rank = {n: i for i, n in enumerate(names)}
+    indeg = {n: 0 for n in names}
+    for a in names:
+        for b in adj[a]:
+            indeg[b] += 1
+    ready = sorted((n for n in names if indeg[n] == 0), key=rank.get)
+    order = []
+    while ready:
+        n = ready.pop(0)
+        order.append(n)
+        for m in adj[n]:
+            indeg[m] -= 1
+            if indeg[m] == 0:
+                ready.append(m)
+        ready.sort(key=rank.get)
+    return order
+
+
+def derive_order(system: System) -> tuple[list[str], str]:
+    """The Gauss-Seidel stepping order of ``system`` and a human-readable explanation."""
+    names = [i.name for i in system.instances]
+    ft: dict[str, dict[str, set[str]]] = {}
+    for inst in system.instances:
+        ft[inst.name], _ = _feedthrough(inst.fmu)
+    edges: dict[tuple[str, str], _Edge] = {}
+    connected_out: dict[str, set[str]] = {n: set() for n in names}
+    for c in system.connections:
+        s, sv = Connection.split(c.src)
+        d, dv = Connection.split(c.dst)
+        for inst in (s, d):
+            if inst not in ft:
+                raise MasterError(f"connection {c.src} -> {c.dst}: unknown instance {inst!r}")
+        connected_out[s].add(sv)
+        if s != d:
+            edges.setdefault((s, d), _Edge(s, d)).pairs.append((sv, dv))
+    for e in edges.values():
+        for sv, dv in e.pairs:
+            for y in sorted(ft[e.dst].get(dv, set()) & connected_out[e.dst]):
+                e.through.append(f"{dv} -> {y}")
+            if any(sv in outs for outs in ft[e.src].values()):
+                e.src_ft = True
+    full = {n: set() for n in names}
+    for a, b in edges:
+        full[a].add(b)
+    for e in edges.values():
+        e.cyclic = _reaches(full, e.dst, e.src)
+
+    adj: dict[str, set[str]] = {n: set() for n in names}
+    for e in edges.values():
+        if e.through:
+            if _reaches(adj, e.dst, e.src):
+                loop = [f"{x.src}->{x.dst} ({', '.join(x.through)})"
+                        for x in edges.values() if x.through]
+                raise MasterError(f"algebraic loop: direct feed-through edges form a cycle "
+                                  f"through {e.src} and {e.dst}: {'; '.join(loop)}")
+            adj[e.src].add(e.dst)
+            e.kind = "feed-through"
+    soft = sorted((e for e in edges.values() if not e.through and e.cyclic),
+                  key=lambda e: (e.src_ft, names.index(e.src), names.index(e.dst)))
+    for e in soft:
+        if _reaches(adj, e.dst, e.src):
+            e.kind = "broken"
+        else:
+            adj[e.src].add(e.dst)
+            e.kind = "forward"
+    for e in edges.values():
+        if e.kind:
+            continue
+        if not _reaches(adj, e.src, e.dst):
+            adj[e.dst].add(e.src)
+            e.kind = "start-of-step"
+        else:
+            e.kind = "free"
+    order = _toposort(names, adj)
+    return order, _explain(order, names, edges)
+
+
+def _explain(order: list[str], declared: list[str], edges: dict[tuple[str, str], _Edge]) -> str:
+    lines = [f"Gauss-Seidel order: {', '.join(order)}"
+             + ("" if order == declared else f" (declared: {', '.join(declared)})")]
+    why = {
+        "feed-through": "must step first: {dst} passes it straight to a coupled output",
+        "forward": "steps first: {dst} integrates {src}'s output at the end of the step",
+        "broken": "cycle broken here: {dst} steps first and holds {src}'s value from the "
+                  "start of the step",
+        "start-of-step": "on no cycle, so {dst} steps first and reads {src} at the start of "
+                         "the step (FMI input semantics; Gauss-Seidel would only anticipate "
+                         "it by one step)",
+        "free": "already ordered by the edges above",
+    }
+    pos = {n: i for i, n in enumerate(order)}
+    for e in sorted(edges.values(), key=lambda e: (pos[e.src], pos[e.dst])):
+        sig = ", ".join(f"{sv}->{dv}" for sv, dv in e.pairs)
+        ft = (f"; feed-through {', '.join(e.through)}" if e.through
+              else "; no feed-through to a coupled output")
+        rel = "before" if pos[e.src] < pos[e.dst] else "after"
+        lines.append(f"- {e.src} -> {e.dst} [{sig}{ft}]: {e.src} {rel} {e.dst}, "
+                     + why[e.kind].format(src=e.src, dst=e.dst))
+    free = [n for n in order if not any(n in k for k in edges)]
+    if free:
+        lines.append(f"- unconnected, declared order kept: {', '.join(free)}")
+    return "\n".join(lines)
+
+
+def ordered(system: System) -> System:
+    """A copy of ``system`` with its instances in the derived Gauss-Seidel order."""
+    order, _ = derive_order(system)
+    return System(system.name, [system.instance(n) for n in order], list(system.connections),
+                  list(system.outputs), dict(system.signals))
