@@ -31,3 +31,30 @@ def plot(curves: dict, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def plot_level_scan(scan: list[dict], chosen_cap: float, passive_level: float,
+                    path: Path) -> Path:
+    """The achievable (rho_max, rho_min) performance-level pairs with a common P."""
+    g_max = [s["gamma_rho_max"] for s in scan]
+    g_min = [s["gamma_rho_min"] for s in scan]
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    ax.plot(g_max, g_min, "o-", label="minimal rho_min level for a rho_max cap")
+    for s in scan:
+        ax.annotate(f"{s['cap_factor']:g}x", (s["gamma_rho_max"], s["gamma_rho_min"]),
+                    textcoords="offset points", xytext=(4, 4), fontsize=8)
+    chosen = [s for s in scan if s["cap_factor"] == chosen_cap]
+    if chosen:
+        ax.plot(chosen[0]["gamma_rho_max"], chosen[0]["gamma_rho_min"], "r*", ms=14,
+                label=f"chosen ({chosen_cap:g}x passive)")
+    ax.axvline(passive_level, color="0.5", ls="--", lw=1, label="passive c0 level")
+    ax.axhline(passive_level, color="0.5", ls="--", lw=1)
+    ax.set_xlabel("H-inf level at rho_max")
+    ax.set_ylabel("H-inf level at rho_min")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Per-vertex levels with a common P")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

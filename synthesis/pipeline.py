@@ -126,9 +126,10 @@ def synthesize(out: Path | None = art_io.DEFAULT_PATH, plots: bool = True) -> di
     wall = time.perf_counter() - t0
     if out is not None:
         out = Path(out)
+        out.parent.mkdir(parents=True, exist_ok=True)
         art_io.write(a, out)
         if plots:
-            from .bode import plot
+            from .bode import plot, plot_level_scan
 
             p, w = TABLE1, DEFAULT_WEIGHTS
             K0 = np.array(a["controller"]["K_rho_min"])[None, :]
@@ -138,6 +139,9 @@ def synthesize(out: Path | None = art_io.DEFAULT_PATH, plots: bool = True) -> di
             for name, c in (("c_min", p.c_min), ("c0", p.c0), ("c_max", p.c_max)):
                 curves[f"passive {name}"] = gp.passive_channels(p, c)
             plot(curves, out.with_name("bode.png"))
+            v = a["verification"]
+            plot_level_scan(v["level_scan"], v["level_cap_factor"], v["passive_level"],
+                            out.with_name("level_scan.png"))
     return summary(a, wall)
 
 
