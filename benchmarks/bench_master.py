@@ -38,8 +38,27 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 STOP, STEP, ALPHA = 6.0, 1e-3, 0.5
-ADAPTIVE = {"rtol": 1e-2, "atol": 1e-9, "h0": 1e-3, "h_min": 5e-4, "h_max": 1e-3}
-KINDS = ("gs", "jacobi", "floor", "libcosim", "ecospy", "adaptive")
+# Variable step: absolute tolerances per connected input, rtol negligible, h 1..16 ms.
+# "adaptive": 40 um on positions, 0.4 mm/s on rates, 2 N on forces, 0.004 on alpha_hat,
+# the estimator's inputs 4x tighter (its noise levels): alpha_hat follows the reference
+# everywhere. "adaptive_max": the estimator's inputs as loose as the rest: the same max
+# errors with fewer steps, but alpha_hat drifts in the tail (error at 6 s in the table).
+_POS, _RATE, _FORCE = 4e-5, 4e-4, 2.0
+
+
+def _adaptive(est: float) -> dict:
+    return {"rtol": 1e-6, "h0": 1e-3, "h_min": 1e-3, "h_max": 1.6e-2, "atol": {
+        "*": _POS, "plant.zr_dot": _RATE, "plant.F_req": _FORCE,
+        "estimator.zdef": _POS * est, "estimator.zdef_dot": _RATE * est,
+        "estimator.F_req": _FORCE * est, "controller.zs_dot": _RATE,
+        "controller.zus_dot": _RATE, "controller.zdef_dot": _RATE,
+        "controller.alpha_hat": 4e-3}}
+
+
+ADAPTIVE = {"adaptive": _adaptive(0.25), "adaptive_max": _adaptive(1.0)}
+KINDS = ("gs", "jacobi", "floor", "libcosim", "ecospy", "adaptive", "adaptive_max")
+EQUAL = 1.05  # "equal accuracy": max errors at most 5 % above the 1 ms fixed step's
+ERR_KEYS = ("zs", "zdef", "alpha_hat")
 ERR_SIGNALS = (("zs", "plant.zs"), ("zdef", "plant.zdef"), ("alpha_hat", "estimator.alpha_hat"))
 
 
@@ -52,7 +71,12 @@ def _system():
 
 
 def floor_run(system) -> tuple[float, np.ndarray]:
-    """The system's slave classes driven directly in Python, Gauss-Seidel at 1 ms."""
+    """The system's slave classes driven directly in Python, Gauss-Seidel at 1 ms, with the
+    master's exchange plan (``master.cosim._Port`` / ``_Inputs``): per instance one
+    ``get_real`` of everything read from it, again only after a change (after a set, only
+    its feed-through outputs), per destination one ``set_real`` of all its connected
+    inputs, only when a source changed: the same calls as ``master.cosim`` minus FMI (no
+    fmpy, ctypes or C++ pythonfmu layer)."""
     import importlib
 
     from fmus.build import ARTIFACT, SPECS
@@ -73,45 +97,109 @@ def floor_run(system) -> tuple[float, np.ndarray]:
         for k, v in inst.start_values.items():
             setattr(o, k, v)
         o.exit_initialization_mode()
+
+    class Port:  # one instance: the master's _Port without ctypes
+        def __init__(self, o, state_only: set[int]):
+            self.o, self.version, self.state_version, self.seen = o, 0, 0, (-1, -1)
+            self.state_only, self.vrs, self.out = state_only, [], []
+
+        def need(self, v: int) -> None:
+            if v not in self.vrs:
+                self.vrs.append(v)
+
+        def freeze(self) -> None:
+            first = [v for v in self.vrs if v in self.state_only]
+            self.direct = [v for v in self.vrs if v not in self.state_only]
+            self.vrs = first + self.direct
+            self.index = {v: i for i, v in enumerate(self.vrs)}
+            self.n_first = len(first)
+
+        def read(self):
+            if self.seen[0] != self.state_version:
+                self.out = self.o.get_real(self.vrs)
+            elif self.seen[1] != self.version:
+                if self.direct:
+                    self.out[self.n_first:] = self.o.get_real(self.direct)
+            else:
+                return self.out
+            self.seen = (self.state_version, self.version)
+            return self.out
+
+    def state_only(o) -> set[int]:  # outputs declared without feed-through
+        by_name = {v.name: k for k, v in o.vars.items()}
+        return {by_name[v.name] for v in o.VARIABLES
+                if v.causality == "output" and not v.depends}
+
+    ports = {n: Port(o, state_only(o)) for n, o in objs.items()}
     grouped: dict[str, dict[str, list[tuple[str, str]]]] = {}
     for c in system.connections:
         (s, sv), (d, dv) = Connection.split(c.src), Connection.split(c.dst)
         grouped.setdefault(d, {}).setdefault(s, []).append((sv, dv))
-    plan = [(objs[i.name], [(objs[s], [vr[s][a] for a, _ in p], objs[i.name],
-                             [vr[i.name][b] for _, b in p])
-                            for s, p in grouped.get(i.name, {}).items()])
-            for i in system.instances]
+    links = []
+    for i in system.instances:
+        srcs, dvrs = [], []
+        for s, pairs in grouped.get(i.name, {}).items():
+            svrs = [vr[s][a] for a, _ in pairs]
+            for v in svrs:
+                ports[s].need(v)
+            srcs.append((ports[s], svrs, len(dvrs)))
+            dvrs += [vr[i.name][b] for _, b in pairs]
+        links.append((ports[i.name], srcs, dvrs))
     refs = system.recorded()
-    groups: dict[str, tuple[list[int], list[int]]] = {}
+    rec0 = []
     for col, ref in enumerate(refs):
         i, v = Connection.split(ref)
-        g = groups.setdefault(i, ([], []))
-        g[0].append(vr[i][v])
-        g[1].append(col + 1)
-    rec = [(objs[i], vrs, cols) for i, (vrs, cols) in groups.items()]
+        ports[i].need(vr[i][v])
+        rec0.append((ports[i], vr[i][v], col + 1))
+    for port in ports.values():
+        port.freeze()
+    plan = []
+    for port, srcs, dvrs in links:
+        entries = [[src, [(src.index[v], j0 + k) for k, v in enumerate(svrs)], -1,
+                    any(v not in src.state_only for v in svrs)] for src, svrs, j0 in srcs]
+        plan.append((port, entries, dvrs, [0.0] * len(dvrs)))
+    rec = [(port, port.index[v], col) for port, v, col in rec0]
     n = round(STOP / STEP)
     table = np.full((n + 1, len(refs) + 1), np.nan)
 
+    def update(port, srcs, dvrs, vals):
+        changed = False
+        for entry in srcs:
+            src = entry[0]
+            version = src.version if entry[3] else src.state_version
+            if version != entry[2]:
+                out = src.read()
+                for i, j in entry[1]:
+                    vals[j] = out[i]
+                entry[2] = version
+                changed = True
+        if changed:
+            port.o.set_real(dvrs, vals)
+            port.version += 1
+
     def propagate():
-        for _, ls in plan:
-            for src, svr, dst, dvr in ls:
-                dst.set_real(dvr, src.get_real(svr))
+        for p in plan:
+            if p[1]:
+                update(*p)
 
     def record(k, t):
         row = table[k]
         row[0] = t
-        for o, vrs, cols in rec:
-            row[cols] = o.get_real(vrs)
+        for port, i, col in rec:
+            row[col] = port.read()[i]
 
     t = 0.0
     propagate()
     record(0, t)
     for k in range(n):
-        for o, ls in plan:
-            for src, svr, dst, dvr in ls:
-                dst.set_real(dvr, src.get_real(svr))
-            if not o.do_step(t, STEP):
-                raise RuntimeError(f"{o.instance_name}: do_step failed at t = {t}")
+        for p in plan:
+            if p[1]:
+                update(*p)
+            port = p[0]
+            port.version += 1
+            port.state_version += 1
+            if not port.o.do_step(t, STEP):
+                raise RuntimeError(f"{port.o.instance_name}: do_step failed at t = {t}")
         t = (k + 1) * STEP
         propagate()
         record(k + 1, t)
@@ -131,10 +219,10 @@ def worker(kind: str, out: Path) -> None:
         res = simulate(system, STOP, STEP, algorithm="gauss-seidel" if kind == "gs"
                        else "jacobi", sink=lambda *a: None)
         wall, data = res.metadata["wall_time"], res
-    elif kind == "adaptive":
+    elif kind in ADAPTIVE:
         from master.adaptive import simulate_adaptive
 
-        res = simulate_adaptive(system, STOP, sink=lambda *a: None, **ADAPTIVE)
+        res = simulate_adaptive(system, STOP, sink=lambda *a: None, **ADAPTIVE[kind])
         wall, data = res.metadata["wall_time"], res
         extra = {k: res.metadata[k] for k in ("steps_accepted", "steps_rejected",
                                                "steps_forced", "step_min", "step_max",
@@ -170,8 +258,10 @@ def _spawn(kind: str, tmp: Path, rep: int) -> dict:
 def _errors(npz: str, ref: dict) -> dict[str, float]:
     d = np.load(npz)
     t = d["time"]
-    return {k: float(np.max(np.abs(d[c] - np.interp(t, ref["t"], ref[k]))))
-            for k, c in ERR_SIGNALS}
+    out = {k: float(np.max(np.abs(d[c] - np.interp(t, ref["t"], ref[k]))))
+           for k, c in ERR_SIGNALS}
+    out["alpha_hat_end"] = float(abs(d["estimator.alpha_hat"][-1] - ref["alpha_hat"][-1]))
+    return out
 
 
 def machine() -> str:
@@ -206,6 +296,33 @@ def profile(top: int = 15) -> str:
     return buf.getvalue()
 
 
+def _targets(med: dict[str, float], runs: dict[str, list[dict]]) -> list[str]:
+    """The issue's targets, from the medians of this run."""
+    out = []
+    gs = med.get("gs")
+    for k, text, goal, ok in (("ecospy", "ecospy / ours GS", ">= 1", lambda r: r >= 1.0),
+                              ("libcosim", "libcosimpy / ours GS", ">= 2", lambda r: r >= 2.0),
+                              ("floor", "ours GS / floor", "<= 1.5", None)):
+        if gs and k in med:
+            r = med[k] / gs if k != "floor" else gs / med[k]
+            met = ok(r) if ok else r <= 1.5
+            out.append(f"- {text} = {r:.2f} (target {goal}: {'met' if met else 'not met'})")
+    for kind in ADAPTIVE:
+        good = [r for r in runs.get(kind, []) if "macro_steps" in r]
+        if not (good and runs.get("gs") and "errors" in runs["gs"][0]):
+            continue
+        a, f = good[0], runs["gs"][0]
+        # equal accuracy: every max error within 5 % of the 1 ms fixed step's
+        equal = all(a["errors"][k] <= EQUAL * f["errors"][k] for k in ERR_KEYS)
+        r = round(STOP / STEP) / a["macro_steps"]
+        out.append(f"- macro steps, 1 ms fixed / {kind} = {round(STOP / STEP)} / "
+                   f"{a['macro_steps']} = {r:.2f} at "
+                   f"{'equal' if equal else 'WORSE'} accuracy (every max error within "
+                   f"{100 * (EQUAL - 1):.0f} % of the fixed step's; target >= 3: "
+                   f"{'met' if r >= 3 and equal else 'not met'})")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--reps", type=int, default=3)
@@ -238,26 +355,28 @@ def main(argv: list[str] | None = None) -> int:
              "floor": "floor: slave classes in-process, no FMI (GS, 1 ms)",
              "libcosim": "libcosimpy, .ssp, 1 ms (Jacobi)",
              "ecospy": "ecospy, .ssp, 1 ms (Jacobi)",
-             "adaptive": "ours, adaptive (GS, rtol {rtol:g}, h {h_min:g}..{h_max:g} s)"
-             .format(**ADAPTIVE)}
+             "adaptive": "ours, adaptive (GS, atol per input, h 1..16 ms)",
+             "adaptive_max": "ours, adaptive, estimator inputs 4x looser (h 1..16 ms)"}
     base = med.get("gs")
     lines = [f"Bump 6 s, LPV-FTC, alpha = {ALPHA:g}; median of {args.reps} runs, each in its "
              f"own process; {machine()}", "",
              "| master | wall (s) | / ours GS | macro steps | max err zs (m) | "
-             "max err zdef (m) | max err alpha_hat |", "|---|---|---|---|---|---|---|"]
+             "max err zdef (m) | max err alpha_hat | err alpha_hat at 6 s |",
+             "|---|---|---|---|---|---|---|---|"]
     for k in args.kinds:
         if k not in med:
-            lines.append(f"| {label[k]} | failed | | | | | |")
+            lines.append(f"| {label[k]} | failed | | | | | | |")
             continue
         ok = [r for r in runs[k] if "wall" in r]
         e = ok[0]["errors"]
         steps = ok[0].get("macro_steps", round(STOP / STEP))
-        if k == "adaptive":
+        if k in ADAPTIVE:
             steps = (f"{ok[0]['steps_accepted']} + {ok[0]['steps_rejected']} rejected "
                      f"(h {ok[0]['step_min'] * 1e3:g}..{ok[0]['step_max'] * 1e3:g} ms)")
         ratio = f"{med[k] / base:.2f}" if base else "-"
         lines.append(f"| {label[k]} | {med[k]:.3f} | {ratio} | {steps} | {e['zs']:.2e} | "
-                     f"{e['zdef']:.2e} | {e['alpha_hat']:.3g} |")
+                     f"{e['zdef']:.2e} | {e['alpha_hat']:.3g} | {e['alpha_hat_end']:.2g} |")
+    lines += ["", *_targets(med, runs)]
     table = "\n".join(lines)
     print(table)
     if args.out:

@@ -20,6 +20,16 @@ the step is retried with the step halved (at ``h_min`` a step is accepted regard
 counted as forced). ``err < grow_below`` (default 0.25; err is about proportional to h)
 on an accepted step: the next step is doubled, up to ``h_max``.
 
+Tolerances in practice: the peak-relative scale suits signals judged against their own
+size; an FMU that judges its inputs against absolute levels (the fault estimator against
+its noise levels r_zdef, r_zdef_dot) needs per-input absolute tolerances and a negligible
+``rtol``. On the 6 s bump, ``atol`` = 40 um on positions, 0.4 mm/s on rates, 2 N on forces,
+0.004 on alpha_hat (the estimator's inputs 4x tighter), ``rtol`` = 1e-6, h 1..16 ms reaches
+the accuracy of the 1 ms fixed step with 1.8x fewer macro steps
+(``benchmarks/bench_master.py``): 1 ms while the car moves, up to 16 ms before the bump and
+in the tail. Steps longer than 1 ms while the car still moves cost the estimator's
+alpha_hat much more than the plant: it needs its measurements at about 1 kHz.
+
 Steps are ``h_min * 2**k``, and the time is an integer count of ``h_min`` ticks: every
 communication point is exact (no accumulated rounding), a doubled step starts only on a
 multiple of itself, and the FMUs' caches of discretizations keyed by h (estimator,
@@ -34,10 +44,10 @@ import time as _time
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
-from .cosim import ALGORITHMS, Progress, _links, _partial, _Recorder
+from .cosim import ALGORITHMS, Progress, _fmi_error, _Network, _partial, _Recorder
 from .results import Result
-from .slave import STATUS, LogSink, MasterError, Slave, stderr_sink
-from .system import Connection, System
+from .slave import LogSink, MasterError, Slave, stderr_sink
+from .system import System
 
 ERROR_ESTIMATE = "zero-order-hold input defect |u(t+h) - u_held| at every connected input"
 
@@ -103,8 +113,8 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
             if not cs.canGetAndSetFMUstate:
                 raise MasterError(f"instance {inst.name!r}: the FMU cannot get and set its "
                                   f"state; a step with rollback needs canGetAndSetFMUstate")
-        links = _links(system, slaves)
-        recorder = _Recorder(system.recorded(), slaves, min(total, 4096) + 2)
+        net = _Network(system, slaves, min(total, 4096) + 2)
+        recorder = net.recorder
         order = [slaves[i.name] for i in system.instances]
         for s in order:
             current = s.name
@@ -118,23 +128,10 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
         for s in order:
             current = s.name
             s.fmu.exitInitializationMode()
-        plan = [(s, links.get(s.name, ())) for s in order]
-        flat = [link for _, ls in plan for link in ls]
-        driven = []
-        for ref, f in system.signals.items():
-            inst, var = Connection.split(ref)
-            if inst not in slaves:
-                raise MasterError(f"driven signal {ref}: unknown instance {inst!r}")
-            v = slaves[inst].variable(var, {"input"})
-            driven.append((slaves[inst], [v.valueReference], f, ref))
+        current = ""
+        plan = net.plan
         # Absolute tolerance per held input (links in plan order, then driven signals).
-        dst_names: list[str] = []
-        vr_names = {s.name: {v.valueReference: v.name for v in s.md.modelVariables
-                             if v.causality == "input"} for s in order}
-        for link in flat:
-            dst_names += [f"{link.dst.name}.{vr_names[link.dst.name][vr]}"
-                          for vr in link.dst_vr]
-        dst_names += [ref for *_, ref in driven]
+        dst_names = net.input_names
         if isinstance(atol, dict):
             unknown = set(atol) - set(dst_names) - {"*"}
             if unknown:
@@ -144,25 +141,16 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
         else:
             atol_v = np.full(len(dst_names), float(atol))
         peak = np.zeros(len(dst_names))
+        # Every held input value, in one buffer: after propagate(t) the values at t; after
+        # the Gauss-Seidel updates of a step the values each destination stepped with.
+        values = np.frombuffer(net.values, dtype=np.float64, count=net.n_values)
 
-        def propagate(time: float) -> list[float]:
-            nonlocal current
-            vals: list[float] = []
-            for s, ls in plan:
-                current = s.name
-                for link in ls:
-                    v = link.read()
-                    link.write(v)
-                    vals += v
-            for s, vr, f, _ in driven:
-                current = s.name
-                v = [float(f(time))]
-                s.fmu.setReal(vr, v)
-                vals += v
-            return vals
+        def propagate(time: float) -> np.ndarray:
+            net.propagate(time)
+            return values.copy()
 
         jacobi = algorithm == "jacobi"
-        now = np.asarray(propagate(t))
+        propagate(t)
         recorder.record(t)
         n = 0
         while n < total:
@@ -172,22 +160,14 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
                 for s in order:
                     current = s.name
                     saved.append((s, s.fmu.getFMUstate()))
-            held: list[float] = []
-            for s, ls in plan:
-                current = s.name
-                if not jacobi:  # sources stepped earlier in this step are at t + h
-                    for link in ls:
-                        v = link.read()
-                        link.write(v)
-                        held += v
-                s.fmu.doStep(t, h)
-            if jacobi:
-                held = list(now)
-            else:
-                held += list(now[len(now) - len(driven):]) if driven else []
+                current = ""
+            for port, inputs in plan:
+                if inputs is not None and not jacobi:  # sources stepped before: t + h
+                    inputs.update()
+                port.step(t, h)
+            u_held = values.copy()  # Jacobi: nothing written since propagate(t)
             t_new = start_time + (n + m) * h_min
-            new = np.asarray(propagate(t_new))
-            u_held = np.asarray(held)
+            new = propagate(t_new)
             scale = atol_v + rtol * np.maximum(np.maximum(np.abs(u_held), np.abs(new)), peak)
             err = float(np.max(np.abs(new - u_held) / scale)) if len(new) else 0.0
             if err > 1.0 and m > 1:
@@ -195,7 +175,9 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
                 for s, st in saved:
                     current = s.name
                     s.fmu.setFMUstate(st)
+                current = ""
                 free_saved()
+                net.touch()
                 # err is about proportional to h: jump straight to a step that should pass.
                 m = max(1, m >> max(1, math.ceil(math.log2(err))))
                 propagate(t)
@@ -207,11 +189,10 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
             stats["step_min"] = min(stats["step_min"], h)
             stats["step_max"] = max(stats["step_max"], h)
             peak = np.maximum(peak, np.abs(new))
-            now = new
             n += m
             t = t_new
             if recorder.n == len(recorder.table):
-                recorder.table = np.vstack([recorder.table, np.full_like(recorder.table, np.nan)])
+                recorder.grow()
             recorder.record(t)
             if err < grow_below and 2 * m <= m_max and n % (2 * m) == 0:
                 m *= 2
@@ -219,10 +200,7 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
                 progress(t - start_time, stop_time - start_time)
         meta["complete"] = True
     except FMICallException as e:
-        detail = slaves[current].last_error() if current in slaves else ""
-        msg = (f"instance {current!r}: {e.function} returned "
-               f"{STATUS.get(e.status, e.status)} at t = {t:g} s"
-               + (f": {detail}" if detail else ""))
+        msg = _fmi_error(e, current, slaves, t)
         meta["error"] = msg
         raise MasterError(msg, _partial(recorder, _stats(meta, stats), wall0)) from None
     except MasterError as e:

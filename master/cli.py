@@ -49,15 +49,82 @@ def _percent(new: float | None, ref: float | None) -> str:
     return f"{100.0 * (new - ref) / abs(ref):+.1f}"
 
 
+def _atol(text: str | None) -> float | dict[str, float] | None:
+    """``--atol``: one value, or ``instance.input=VALUE,...`` (``*=VALUE`` for the rest)."""
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    out: dict[str, float] = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise MasterError(f"--atol {text!r}: expected a number or NAME=VALUE,... "
+                              f"(NAME an input 'instance.variable' or '*')") from None
+    return out
+
+
+def _inputs(system) -> set[str]:
+    return {c.dst for c in system.connections} | set(system.signals)
+
+
+def _simulate_run(run, args: argparse.Namespace, stop: float, progress):
+    """One run of a scenario with the chosen algorithm and stepping order."""
+    system = run.system
+    if args.order == "derived":
+        from .order import ordered
+
+        system = ordered(system)
+    order = [i.name for i in system.instances]
+    if args.algorithm == "adaptive":
+        from .adaptive import simulate_adaptive
+
+        kw: dict = {k: v for k, v in (("rtol", args.rtol), ("h_min", args.h_min),
+                                      ("h_max", args.h_max), ("atol", _atol(args.atol)))
+                    if v is not None}
+        if isinstance(kw.get("atol"), dict):  # per input: those of this run's system
+            inputs = _inputs(system)
+            kw["atol"] = {k: v for k, v in kw["atol"].items() if k == "*" or k in inputs}
+        h_min = kw.get("h_min", 1.25e-4)
+        h_max = kw.get("h_max", 6.4e-2)
+        kw["h0"] = min(max(args.step, h_min), h_max)
+        res = simulate_adaptive(system, stop, sink=stderr_sink(), progress=progress, **kw)
+    else:
+        res = simulate(system, stop, args.step, algorithm=args.algorithm, sink=stderr_sink(),
+                       progress=progress, output_interval=run.extra.get("output_interval"))
+    res.metadata["order"] = args.order
+    res.metadata["stepping_order"] = order
+    return res
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from fmus.build import build_all
 
     from . import figures
+    from .adaptive import summary
 
+    if args.algorithm != "adaptive":
+        given = [f"--{k.replace('_', '-')}" for k in ("rtol", "atol", "h_min", "h_max")
+                 if getattr(args, k) is not None]
+        if given:
+            raise MasterError(f"{', '.join(given)}: only with --algorithm adaptive")
     out = Path(args.out or f"results/{args.scenario}")
     fmu_dir = Path(args.fmus)
     build_all(fmu_dir)
     runs = SCENARIOS[args.scenario](fmu_dir)
+    atol = _atol(args.atol)
+    if isinstance(atol, dict):
+        known = set().union(*(_inputs(r.system) for r in runs))
+        unknown = sorted(set(atol) - known - {"*"})
+        if unknown:
+            raise MasterError(f"--atol for unknown inputs {unknown}; the connected inputs of "
+                              f"scenario {args.scenario}: {sorted(known)}")
     table: dict[str, dict] = {}
     done = []
     for run in runs:
@@ -66,8 +133,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         progress = None if args.quiet else text_progress()
         stop = args.stop if args.stop is not None else run.extra.get("stop", STOP_TIME)
         try:
-            res = simulate(run.system, stop, args.step, sink=stderr_sink(),
-                           progress=progress, output_interval=run.extra.get("output_interval"))
+            res = _simulate_run(run, args, stop, progress)
+            if args.algorithm == "adaptive" and not args.quiet:
+                print(f"  {summary(res)}", file=sys.stderr)
         except MasterError as e:
             if e.result is not None:
                 results.write(e.result, out / f"{run.name}.csv")
@@ -83,6 +151,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
     pngs = figures.scenario_figures(args.scenario, done, out)
     print(f"results in {out}/: " + ", ".join(f"{r.name}.csv" for r, _ in done)
           + ", metrics.json, metrics.md, " + ", ".join(p.name for p in pngs))
+    return 0
+
+
+def _cmd_order(args: argparse.Namespace) -> int:
+    from fmus.build import build_all
+
+    from .order import derive_order
+
+    fmu_dir = Path(args.fmus)
+    build_all(fmu_dir)
+    shown: dict[str, str] = {}
+    for run in SCENARIOS[args.scenario](fmu_dir):
+        _, text = derive_order(run.system)
+        key = text + repr([(c.src, c.dst) for c in run.system.connections])
+        if key in shown:
+            print(f"run {run.name}: same connections and order as run {shown[key]}\n")
+            continue
+        shown[key] = run.name
+        print(f"run {run.name} ({run.label}):\n{text}\n")
     return 0
 
 
@@ -176,8 +263,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stop", type=float, default=None, help=f"stop time in s (default "
                    f"{STOP_TIME:g}; the rough scenario: 600)")
     p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--algorithm", choices=[*ALGORITHMS, "adaptive"], default="gauss-seidel",
+                   help="coupling scheme: fixed-step Gauss-Seidel or Jacobi, or a variable "
+                   "step with error control and rollback (Gauss-Seidel; default %(default)s)")
+    p.add_argument("--order", choices=["declared", "derived"], default="declared",
+                   help="stepping order: the scenario's, or derived from the connections "
+                   "and the FMUs' declared dependencies (see 'order SCENARIO')")
+    p.add_argument("--rtol", type=float, default=None, help="adaptive: relative tolerance "
+                   "of the input defect (default 1e-3)")
+    p.add_argument("--atol", default=None, help="adaptive: absolute tolerance, one value or "
+                   "instance.input=VALUE,... with *=VALUE for the rest (default 1e-9)")
+    p.add_argument("--h-min", type=float, default=None, help="adaptive: smallest step in s "
+                   "(default 1.25e-4; steps are h_min * 2**k, --step is the first)")
+    p.add_argument("--h-max", type=float, default=None, help="adaptive: largest step in s "
+                   "(default 0.064)")
+    p.add_argument("--quiet", action="store_true", help="no progress output and no "
+                   "adaptive statistics on screen (they are in each run's JSON)")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("order", help="the Gauss-Seidel stepping order derived for each "
+                       "system of a scenario, and why")
+    p.add_argument("scenario", choices=sorted(SCENARIOS))
+    p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
+    p.set_defaults(func=_cmd_order)
 
     from .ssp import SCENARIOS as SSP_SCENARIOS
 

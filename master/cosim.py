@@ -9,6 +9,14 @@ Algorithm (per communication step [t, t + h]):
   before it in this step, still at t for the others), then steps.
 * ``jacobi``: every instance steps with the inputs propagated at t.
 
+Exchange (the lean loop, :class:`_Network`): value references and ctypes buffers are built
+once and ``fmi2GetReal`` / ``fmi2SetReal`` called directly. Each instance is read in one
+call per change (a step, a set of its inputs, a restored state; after a set only its
+outputs with declared direct feed-through), and links and recorder share what was read;
+each destination gets all its connected inputs in one ``fmi2SetReal``, issued only when
+one of its sources changed. The values exchanged are exactly those of reading and writing
+every connection every time (tested bit for bit).
+
 Initialization: setupExperiment, enterInitializationMode, start values, exit, then the
 first propagation and record at the start time. Every FMU is
 terminated and freed whatever happens; on failure a :class:`MasterError` carries the
@@ -17,6 +25,7 @@ result recorded so far, marked incomplete.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import signal
 import sys
@@ -53,54 +62,250 @@ def text_progress(stream=sys.stderr, min_wall: float = 2.0) -> Progress:
     return report
 
 
-class _Link:
-    """Inputs of one destination fed by one source instance: one get and one set."""
+class _Port:
+    """Direct ctypes access to one instance's Real variables.
 
-    def __init__(self, src: Slave, dst: Slave, pairs: list[tuple[str, str]]):
-        self.src, self.dst = src, dst
-        self.src_vr = []
-        self.dst_vr = []
-        for s_name, d_name in pairs:
-            sv = src.variable(s_name, {"output"})
-            dv = dst.variable(d_name, {"input"})
+    ``fmi2GetReal`` / ``fmi2SetReal`` are called directly with value-reference arrays and
+    buffers built once (no fmpy wrapper, no per-call list or array); status codes are
+    checked here and raise fmpy's :class:`FMICallException` as fmpy would. Every Real the
+    master reads from the instance (for links and recorder) sits in one buffer, fetched in
+    one call and shared. It is fetched again only when it may have changed, from two
+    counters: ``state_version`` (a step or a restored state: every output may change) and
+    ``version`` (also every set: outputs that the FMU declares with direct feed-through,
+    or without declared dependencies, may change). The buffer holds the state-only outputs
+    first (``ModelStructure``: no input among their dependencies), then the others, so
+    after a set only the second part is fetched again.
+    """
+
+    def __init__(self, slave: Slave):
+        self.slave = slave
+        self.name = slave.name
+        self.fmu = slave.fmu
+        self.version = 0
+        self.state_version = 0
+        self._read = (-1, -1)  # (state_version, version) of the buffer
+        self._vrs: dict[int, None] = {}
+        self.index: dict[int, int] = {}
+        inputs = {v.valueReference for v in slave.md.modelVariables
+                  if v.causality == "input"}
+        self._state_only: set[int] = set()
+        for out in slave.md.outputs:
+            deps = out.dependencies
+            if (not inputs if deps is None else
+                    not any(d.valueReference in inputs for d in deps)):
+                self._state_only.add(out.variable.valueReference)
+        self.out = None
+
+    def need(self, vr: int) -> None:
+        self._vrs.setdefault(vr, None)
+
+    def direct(self, vr: int) -> bool:
+        """True if a set may change ``vr`` (feed-through, undeclared, or not an output)."""
+        return vr not in self._state_only
+
+    def freeze(self) -> None:
+        first = [vr for vr in self._vrs if not self.direct(vr)]
+        rest = [vr for vr in self._vrs if self.direct(vr)]
+        order = first + rest
+        self.index = {vr: i for i, vr in enumerate(order)}
+        n = len(order)
+        self.out = (ctypes.c_double * max(n, 1))()
+        self._all_vr = (ctypes.c_uint * max(n, 1))(*order)
+        self._n_all = n
+        self._n_direct = len(rest)
+        self._direct_vr = (ctypes.c_uint * max(len(rest), 1))(*rest)
+        self._direct_out = (ctypes.c_double * len(rest)).from_buffer(
+            self.out, 8 * len(first)) if rest else None
+        self._get = self.fmu.dll.fmi2GetReal
+        self._set = self.fmu.dll.fmi2SetReal
+        self._c = self.fmu.component
+
+    def read(self):
+        """The output buffer, up to date (fetched again only what may have changed)."""
+        seen_state, seen = self._read
+        if seen_state != self.state_version:
+            if self._n_all:
+                status = self._get(self._c, self._all_vr, self._n_all, self.out)
+                if status > 1:
+                    self._raise("fmi2GetReal", status)
+        elif seen != self.version:
+            if self._n_direct:
+                status = self._get(self._c, self._direct_vr, self._n_direct,
+                                   self._direct_out)
+                if status > 1:
+                    self._raise("fmi2GetReal", status)
+        else:
+            return self.out
+        self._read = (self.state_version, self.version)
+        return self.out
+
+    def set(self, vr_array, n: int, values) -> None:
+        status = self._set(self._c, vr_array, n, values)
+        self.version += 1
+        if status > 1:
+            self._raise("fmi2SetReal", status)
+
+    def step(self, t: float, h: float) -> None:
+        self.version += 1
+        self.state_version += 1
+        try:
+            self.fmu.doStep(t, h)
+        except FMICallException as e:
+            e.instance = self.name
+            raise
+
+    def touch(self) -> None:
+        """The instance changed as a whole (its FMU state was restored)."""
+        self.version += 1
+        self.state_version += 1
+
+    def _raise(self, function: str, status: int):
+        e = FMICallException(function=function, status=status)
+        e.instance = self.name
+        raise e
+
+
+class _Inputs:
+    """Every connected Real input of one destination: one ``fmi2SetReal`` for all of them,
+    issued only when one of its sources may have changed what it sends since the last one
+    (setting again the values an input already holds would change nothing)."""
+
+    def __init__(self, dst: _Port, buffer, offset: int):
+        self.dst = dst
+        self._pending: list[tuple[_Port, list[tuple[int, int]]]] = []
+        self.sources: list[list] = []  # [port, [(src index, buffer index)], seen, direct]
+        self.vrs: list[int] = []
+        self.names: list[str] = []
+        self.buffer, self.offset = buffer, offset
+
+    def add(self, src: _Port, pairs: list[tuple[int, int, str]]) -> None:
+        links = []
+        for s_vr, d_vr, d_name in pairs:
+            src.need(s_vr)
+            links.append((s_vr, self.offset + len(self.vrs)))
+            self.vrs.append(d_vr)
+            self.names.append(d_name)
+        self._pending.append((src, links))
+
+    def freeze(self) -> None:
+        """After the ports' freeze: buffer positions and which counter each source uses."""
+        for src, links in self._pending:
+            direct = any(src.direct(vr) for vr, _ in links)
+            self.sources.append([src, [(src.index[vr], j) for vr, j in links], -1, direct])
+        self._vr = (ctypes.c_uint * max(len(self.vrs), 1))(*self.vrs)
+        self._n = len(self.vrs)
+        self._ptr = (ctypes.c_double * max(self._n, 1)).from_buffer(self.buffer,
+                                                                    8 * self.offset)
+
+    def invalidate(self) -> None:
+        for entry in self.sources:
+            entry[2] = -1
+
+    def update(self) -> None:
+        buf = self.buffer
+        changed = False
+        for entry in self.sources:
+            src = entry[0]
+            version = src.version if entry[3] else src.state_version
+            if version != entry[2]:
+                out = src.read()
+                for i, j in entry[1]:
+                    buf[j] = out[i]
+                entry[2] = version
+                changed = True
+        if changed:
+            self.dst.set(self._vr, self._n, self._ptr)
+
+
+class _Network:
+    """The connections of a system over :class:`_Port` s: per destination one
+    :class:`_Inputs`, in stepping order, all input values in one buffer (links in plan
+    order, then the driven signals), and the recorder."""
+
+    def __init__(self, system: System, slaves: dict[str, Slave], rows: int):
+        self.ports = {name: _Port(s) for name, s in slaves.items()}
+        grouped: dict[str, dict[str, list[tuple[int, int, str]]]] = {}
+        fed: dict[str, str] = {}
+        for c in system.connections:
+            s_inst, s_var = Connection.split(c.src)
+            d_inst, d_var = Connection.split(c.dst)
+            for inst in (s_inst, d_inst):
+                if inst not in slaves:
+                    raise MasterError(f"connection {c.src} -> {c.dst}: unknown instance "
+                                      f"{inst!r}")
+            if c.dst in fed:
+                raise MasterError(f"input {c.dst} is connected twice ({fed[c.dst]} and "
+                                  f"{c.src})")
+            fed[c.dst] = c.src
+            sv = slaves[s_inst].variable(s_var, {"output"})
+            dv = slaves[d_inst].variable(d_var, {"input"})
             if sv.type != "Real" or dv.type != "Real":
-                raise MasterError(f"connection {src.name}.{s_name} -> {dst.name}.{d_name}: "
-                                  f"only Real connections are supported "
-                                  f"(types {sv.type} -> {dv.type})")
-            self.src_vr.append(sv.valueReference)
-            self.dst_vr.append(dv.valueReference)
-
-    def read(self) -> list[float]:
-        return self.src.fmu.getReal(self.src_vr)
-
-    def write(self, values: list[float]) -> None:
-        self.dst.fmu.setReal(self.dst_vr, values)
-
-
-def _links(system: System, slaves: dict[str, Slave]) -> dict[str, list[_Link]]:
-    """Connections grouped by destination, then by source."""
-    grouped: dict[str, dict[str, list[tuple[str, str]]]] = {}
-    fed: dict[str, str] = {}
-    for c in system.connections:
-        s_inst, s_var = Connection.split(c.src)
-        d_inst, d_var = Connection.split(c.dst)
-        for inst in (s_inst, d_inst):
+                raise MasterError(f"connection {c.src} -> {c.dst}: only Real connections "
+                                  f"are supported (types {sv.type} -> {dv.type})")
+            grouped.setdefault(d_inst, {}).setdefault(s_inst, []).append(
+                (sv.valueReference, dv.valueReference, c.dst))
+        driven = []
+        for ref, f in system.signals.items():
+            inst, var = Connection.split(ref)
             if inst not in slaves:
-                raise MasterError(f"connection {c.src} -> {c.dst}: unknown instance {inst!r}")
-        if c.dst in fed:
-            raise MasterError(f"input {c.dst} is connected twice ({fed[c.dst]} and {c.src})")
-        fed[c.dst] = c.src
-        grouped.setdefault(d_inst, {}).setdefault(s_inst, []).append((s_var, d_var))
-    return {d: [_Link(slaves[s], slaves[d], pairs) for s, pairs in by_src.items()]
-            for d, by_src in grouped.items()}
+                raise MasterError(f"driven signal {ref}: unknown instance {inst!r}")
+            v = slaves[inst].variable(var, {"input"})
+            driven.append((inst, v.valueReference, f, ref))
+        n_links = sum(len(p) for by_src in grouped.values() for p in by_src.values())
+        self.values = (ctypes.c_double * max(n_links + len(driven), 1))()
+        self.n_values = n_links + len(driven)
+        self.plan: list[tuple[_Port, _Inputs | None]] = []
+        offset = 0
+        for inst in system.instances:
+            port = self.ports[inst.name]
+            by_src = grouped.get(inst.name)
+            inputs = None
+            if by_src:
+                inputs = _Inputs(port, self.values, offset)
+                for s_inst, pairs in by_src.items():
+                    inputs.add(self.ports[s_inst], pairs)
+                offset += len(inputs.vrs)
+            self.plan.append((port, inputs))
+        self.inputs = [i for _, i in self.plan if i is not None]
+        self.input_names = [n for i in self.inputs for n in i.names] + [d[3] for d in driven]
+        by_port = {p.name: i for p, i in self.plan if i is not None}
+        self.driven = []
+        for k, (inst, vr, f, _) in enumerate(driven):
+            value = (ctypes.c_double * 1).from_buffer(self.values, 8 * (offset + k))
+            self.driven.append((self.ports[inst], (ctypes.c_uint * 1)(vr), value, offset + k,
+                                f, by_port.get(inst)))
+        self.recorder = _Recorder(system.recorded(), slaves, self.ports, rows)
+        for port in self.ports.values():
+            port.freeze()
+        for i in self.inputs:
+            i.freeze()
+        self.recorder.freeze()
+
+    def propagate(self, t: float) -> None:
+        """Inputs at the communication point ``t``, in stepping order, so that chains of
+        direct feed-through resolve and every recorded output is consistent."""
+        values = self.values
+        for port, vr, ptr, k, f, inputs in self.driven:
+            values[k] = float(f(t))
+            port.set(vr, 1, ptr)
+            if inputs is not None:  # a link into the same input must be written again
+                inputs.invalidate()
+        for i in self.inputs:
+            i.update()
+
+    def touch(self) -> None:
+        """Every instance changed (FMU states restored): read everything again."""
+        for port in self.ports.values():
+            port.touch()
 
 
 class _Recorder:
-    """Preallocated table of the recorded signals, one get per instance per row."""
+    """Preallocated table of the recorded signals, filled from the instances' shared
+    output buffers (one ``fmi2GetReal`` per changed instance per row)."""
 
-    def __init__(self, refs: list[str], slaves: dict[str, Slave], rows: int):
+    def __init__(self, refs: list[str], slaves: dict[str, Slave], ports: dict[str, _Port],
+                 rows: int):
         self.names = refs
-        self.groups: list[tuple[Slave, list[int], list[int]]] = []
         by_inst: dict[str, tuple[list[int], list[int]]] = {}
         for col, ref in enumerate(refs):
             inst, var = Connection.split(ref)
@@ -110,21 +315,49 @@ class _Recorder:
             if v.type != "Real":
                 raise MasterError(f"recorded signal {ref}: only Real signals are recorded")
             vrs, cols = by_inst.setdefault(inst, ([], []))
+            ports[inst].need(v.valueReference)
             vrs.append(v.valueReference)
             cols.append(col + 1)
-        self.groups = [(slaves[i], vrs, cols) for i, (vrs, cols) in by_inst.items()]
+        # (port, value references, columns), the columns of one instance contiguous in the
+        # internal table and put back in the declared order by result().
+        self._pending = []
+        perm = [0]
+        start = 1
+        for inst, (vrs, cols) in by_inst.items():
+            self._pending.append((ports[inst], vrs, start, start + len(vrs)))
+            perm += cols
+            start += len(vrs)
+        self.groups: list = []
+        self._inverse = np.argsort(np.asarray(perm))
         self.table = np.full((rows, len(refs) + 1), np.nan)
         self.n = 0
+
+    def freeze(self) -> None:
+        """After the ports' freeze: positions in their buffers."""
+        self.groups = [(port, [port.index[vr] for vr in vrs], a, b)
+                       for port, vrs, a, b in self._pending]
 
     def record(self, t: float) -> None:
         row = self.table[self.n]
         row[0] = t
-        for slave, vrs, cols in self.groups:
-            row[cols] = slave.fmu.getReal(vrs)
+        for port, idx, a, b in self.groups:
+            out = port.read()
+            row[a:b] = [out[i] for i in idx]
         self.n += 1
 
+    def grow(self) -> None:
+        self.table = np.vstack([self.table, np.full_like(self.table, np.nan)])
+
     def result(self, metadata: dict) -> Result:
-        return Result.from_table(self.names, self.table[: self.n], metadata)
+        return Result.from_table(self.names, self.table[: self.n][:, self._inverse], metadata)
+
+
+def _fmi_error(e: FMICallException, current: str, slaves: dict[str, Slave], t: float) -> str:
+    inst = getattr(e, "instance", None) or current
+    detail = slaves[inst].last_error() if inst in slaves else ""
+    return (f"instance {inst!r}: {e.function} returned "
+            f"{STATUS.get(e.status, e.status)} at t = {t:g} s"
+            + (f": {detail}" if detail else ""))
 
 
 def simulate(system: System, stop_time: float, step: float, *, start_time: float = 0.0,
@@ -171,8 +404,8 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
                 raise MasterError(f"instance name {inst.name!r} is used twice")
             current = inst.name
             slaves[inst.name] = Slave(inst.name, inst.fmu, sink)
-        links = _links(system, slaves)
-        recorder = _Recorder(system.recorded(), slaves, n_steps // every + 2)
+        net = _Network(system, slaves, n_steps // every + 2)
+        recorder = net.recorder
         order = [slaves[i.name] for i in system.instances]
 
         for s in order:
@@ -187,51 +420,44 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
         for s in order:
             current = s.name
             s.fmu.exitInitializationMode()
-        plan = [(s, links.get(s.name, ())) for s in order]
-        jacobi = algorithm == "jacobi"
-        driven = []
-        for ref, f in system.signals.items():
-            inst, var = Connection.split(ref)
-            if inst not in slaves:
-                raise MasterError(f"driven signal {ref}: unknown instance {inst!r}")
-            v = slaves[inst].variable(var, {"input"})
-            driven.append((slaves[inst], [v.valueReference], f))
+        current = ""
+        plan = net.plan
+        propagate = net.propagate
+        record = recorder.record
 
-        def propagate() -> None:
-            # Inputs at the communication point, in stepping order, so that chains of
-            # direct feed-through resolve and every recorded output is consistent.
-            nonlocal current
-            for s, vr, f in driven:
-                current = s.name
-                s.fmu.setReal(vr, [float(f(t))])
-            for s, ls in plan:
-                current = s.name
-                for link in ls:
-                    link.write(link.read())
-
-        propagate()
-        recorder.record(t)
-        for k in range(n_steps):
-            for s, ls in plan:
-                current = s.name
-                if not jacobi:  # sources stepped earlier in this step are at t + h
-                    for link in ls:
-                        link.write(link.read())
-                s.fmu.doStep(t, step)
-            t = start_time + (k + 1) * step
-            if interrupted:
-                raise KeyboardInterrupt
-            propagate()
-            if (k + 1) % every == 0 or k + 1 == n_steps:
-                recorder.record(t)
-            if progress is not None:
-                progress(t - start_time, stop_time - start_time)
+        propagate(t)
+        record(t)
+        if algorithm == "jacobi":
+            ports = [port for port, _ in plan]
+            for k in range(n_steps):
+                for port in ports:
+                    port.step(t, step)
+                t = start_time + (k + 1) * step
+                if interrupted:
+                    raise KeyboardInterrupt
+                propagate(t)
+                if (k + 1) % every == 0 or k + 1 == n_steps:
+                    record(t)
+                if progress is not None:
+                    progress(t - start_time, stop_time - start_time)
+        else:
+            for k in range(n_steps):
+                # sources stepped earlier in this step are at t + h: their inputs again
+                for port, inputs in plan:
+                    if inputs is not None:
+                        inputs.update()
+                    port.step(t, step)
+                t = start_time + (k + 1) * step
+                if interrupted:
+                    raise KeyboardInterrupt
+                propagate(t)
+                if (k + 1) % every == 0 or k + 1 == n_steps:
+                    record(t)
+                if progress is not None:
+                    progress(t - start_time, stop_time - start_time)
         meta["complete"] = True
     except FMICallException as e:
-        detail = slaves[current].last_error() if current in slaves else ""
-        msg = (f"instance {current!r}: {e.function} returned "
-               f"{STATUS.get(e.status, e.status)} at t = {t:g} s"
-               + (f": {detail}" if detail else ""))
+        msg = _fmi_error(e, current, slaves, t)
         meta["error"] = msg
         raise MasterError(msg, _partial(recorder, meta, wall0)) from None
     except MasterError as e:

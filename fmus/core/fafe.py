@@ -41,6 +41,10 @@ filter poles well below 1/h at the communication steps used (convergence with th
 Step semantics: step(h, y, F_req) first corrects with the measurement y at t, then predicts
 to t + h with Fc = proj_D(F_req, zdef_dot) held. outputs() returns the current (predicted)
 estimate: alpha_hat and the states have no direct feedthrough; f_hat = (alpha_hat - 1) Fc.
+(Splitting long steps into <= 1 ms sub-steps, correcting once and then only predicting or
+correcting with the held y, was tried for the variable-step master and gave no fewer macro
+steps at equal accuracy: what limits the step is that alpha_hat needs measurements at about
+1 kHz while the car moves, benchmarks/README.md.)
 """
 
 from __future__ import annotations
@@ -96,14 +100,19 @@ class FafeEstimator:
         s0 = [0.0] * (N - 1) + [t["alpha0"]]
         P0 = np.diag([t["p_state0"] ** 2] * (N - 1) + [t["gamma"]]).tolist()
         # output filter, detector (flat road, alpha free), road filter (smooth road, alpha free)
-        self.s, self.P = list(s0), [list(r) for r in P0]
-        self.sd, self.Pd = list(s0), [list(r) for r in P0]
-        self.sr, self.Pr = list(s0), [list(r) for r in P0]
+        # s: list of floats, P: ndarray (never modified in place, so shared safely)
+        self.s, self.P = list(s0), np.array(P0)
+        self.sd, self.Pd = list(s0), np.array(P0)
+        self.sr, self.Pr = list(s0), np.array(P0)
         self.hold = 0.0  # [s] remaining time of the unknown-input flag
-        self._cache: dict[tuple[float, bool], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._cache: dict[tuple[float, bool], tuple] = {}
+        self._R: dict[float, np.ndarray] = {}
+        self._eye = np.eye(N)
+        self._eye3 = np.stack([self._eye] * 3)
 
     def _discrete(self, h: float, smooth: bool):
-        """(Ad, bFd, Qd) of the 6 dynamic states (+ alpha drift), cached per (h, model)."""
+        """(Phi0, bFd, Qd) cached per (h, model): Phi0 the 7x7 transition with Ad and a zero
+        alpha column (bFd Fc goes there), Qd the process noise (+ alpha drift)."""
         key = (h, smooth)
         hit = self._cache.get(key)
         if hit is None:
@@ -133,8 +142,10 @@ class FafeEstimator:
             Q = np.zeros((N, N))
             Q[:n, :n] = 0.5 * (Qs + Qs.T)
             Q[n, n] = self.tuning["q_alpha"] * h
-            hit = (Ad, bFd, Q)
-            if len(self._cache) > 16:
+            Phi = np.eye(N)
+            Phi[:n, :n] = Ad
+            hit = (Phi, bFd, Q)
+            if len(self._cache) > 48:
                 self._cache.clear()
             self._cache[key] = hit
         return hit
@@ -157,24 +168,44 @@ class FafeEstimator:
         """True while the unknown road is flagged (alpha from the smooth-road filter)."""
         return self.hold > 0.0
 
-    def _kf(self, s, P, y, R, h: float, Fc: float, smooth: bool):
-        e = np.array([y[0] - s[0], y[1] - s[1]])
-        S = P[:2, :2] + R
-        K = P[:, :2] @ np.linalg.inv(S)
-        s = s + K @ e
-        IKC = np.eye(N)
-        IKC[:, :2] -= K
-        P = IKC @ P @ IKC.T + K @ R @ K.T  # Joseph form
-        s[N - 1] = min(max(s[N - 1], 0.0), 1.0)  # projection onto [0, 1]
-        Ad, bFd, Q = self._discrete(h, smooth)
-        Phi = np.eye(N)
-        Phi[:N - 1, :N - 1] = Ad
-        Phi[:N - 1, N - 1] = bFd * Fc
-        s = Phi @ s
-        P = Phi @ P @ Phi.T + Q
-        P = 0.5 * (P + P.T)
-        P[N - 1, N - 1] = min(P[N - 1, N - 1], self.tuning["gamma"])  # bounded forgetting
-        return s, P
+    def _discrete3(self, h: float):
+        """The three filters' (Phi0, bFd, Qd) stacked: detector (flat), road (smooth),
+        output (flat)."""
+        key = (h, None)
+        hit = self._cache.get(key)
+        if hit is None:
+            flat, smooth = self._discrete(h, False), self._discrete(h, True)
+            hit = tuple(np.stack([f, r, f]) for f, r in zip(flat, smooth))
+            self._cache[key] = hit
+        return hit
+
+    def _kf3(self, S, PP, y, R, h: float, Fc: float):
+        """One Kalman step of the three filters at once, stacked (detector, road, output):
+        correct with y (R its noise covariance), then predict over h with Fc held. The same
+        floating-point operations as running them one by one (bit-identical), one numpy
+        call each for the three; the output filter's result is dropped while the road is
+        flagged."""
+        E = np.array(y) - S[:, :2]
+        A = PP[:, :2, :2] + R
+        a, b, c, d = A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1]
+        r = 1.0 / (a * d - b * c)  # S = P[:2, :2] + R is 2x2: closed-form inverse
+        Sinv = np.empty((3, 2, 2))
+        Sinv[:, 0, 0], Sinv[:, 0, 1] = d * r, -b * r
+        Sinv[:, 1, 0], Sinv[:, 1, 1] = -c * r, a * r
+        K = PP[:, :, :2] @ Sinv
+        S = S + (K @ E[:, :, None])[:, :, 0]
+        IKC = self._eye3.copy()
+        IKC[:, :, :2] -= K
+        PP = IKC @ PP @ IKC.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)  # Joseph form
+        S[:, N - 1] = np.minimum(np.maximum(S[:, N - 1], 0.0), 1.0)  # projection onto [0, 1]
+        Phi0, bFd, Q = self._discrete3(h)
+        Phi = Phi0.copy()
+        Phi[:, :N - 1, N - 1] = bFd * Fc
+        S = (Phi @ S[:, :, None])[:, :, 0]
+        PP = Phi @ PP @ Phi.transpose(0, 2, 1) + Q
+        PP = 0.5 * (PP + PP.transpose(0, 2, 1))
+        PP[:, N - 1, N - 1] = np.minimum(PP[:, N - 1, N - 1], self.tuning["gamma"])
+        return S, PP
 
     def step(self, h: float, zdef: float, zdef_dot: float, F_req: float) -> None:
         """Correct with y(t) = (zdef, zdef_dot), then predict to t + h with Fc held."""
@@ -190,29 +221,34 @@ class FafeEstimator:
         # Per-sample noise scaled with the sampling rate (R_d = R_c / h, R_c = R * H_REF):
         # the discrete filter is then a consistent discretisation of one continuous-time
         # filter, and its behaviour converges as the communication step shrinks.
-        R = self.R * (H_REF / h)
+        R = self._R.get(h)
+        if R is None:
+            if len(self._R) > 16:
+                self._R.clear()
+            R = self._R[h] = self.R * (H_REF / h)
         z = float(((zdef - self.sd[0]) / t["r_zdef"]) ** 2
                   + ((zdef_dot - self.sd[1]) / t["r_zdef_dot"]) ** 2)
         if z > t["z_gate"]:
             self.hold = t["t_hold"] + h
-        sd, Pd = self._kf(np.array(self.sd), np.array(self.Pd), y, R, h, Fc, False)
-        sr, Pr = self._kf(np.array(self.sr), np.array(self.Pr), y, R, h, Fc, True)
+        # detector (flat road), road filter (smooth road), output filter (flat road) at once
+        S, PP = self._kf3(np.array([self.sd, self.sr, self.s]),
+                          np.stack([self.Pd, self.Pr, self.P]), y, R, h, Fc)
         if self.hold > 0.0:  # unknown road: the smooth-road filter's estimate
-            s, P = sr, Pr
+            s, P = S[1], PP[1]
         else:  # flat road: the exact model refines alpha from the free response
-            s, P = self._kf(np.array(self.s), np.array(self.P), y, R, h, Fc, False)
+            s, P = S[2], PP[2]
         # Count the hold down; a remainder of rounding size is zero, so a host whose step
         # is off by an ulp (libcosim's integer-nanosecond clock) releases on the same step.
         self.hold = self.hold - h if self.hold - h > 1e-6 * h else 0.0
-        self.s, self.P = [float(v) for v in s], P.tolist()
-        self.sd, self.Pd = [float(v) for v in sd], Pd.tolist()
-        self.sr, self.Pr = [float(v) for v in sr], Pr.tolist()
+        self.s, self.P = s.tolist(), P
+        self.sd, self.Pd = S[0].tolist(), PP[0]
+        self.sr, self.Pr = S[1].tolist(), PP[1]
 
     def get_state(self) -> dict:
         d: dict = {"hold": float(self.hold)}
         for (ks, kp), (s, P) in zip(_FILTERS, ((self.s, self.P), (self.sd, self.Pd),
                                                (self.sr, self.Pr))):
-            d[ks], d[kp] = list(s), [list(r) for r in P]
+            d[ks], d[kp] = list(s), np.asarray(P).tolist()
         return d
 
     def set_state(self, d: dict) -> None:
@@ -229,5 +265,6 @@ class FafeEstimator:
         hold = float(d["hold"])
         if not (math.isfinite(hold) and hold >= 0.0):
             raise ValueError(f"hold = {hold!r} is not allowed: must be finite and >= 0")
-        (self.s, self.P), (self.sd, self.Pd), (self.sr, self.Pr) = out
+        (self.s, self.P), (self.sd, self.Pd), (self.sr, self.Pr) = (
+            (s, np.array(P, dtype=float)) for s, P in out)
         self.hold = hold

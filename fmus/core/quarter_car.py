@@ -61,25 +61,68 @@ class QuarterCar:
 
     # -- integration ----------------------------------------------------------------
     def step(self, h: float, zr: float, zr_dot: float, F_req: float, alpha: float) -> None:
-        """Advance the state by one communication step ``h`` (RK4 sub-steps)."""
+        """Advance the state by one communication step ``h`` (RK4 sub-steps).
+
+        :meth:`derivative` written out inline (the damper force of
+        :func:`~fmus.core.model.delivered_force` included), with the same floating-point
+        operations in the same order: bit-identical to calling it, without the per-stage
+        function calls and tuples."""
         n = max(1, math.ceil(h / self.max_substep - 1e-9))
         dt = h / n
-        f = self.derivative
-        x = self.x
+        p = self.p
+        ms, mus, ks, kt, c_min, c_max = p.ms, p.mus, p.ks, p.kt, p.c_min, p.c_max
+        half = 0.5 * dt
+        sixth = dt / 6.0
+        zs, vs, zus, vus = self.x
         for i in range(n):
             t0 = i * dt
             r0 = zr + zr_dot * t0
             r1 = zr + zr_dot * (t0 + 0.5 * dt)
             r2 = zr + zr_dot * (t0 + dt)
-            k1 = f(x, r0, F_req, alpha)
-            k2 = f(tuple(xi + 0.5 * dt * ki for xi, ki in zip(x, k1)), r1, F_req, alpha)
-            k3 = f(tuple(xi + 0.5 * dt * ki for xi, ki in zip(x, k2)), r1, F_req, alpha)
-            k4 = f(tuple(xi + dt * ki for xi, ki in zip(x, k3)), r2, F_req, alpha)
-            x = tuple(
-                xi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d)
-                for xi, a, b, c, d in zip(x, k1, k2, k3, k4)
-            )
-        self.x = x
+            # k1 at x
+            v = vs - vus
+            lo, hi = c_min * v, c_max * v
+            if lo > hi:
+                lo, hi = hi, lo
+            F_sa = alpha * (lo if F_req < lo else hi if F_req > hi else F_req)
+            F_spring = ks * (zs - zus)
+            a1, b1, c1 = vs, (-F_spring - F_sa) / ms, vus
+            d1 = (F_spring + F_sa - kt * (zus - r0)) / mus
+            # k2 at x + dt/2 k1
+            y0, y1, y2, y3 = zs + half * a1, vs + half * b1, zus + half * c1, vus + half * d1
+            v = y1 - y3
+            lo, hi = c_min * v, c_max * v
+            if lo > hi:
+                lo, hi = hi, lo
+            F_sa = alpha * (lo if F_req < lo else hi if F_req > hi else F_req)
+            F_spring = ks * (y0 - y2)
+            a2, b2, c2 = y1, (-F_spring - F_sa) / ms, y3
+            d2 = (F_spring + F_sa - kt * (y2 - r1)) / mus
+            # k3 at x + dt/2 k2
+            y0, y1, y2, y3 = zs + half * a2, vs + half * b2, zus + half * c2, vus + half * d2
+            v = y1 - y3
+            lo, hi = c_min * v, c_max * v
+            if lo > hi:
+                lo, hi = hi, lo
+            F_sa = alpha * (lo if F_req < lo else hi if F_req > hi else F_req)
+            F_spring = ks * (y0 - y2)
+            a3, b3, c3 = y1, (-F_spring - F_sa) / ms, y3
+            d3 = (F_spring + F_sa - kt * (y2 - r1)) / mus
+            # k4 at x + dt k3
+            y0, y1, y2, y3 = zs + dt * a3, vs + dt * b3, zus + dt * c3, vus + dt * d3
+            v = y1 - y3
+            lo, hi = c_min * v, c_max * v
+            if lo > hi:
+                lo, hi = hi, lo
+            F_sa = alpha * (lo if F_req < lo else hi if F_req > hi else F_req)
+            F_spring = ks * (y0 - y2)
+            a4, b4, c4 = y1, (-F_spring - F_sa) / ms, y3
+            d4 = (F_spring + F_sa - kt * (y2 - r2)) / mus
+            zs = zs + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            vs = vs + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+            zus = zus + sixth * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
+            vus = vus + sixth * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+        self.x = (zs, vs, zus, vus)
 
     def get_state(self) -> dict:
         return {"x": list(self.x)}

@@ -133,6 +133,16 @@ class FtcSlave(Fmi2Slave):
                     setter=setter,
                 )
             )
+        # Fast Real access, indexed by value reference (pythonfmu numbers the variables
+        # 0, 1, ... in registration order): no dict lookup or isinstance per value.
+        size = max(self.vars, default=-1) + 1
+        getters: list = [None] * size
+        setters: list = [None] * size
+        for vr, var in self.vars.items():
+            if isinstance(var, Real):
+                getters[vr], setters[vr] = var.getter, var.setter
+        self._real_getters = tuple(getters)
+        self._real_setters = tuple(setters)
         self._configure()
 
     # -- variable access ---------------------------------------------------------------
@@ -145,12 +155,59 @@ class FtcSlave(Fmi2Slave):
         return setter
 
     def _make_output_getter(self, name: str):
-        return lambda: self.output(name)
+        # After a persistent error (invalid parameters, failed initialization or state
+        # restore) there is no valid configuration to report: NaN, so that a host which
+        # ignores fmi2Discard (Ecos does) shows the failure instead of a car at rest.
+        # A step discarded for a bad input keeps the outputs at t, as FMI 2.0 asks.
+        return lambda: math.nan if self._error is not None else self.output(name)
 
     def _make_output_setter(self, name: str):
         def setter(value: Any) -> None:
             self._fail(f"{name} is an output and cannot be set (tried {value!r})")
         return setter
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        getters = self._real_getters
+        try:
+            return [float(getters[vr]()) for vr in vrs]
+        except Exception:  # never let an exception become fmi2Fatal: the slow path
+            return [self._get_real_one(vr) for vr in vrs]  # names the culprit
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        setters = self._real_setters
+        try:
+            for vr, value in zip(vrs, values):
+                setters[vr](value)
+        except Exception:
+            for vr, value in zip(vrs, values):
+                self._set_real_one(vr, value)
+
+    def _real_var(self, vr: int, function: str):
+        var = self.vars.get(vr) if isinstance(vr, int) else None
+        if var is None or not isinstance(var, Real):
+            what = "unknown" if var is None else f"{var.name}, not a Real"
+            self._fail(f"{function}: value reference {vr!r} is {what}")
+            return None
+        return var
+
+    def _get_real_one(self, vr: int) -> float:
+        var = self._real_var(vr, "fmi2GetReal")
+        if var is None:
+            return math.nan
+        try:
+            return float(var.getter())
+        except Exception as e:
+            self._fail(f"cannot evaluate {var.name}: {type(e).__name__}: {e}")
+            return math.nan
+
+    def _set_real_one(self, vr: int, value: float) -> None:
+        var = self._real_var(vr, "fmi2SetReal")
+        if var is None:
+            return
+        try:
+            var.setter(value)
+        except Exception as e:
+            self._fail(f"cannot set {var.name} = {value!r}: {type(e).__name__}: {e}")
 
     # -- hooks for subclasses ----------------------------------------------------------
     def _starts(self) -> dict[str, float | bool]:
@@ -230,7 +287,9 @@ class FtcSlave(Fmi2Slave):
     # -- FMU state (fmi2Get/SetFMUstate, fmi2(De)SerializeFMUstate) -------------------
     def _get_fmu_state(self) -> dict[str, Any]:
         """Every parameter and input, the time, a pending error and the core's hidden
-        states (integrators, filters, observer, adaptive law), as plain JSON data."""
+        states (integrators, filters, observer, adaptive law), as plain JSON-able data,
+        copied (plain list copies, no JSON round trip): later steps cannot alter it.
+        Serialization (pythonfmu's ``_fmu_state_to_bytes``) is still JSON."""
         core = getattr(self, "core", None)
         state = {
             "variables": {v.name: getattr(self, v.name) for v in self.VARIABLES
@@ -239,7 +298,7 @@ class FtcSlave(Fmi2Slave):
             "error": self._error,
             "core": core.get_state() if hasattr(core, "get_state") else None,
         }
-        return json.loads(json.dumps(state))  # a deep copy: later steps cannot alter it
+        return state  # copies: the core returns fresh lists, the variables are scalars
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
         try:

@@ -1,0 +1,288 @@
+"""The coupling schemes and the lean stepping loop: convergence, reruns, exactness."""
+
+from __future__ import annotations
+
+import json
+import math
+import random
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmus.core.model import TABLE1
+from fmus.core.quarter_car import QuarterCar
+from master.adaptive import simulate_adaptive
+from master.cosim import simulate
+from master.results import Result
+from master.scenarios import bump_system, passive_system
+from master.slave import Slave
+from master.system import Connection, System
+
+QUIET = {"sink": lambda *a: None}
+
+
+def test_jacobi_and_gauss_seidel_converge_to_the_same_answer(fmu_dir: Path) -> None:
+    """The two schemes differ by an O(h) coupling error: on the bump (LPV nominal, the
+    estimator out of the loop) max |zs_J - zs_GS| halves with the step."""
+    diffs = []
+    for h in (2e-3, 1e-3, 5e-4):
+        gs = simulate(bump_system(fmu_dir, 0.5, False, "gs"), 3.0, h, **QUIET)
+        ja = simulate(bump_system(fmu_dir, 0.5, False, "j"), 3.0, h, algorithm="jacobi",
+                      **QUIET)
+        k = round(2e-3 / h)  # the common 2 ms grid
+        np.testing.assert_array_equal(gs["time"][::k], ja["time"][::k])
+        diffs.append(float(np.max(np.abs(gs["plant.zs"][::k] - ja["plant.zs"][::k]))))
+    assert 0 < diffs[2] < diffs[1] < diffs[0] < 1e-3
+    for coarse, fine in zip(diffs, diffs[1:]):
+        assert coarse / fine == pytest.approx(2.0, rel=0.25)  # first order in h
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi", "adaptive"])
+def test_reruns_are_bit_identical(fmu_dir: Path, algorithm: str) -> None:
+    def run() -> Result:
+        system = bump_system(fmu_dir, 0.5, True, "b")
+        if algorithm == "adaptive":
+            return simulate_adaptive(system, 2.0, rtol=1e-2, h_min=5e-4, h_max=3.2e-2,
+                                     **QUIET)
+        return simulate(system, 2.0, 1e-3, algorithm=algorithm, **QUIET)
+
+    a, b = run(), run()
+    assert a.names == b.names and len(a.data) == len(b.data)
+    for name in a.names:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    if algorithm == "adaptive":
+        assert a.metadata["steps_rejected"] > 0
+        for k in ("steps_accepted", "steps_rejected", "steps_forced"):
+            assert a.metadata[k] == b.metadata[k]
+
+
+def _naive(system: System, stop: float, h: float, jacobi: bool) -> dict[str, np.ndarray]:
+    """The plain master: every link read and written with fmpy's getReal / setReal each
+    time, every instance read for every record. The lean loop must equal it bit for bit."""
+    slaves = {i.name: Slave(i.name, i.fmu, lambda *a: None) for i in system.instances}
+    try:
+        for i in system.instances:
+            s = slaves[i.name]
+            s.fmu.setupExperiment(startTime=0.0, stopTime=stop)
+            s.fmu.enterInitializationMode()
+            s.initialized = True
+            for k, v in i.start_values.items():
+                s.set_value(k, v)
+        for s in slaves.values():
+            s.fmu.exitInitializationMode()
+        links = []  # (dst, [(src, src vr, dst vr)]) in stepping order
+        for i in system.instances:
+            ls = []
+            for c in system.connections:
+                (si, sv), (di, dv) = Connection.split(c.src), Connection.split(c.dst)
+                if di == i.name:
+                    ls.append((slaves[si], slaves[si].variable(sv).valueReference,
+                               slaves[di].variable(dv).valueReference))
+            links.append((slaves[i.name], ls))
+        refs = system.recorded()
+        rec = [(slaves[Connection.split(r)[0]], slaves[Connection.split(r)[0]].variable(
+            Connection.split(r)[1]).valueReference) for r in refs]
+
+        def exchange(dst, ls):
+            for src, svr, dvr in ls:
+                dst.fmu.setReal([dvr], src.fmu.getReal([svr]))
+
+        rows = []
+        t = 0.0
+        for dst, ls in links:
+            exchange(dst, ls)
+        rows.append([t] + [s.fmu.getReal([vr])[0] for s, vr in rec])
+        for k in range(round(stop / h)):
+            for dst, ls in links:
+                if not jacobi:
+                    exchange(dst, ls)
+                dst.fmu.doStep(t, h)
+            t = (k + 1) * h
+            for dst, ls in links:
+                exchange(dst, ls)
+            rows.append([t] + [s.fmu.getReal([vr])[0] for s, vr in rec])
+        table = np.array(rows)
+        return {name: table[:, j] for j, name in enumerate(["time"] + refs)}
+    finally:
+        for s in slaves.values():
+            s.free()
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_lean_exchange_equals_the_naive_master(fmu_dir: Path, algorithm: str) -> None:
+    """Read once per change, set only when a source changed: bit-identical results."""
+    system = bump_system(fmu_dir, 0.5, True, "b")
+    lean = simulate(system, 1.3, 1e-3, algorithm=algorithm, **QUIET)
+    naive = _naive(system, 1.3, 1e-3, algorithm == "jacobi")
+    assert list(lean.names) == list(naive)
+    for name in lean.names:
+        np.testing.assert_array_equal(lean[name], naive[name], err_msg=name)
+
+
+def test_recorded_feedthrough_output_sees_the_inputs_set_after_the_step(fmu_dir) -> None:
+    res = simulate(passive_system(fmu_dir, 0.5), 2.0, 1e-3, **QUIET)
+    np.testing.assert_array_equal(res["plant.F_tire"],
+                                  210000.0 * (res["plant.zus"] - res["road.zr"]))
+
+
+def test_quarter_car_inline_rk4_is_bit_identical_to_rk4_over_derivative() -> None:
+    def reference(car: QuarterCar, h, zr, zr_dot, F_req, alpha):
+        n = max(1, math.ceil(h / car.max_substep - 1e-9))
+        dt = h / n
+        x = car.x
+        for i in range(n):
+            t0 = i * dt
+            r0, r1, r2 = zr + zr_dot * t0, zr + zr_dot * (t0 + 0.5 * dt), zr + zr_dot * (t0 + dt)
+            k1 = car.derivative(x, r0, F_req, alpha)
+            k2 = car.derivative(tuple(a + 0.5 * dt * b for a, b in zip(x, k1)), r1, F_req, alpha)
+            k3 = car.derivative(tuple(a + 0.5 * dt * b for a, b in zip(x, k2)), r1, F_req, alpha)
+            k4 = car.derivative(tuple(a + dt * b for a, b in zip(x, k3)), r2, F_req, alpha)
+            x = tuple(xi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d)
+                      for xi, a, b, c, d in zip(x, k1, k2, k3, k4))
+        car.x = x
+
+    rnd = random.Random(7)
+    for _ in range(300):
+        x0 = tuple(rnd.uniform(-0.05, 0.05) for _ in range(4))
+        sub = rnd.choice([2e-4, 1e-4, 3e-3])
+        a, b = QuarterCar(TABLE1, sub, x0), QuarterCar(TABLE1, sub, x0)
+        for _ in range(4):
+            args = (rnd.choice([5e-4, 1e-3, 2e-3, 6.4e-2]), rnd.uniform(-0.03, 0.03),
+                    rnd.uniform(-1.0, 1.0), rnd.uniform(-3e3, 3e3),
+                    rnd.choice([1.0, 0.5, 0.0, rnd.random()]))
+            a.step(*args)
+            reference(b, *args)
+            assert a.x == b.x
+
+
+def _estimator():
+    from fmus.build import ARTIFACT
+    from fmus.core.fafe import FafeEstimator
+    from fmus.core.model import QuarterCarParameters
+
+    d = json.loads(ARTIFACT.read_text())
+    return FafeEstimator(d["observer"], QuarterCarParameters(**d["parameters"]))
+
+
+def test_stacked_filters_equal_the_filters_one_by_one() -> None:
+    """The estimator steps its three Kalman filters stacked; one by one (the same
+    operations on 2-D arrays) gives the same bits."""
+    from fmus.core.fafe import N
+
+    est, ref = _estimator(), _estimator()
+
+    def kf(s, P, y, R, h, Fc, smooth):
+        e = np.array([y[0] - s[0], y[1] - s[1]])
+        (a, b), (c, d) = (P[:2, :2] + R).tolist()
+        r = 1.0 / (a * d - b * c)
+        K = P[:, :2] @ np.array([[d * r, -b * r], [-c * r, a * r]])
+        s = s + K @ e
+        IKC = np.eye(N)
+        IKC[:, :2] -= K
+        P = IKC @ P @ IKC.T + K @ R @ K.T
+        s[N - 1] = min(max(s[N - 1], 0.0), 1.0)
+        Phi = ref._discrete(h, smooth)[0].copy()
+        Phi[:N - 1, N - 1] = ref._discrete(h, smooth)[1] * Fc
+        s = Phi @ s
+        P = Phi @ P @ Phi.T + ref._discrete(h, smooth)[2]
+        P = 0.5 * (P + P.T)
+        P[N - 1, N - 1] = min(P[N - 1, N - 1], ref.tuning["gamma"])
+        return s, P
+
+    t = ref.tuning
+    flagged = False
+    for k in range(400):
+        h = (1e-3, 5e-4, 2e-3)[k % 3]
+        y = (0.02 * math.sin(k / 9) * (k > 100), 0.3 * math.cos(k / 4) * (100 < k < 250))
+        F_req = 800.0 * math.sin(k / 6)
+        est.step(h, *y, F_req)
+        # the reference, filter by filter
+        Fc = ref.healthy_force(y[1], F_req)
+        R = ref.R * (1e-3 / h)
+        z = ((y[0] - ref.sd[0]) / t["r_zdef"]) ** 2 + ((y[1] - ref.sd[1]) / t["r_zdef_dot"]) ** 2
+        if z > t["z_gate"]:
+            ref.hold = t["t_hold"] + h
+        sd, Pd = kf(np.array(ref.sd), ref.Pd, y, R, h, Fc, False)
+        sr, Pr = kf(np.array(ref.sr), ref.Pr, y, R, h, Fc, True)
+        s, P = (sr, Pr) if ref.hold > 0.0 else kf(np.array(ref.s), ref.P, y, R, h, Fc, False)
+        flagged = flagged or ref.hold > 0.0
+        ref.hold = ref.hold - h if ref.hold - h > 1e-6 * h else 0.0
+        ref.s, ref.P, ref.sd, ref.Pd, ref.sr, ref.Pr = s.tolist(), P, sd.tolist(), Pd, \
+            sr.tolist(), Pr
+        assert est.get_state() == ref.get_state(), k
+    assert flagged  # both branches (road flagged or not) were exercised
+
+
+def test_estimator_state_is_plain_data_and_restores_exactly() -> None:
+    est = _estimator()
+    for k in range(50):
+        est.step(1e-3, 0.01 * math.sin(k / 7), 0.1 * math.cos(k / 5), 300.0 * math.sin(k / 3))
+    state = est.get_state()
+    blob = json.dumps(state)  # JSON-able: what serializeFMUstate stores
+    est.step(4e-3, 0.01, 0.1, 100.0)
+    after = est.get_state()
+    est.set_state(json.loads(blob))
+    est.step(4e-3, 0.01, 0.1, 100.0)
+    assert est.get_state() == after
+
+
+def test_fast_real_access_never_raises_out_of_a_callback(fmu_dir: Path) -> None:
+    """get_real / set_real with a bad value reference: logged error, NaN, next step fails
+    (fmi2Discard through pythonfmu), never an exception (which would be fmi2Fatal)."""
+    from fmus.build import ARTIFACT
+    from fmus.slaves.quarter_car import QuarterCarSlave
+
+    s = QuarterCarSlave(instance_name="q", resources=str(ARTIFACT.parent))
+    s.setup_experiment(0.0)
+    s.enter_initialization_mode()
+    s.exit_initialization_mode()
+    vr = {v.name: k for k, v in s.vars.items()}
+    s.set_real([vr["zr"]], [0.01])
+    assert s.get_real([vr["zr"], vr["F_tire"]]) == [0.01, 210000.0 * (0.0 - 0.01)]
+    out = s.get_real([vr["zs"], 999])
+    assert out[0] == 0.0 and math.isnan(out[1])
+    assert s.do_step(0.0, 1e-3) is False
+    s2 = QuarterCarSlave(instance_name="q2", resources=str(ARTIFACT.parent))
+    s2.set_real([999], [1.0])
+    assert s2._error is not None and "value reference 999" in s2._error
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "master.cli", *args], capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_cli_adaptive_run_has_statistics_on_screen_and_in_metadata(tmp_path, fmu_dir):
+    out = tmp_path / "p"
+    r = _cli("run", "passive", "--out", str(out), "--fmus", str(fmu_dir), "--stop", "2",
+             "--algorithm", "adaptive", "--rtol", "1e-2", "--h-min", "5e-4", "--h-max",
+             "0.032", "--order", "derived")
+    assert r.returncode == 0, r.stderr
+    assert "steps accepted" in r.stderr and "rejected and retried" in r.stderr
+    meta = json.loads((out / "passive_cmin.json").read_text())
+    assert meta["algorithm"] == "adaptive (gauss-seidel)" and meta["rtol"] == 0.01
+    assert meta["steps_accepted"] > 0 and meta["step_max"] <= 0.032
+    assert meta["order"] == "derived" and meta["stepping_order"] == ["plant", "road"]
+    q = _cli("run", "passive", "--out", str(tmp_path / "q"), "--fmus", str(fmu_dir), "--stop",
+             "1", "--algorithm", "adaptive", "--atol", "*=1e-6,plant.zr_dot=1e-5", "--quiet")
+    assert q.returncode == 0, q.stderr
+    assert q.stderr == ""
+
+
+def test_cli_algorithm_options_and_order_command(tmp_path, fmu_dir):
+    r = _cli("run", "passive", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--stop", "1",
+             "--algorithm", "jacobi", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "passive_cmin.json").read_text())["algorithm"] == "jacobi"
+    bad = _cli("run", "passive", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--rtol", "1")
+    assert bad.returncode == 1 and "only with --algorithm adaptive" in bad.stderr
+    bad = _cli("run", "passive", "--out", str(tmp_path), "--fmus", str(fmu_dir),
+               "--algorithm", "adaptive", "--atol", "plant.nope=1")
+    assert bad.returncode == 1 and "unknown inputs ['plant.nope']" in bad.stderr
+    o = _cli("order", "bump", "--fmus", str(fmu_dir))
+    assert o.returncode == 0, o.stderr
+    assert "Gauss-Seidel order: plant, estimator, controller, road" in o.stdout
+    assert "cycle broken here" in o.stdout and "run ftc: same connections" in o.stdout
