@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import shutil
 import sys
 from collections.abc import Callable
@@ -18,6 +19,31 @@ from fmpy.fmi2 import (
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 
 LogSink = Callable[[str, int, str], None]  # (instance, status, message)
+
+
+# One extracted folder per FMU file (path, size, mtime) for the life of the process.
+# pythonfmu's shared libraries are never unloaded (fmi2FreeInstance + dlclose keep them
+# mapped), so every fresh extraction would map another copy: about 290 KiB per
+# instantiate/free cycle (benchmarks/bench_lifecycle.py). The same folder makes the
+# loader reuse the library that is already mapped.
+_EXTRACTED: dict[tuple[str, int, int], str] = {}
+
+
+def _extracted(path: Path) -> str:
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    folder = _EXTRACTED.get(key)
+    if folder is None or not Path(folder, "modelDescription.xml").is_file():
+        folder = extract(str(path))
+        _EXTRACTED[key] = folder
+    return folder
+
+
+@atexit.register
+def _remove_extracted() -> None:
+    for folder in _EXTRACTED.values():
+        shutil.rmtree(folder, ignore_errors=True)
+    _EXTRACTED.clear()
 
 
 class MasterError(Exception):
@@ -60,7 +86,7 @@ class Slave:
         self.md = md
         self.variables = {v.name: v for v in md.modelVariables}
         try:
-            self.unzipdir = extract(str(path))
+            self.unzipdir = _extracted(path)
             self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
                                  modelIdentifier=md.coSimulation.modelIdentifier,
                                  instanceName=name)
@@ -111,7 +137,8 @@ class Slave:
             raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
 
     def free(self) -> None:
-        """Terminate (if initialized), free the instance and delete the extracted files."""
+        """Terminate (if initialized) and free the instance; the extracted folder is
+        shared by every instance of this FMU file and removed at exit."""
         try:
             if self.fmu is not None and self.fmu.component is not None:
                 if self.initialized:
@@ -125,6 +152,4 @@ class Slave:
                 self.fmu.freeLibrary()
         finally:
             self.fmu = None
-            if self.unzipdir is not None:
-                shutil.rmtree(self.unzipdir, ignore_errors=True)
-                self.unzipdir = None
+            self.unzipdir = None

@@ -39,8 +39,8 @@ def _assert_all_freed(seen):
     for s in seen:
         assert getattr(s, "was_freed", False), s.name
         assert s.fmu is None
-        if getattr(s, "unzip_before_free", None):
-            assert not os.path.exists(s.unzip_before_free)
+        if getattr(s, "unzip_before_free", None):  # shared per FMU file, kept until exit
+            assert os.path.isfile(os.path.join(s.unzip_before_free, "modelDescription.xml"))
 
 
 def test_connects_records_and_frees(fmu_dir, freed):
@@ -155,3 +155,12 @@ def test_csv_round_trip_is_exact(fmu_dir, tmp_path):
     for n in res.names:
         np.testing.assert_array_equal(back[n], res[n])
     assert back.metadata["complete"] is True
+
+
+def test_repeated_runs_reuse_one_extracted_folder_per_fmu(fmu_dir, freed):
+    """pythonfmu libraries are never unloaded: a fresh extraction per run would map a new
+    copy each time (~290 KiB per cycle, benchmarks/bench_lifecycle.py)."""
+    for _ in range(3):
+        simulate(passive_system(fmu_dir, 0.5), 0.1, 1e-3, sink=lambda *a: None)
+    folders = {s.unzip_before_free for s in freed}
+    assert len(folders) == 2  # plant and road, whatever the number of runs
