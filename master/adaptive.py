@@ -44,7 +44,7 @@ import time as _time
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
-from .cosim import ALGORITHMS, Progress, _fmi_error, _Network, _partial, _Recorder
+from .cosim import ALGORITHMS, Progress, _fmi_error, _Network, _partial, _Recorder, initialize
 from .results import Result
 from .slave import LogSink, MasterError, Slave, stderr_sink
 from .system import System
@@ -116,18 +116,7 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
         net = _Network(system, slaves, min(total, 4096) + 2)
         recorder = net.recorder
         order = [slaves[i.name] for i in system.instances]
-        for s in order:
-            current = s.name
-            s.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
-            s.fmu.enterInitializationMode()
-            s.initialized = True
-        for inst in system.instances:
-            current = inst.name
-            for name, value in inst.start_values.items():
-                slaves[inst.name].set_value(name, value)
-        for s in order:
-            current = s.name
-            s.fmu.exitInitializationMode()
+        initialize(system, slaves, start_time, stop_time)
         current = ""
         plan = net.plan
         # Absolute tolerance per held input (links in plan order, then driven signals).

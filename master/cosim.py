@@ -352,6 +352,31 @@ class _Recorder:
         return Result.from_table(self.names, self.table[: self.n][:, self._inverse], metadata)
 
 
+def initialize(system: System, slaves: dict[str, Slave], start_time: float,
+               stop_time: float) -> None:
+    """setupExperiment, enterInitializationMode, the start values, exitInitializationMode;
+    an FMI error is tagged with the instance that raised it (``e.instance``)."""
+    name = ""
+    try:
+        for inst in system.instances:
+            name = inst.name
+            s = slaves[name]
+            s.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
+            s.fmu.enterInitializationMode()
+            s.initialized = True
+        for inst in system.instances:
+            name = inst.name
+            for var, value in inst.start_values.items():
+                slaves[name].set_value(var, value)
+        for inst in system.instances:
+            name = inst.name
+            slaves[name].fmu.exitInitializationMode()
+    except FMICallException as e:
+        if getattr(e, "instance", None) is None:
+            e.instance = name
+        raise
+
+
 def _fmi_error(e: FMICallException, current: str, slaves: dict[str, Slave], t: float) -> str:
     inst = getattr(e, "instance", None) or current
     detail = slaves[inst].last_error() if inst in slaves else ""
@@ -406,55 +431,28 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
             slaves[inst.name] = Slave(inst.name, inst.fmu, sink)
         net = _Network(system, slaves, n_steps // every + 2)
         recorder = net.recorder
-        order = [slaves[i.name] for i in system.instances]
-
-        for s in order:
-            current = s.name
-            s.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
-            s.fmu.enterInitializationMode()
-            s.initialized = True
-        for inst in system.instances:
-            current = inst.name
-            for name, value in inst.start_values.items():
-                slaves[inst.name].set_value(name, value)
-        for s in order:
-            current = s.name
-            s.fmu.exitInitializationMode()
-        current = ""
+        initialize(system, slaves, start_time, stop_time)
         plan = net.plan
         propagate = net.propagate
         record = recorder.record
 
         propagate(t)
         record(t)
-        if algorithm == "jacobi":
-            ports = [port for port, _ in plan]
-            for k in range(n_steps):
-                for port in ports:
-                    port.step(t, step)
-                t = start_time + (k + 1) * step
-                if interrupted:
-                    raise KeyboardInterrupt
-                propagate(t)
-                if (k + 1) % every == 0 or k + 1 == n_steps:
-                    record(t)
-                if progress is not None:
-                    progress(t - start_time, stop_time - start_time)
-        else:
-            for k in range(n_steps):
-                # sources stepped earlier in this step are at t + h: their inputs again
-                for port, inputs in plan:
-                    if inputs is not None:
-                        inputs.update()
-                    port.step(t, step)
-                t = start_time + (k + 1) * step
-                if interrupted:
-                    raise KeyboardInterrupt
-                propagate(t)
-                if (k + 1) % every == 0 or k + 1 == n_steps:
-                    record(t)
-                if progress is not None:
-                    progress(t - start_time, stop_time - start_time)
+        jacobi = algorithm == "jacobi"
+        for k in range(n_steps):
+            for port, inputs in plan:
+                # Gauss-Seidel: sources stepped earlier in this step are at t + h
+                if inputs is not None and not jacobi:
+                    inputs.update()
+                port.step(t, step)
+            t = start_time + (k + 1) * step
+            if interrupted:
+                raise KeyboardInterrupt
+            propagate(t)
+            if (k + 1) % every == 0 or k + 1 == n_steps:
+                record(t)
+            if progress is not None:
+                progress(t - start_time, stop_time - start_time)
         meta["complete"] = True
     except FMICallException as e:
         msg = _fmi_error(e, current, slaves, t)
