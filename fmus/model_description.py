@@ -60,6 +60,12 @@ def _unit_definitions(units: Iterable[str]) -> ET.Element:
     return node
 
 
+def guid_for(model_name: str, digest: str) -> str:
+    """The FMU's GUID: a function of its model and source digest (reproducible builds)."""
+    guid = uuid.uuid5(uuid.NAMESPACE_URL, f"semiactive-ftc/{model_name}/{digest}")
+    return f"{{{guid}}}"
+
+
 def complete(xml_text: bytes, variables: tuple[Var, ...], *, description: str,
              digest: str, model_name: str, version: str) -> bytes:
     """Return the completed modelDescription.xml (deterministic for a given digest)."""
@@ -68,8 +74,7 @@ def complete(xml_text: bytes, variables: tuple[Var, ...], *, description: str,
 
     root.set("description", description)
     root.set("version", version)
-    guid = uuid.uuid5(uuid.NAMESPACE_URL, f"semiactive-ftc/{model_name}/{digest}")
-    root.set("guid", f"{{{guid}}}")
+    root.set("guid", guid_for(model_name, digest))
     root.attrib.pop("generationDateAndTime", None)  # reproducible builds
 
     # Variables: description, unit, range; collect 1-based indices.

@@ -110,3 +110,34 @@ def test_process_exit_after_fmu_use_does_not_abort(good):
         r = _simulate(good, "--stop", "0.2")
         assert r.returncode == 0, r.stderr
         assert "corrupted" not in r.stderr and "double free" not in r.stderr
+
+
+def _with_guid(fmu: bytes, guid: str) -> bytes:
+    import io
+    import re
+
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(fmu)) as zin, zipfile.ZipFile(out, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info.filename)
+            if info.filename == "modelDescription.xml":
+                data = re.sub(rb'guid="[^"]*"', f'guid="{guid}"'.encode(), data, count=1)
+            zout.writestr(info, data)
+    return out.getvalue()
+
+
+def test_guid_mismatch_is_a_clear_error(good, tmp_path):
+    """A modelDescription.xml from another build: the FMU refuses to step (fmi2Discard)
+    with a message naming both GUIDs; the master stops before the first step."""
+    out = tmp_path / "g.ssp"
+    with zipfile.ZipFile(good) as zin, zipfile.ZipFile(out, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info.filename)
+            if info.filename == "resources/QuarterCar.fmu":
+                data = _with_guid(data, "{00000000-0000-0000-0000-000000000000}")
+            zout.writestr(info, data)
+    r = _simulate(out, "--out", str(tmp_path / "g.csv"))
+    line = _one_line(r)
+    assert "instance 'plant'" in line and "GUID mismatch" in line
+    assert "{00000000-0000-0000-0000-000000000000}" in line and "t = 0 s" in line
+    assert not read_csv(tmp_path / "g.csv").complete

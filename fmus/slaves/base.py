@@ -144,6 +144,27 @@ class FtcSlave(Fmi2Slave):
         self._real_getters = tuple(getters)
         self._real_setters = tuple(setters)
         self._configure()
+        if entry is not None:
+            self._check_guid(getattr(entry, "_BUILD_GUID", None))
+
+    def _check_guid(self, built: str | None) -> None:
+        """pythonfmu never sees the GUID the host passes to fmi2Instantiate; what we can
+        check is that the FMU's modelDescription.xml (the one the host read it from) is
+        the one built with this code. A mismatch is a persistent error."""
+        if built is None or not self.resources:
+            return
+        md = Path(self.resources).parent / "modelDescription.xml"
+        try:
+            text = md.read_text(encoding="utf-8", errors="replace")
+        except OSError:
+            return  # not an extracted FMU layout: nothing to compare with
+        import re
+
+        found = re.search(r'\bguid="([^"]*)"', text)
+        if found is None or found.group(1) != built:
+            self._fail(f"GUID mismatch: modelDescription.xml declares "
+                       f"{found.group(1) if found else 'no guid'!r}, this FMU's code was "
+                       f"built for {built!r}: the archive mixes files of different builds")
 
     # -- variable access ---------------------------------------------------------------
     def _make_getter(self, name: str):
