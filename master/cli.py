@@ -10,7 +10,7 @@ from pathlib import Path
 from . import metrics, results
 from .cosim import ALGORITHMS, simulate, text_progress
 from .scenarios import SCENARIOS, STEP, STOP_TIME
-from .slave import MasterError, stderr_sink
+from .slave import MasterError, SlavePool, stderr_sink
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
@@ -74,7 +74,7 @@ def _inputs(system) -> set[str]:
     return {c.dst for c in system.connections} | set(system.signals)
 
 
-def _simulate_run(run, args: argparse.Namespace, stop: float, progress):
+def _simulate_run(run, args: argparse.Namespace, stop: float, progress, pool=None):
     """One run of a scenario with the chosen algorithm and stepping order."""
     system = run.system
     if args.order == "derived":
@@ -97,7 +97,8 @@ def _simulate_run(run, args: argparse.Namespace, stop: float, progress):
         res = simulate_adaptive(system, stop, sink=stderr_sink(), progress=progress, **kw)
     else:
         res = simulate(system, stop, args.step, algorithm=args.algorithm, sink=stderr_sink(),
-                       progress=progress, output_interval=run.extra.get("output_interval"))
+                       progress=progress, output_interval=run.extra.get("output_interval"),
+                       pool=pool)
     res.metadata["order"] = args.order
     res.metadata["stepping_order"] = order
     return res
@@ -105,9 +106,6 @@ def _simulate_run(run, args: argparse.Namespace, stop: float, progress):
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from fmus.build import build_all
-
-    from . import figures
-    from .adaptive import summary
 
     if args.algorithm != "adaptive":
         given = [f"--{k.replace('_', '-')}" for k in ("rtol", "atol", "h_min", "h_max")
@@ -125,6 +123,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if unknown:
             raise MasterError(f"--atol for unknown inputs {unknown}; the connected inputs of "
                               f"scenario {args.scenario}: {sorted(known)}")
+    with SlavePool() as pool:  # the runs share instances: fmi2Reset between runs
+        return _run_all(args, runs, out, pool)
+
+
+def _run_all(args: argparse.Namespace, runs, out: Path, pool) -> int:
+    from . import figures
+    from .adaptive import summary
+
     table: dict[str, dict] = {}
     done = []
     for run in runs:
@@ -133,7 +139,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         progress = None if args.quiet else text_progress()
         stop = args.stop if args.stop is not None else run.extra.get("stop", STOP_TIME)
         try:
-            res = _simulate_run(run, args, stop, progress)
+            res = _simulate_run(run, args, stop, progress, pool)
             if args.algorithm == "adaptive" and not args.quiet:
                 print(f"  {summary(res)}", file=sys.stderr)
         except MasterError as e:

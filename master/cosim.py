@@ -37,7 +37,7 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 
 from .results import Result
-from .slave import STATUS, LogSink, MasterError, Slave, stderr_sink
+from .slave import STATUS, LogSink, MasterError, Slave, SlavePool, stderr_sink
 from .system import Connection, System
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
@@ -387,9 +387,11 @@ def _fmi_error(e: FMICallException, current: str, slaves: dict[str, Slave], t: f
 
 def simulate(system: System, stop_time: float, step: float, *, start_time: float = 0.0,
              algorithm: str = "gauss-seidel", sink: LogSink | None = None,
-             progress: Progress | None = None, output_interval: float | None = None) -> Result:
+             progress: Progress | None = None, output_interval: float | None = None,
+             pool: SlavePool | None = None) -> Result:
     """Run ``system`` from ``start_time`` to ``stop_time`` with communication step ``step``;
-    record every ``output_interval`` (a multiple of the step; default: every step)."""
+    record every ``output_interval`` (a multiple of the step; default: every step). With a
+    ``pool`` the instances come from it (fmi2Reset) and go back to it afterwards."""
     if algorithm not in ALGORITHMS:
         raise MasterError(f"algorithm {algorithm!r} is not known; choose one of {ALGORITHMS}")
     if not (math.isfinite(step) and step > 0.0):
@@ -428,7 +430,8 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
             if inst.name in slaves:
                 raise MasterError(f"instance name {inst.name!r} is used twice")
             current = inst.name
-            slaves[inst.name] = Slave(inst.name, inst.fmu, sink)
+            slaves[inst.name] = (pool.acquire(inst.name, inst.fmu, sink) if pool is not None
+                                 else Slave(inst.name, inst.fmu, sink))
         net = _Network(system, slaves, n_steps // every + 2)
         recorder = net.recorder
         initialize(system, slaves, start_time, stop_time)
@@ -474,7 +477,10 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
         if previous_handler is not None:
             signal.signal(signal.SIGINT, previous_handler)
         for s in slaves.values():
-            s.free()
+            if pool is not None:
+                pool.release(s)
+            else:
+                s.free()
     meta["wall_time"] = _time.perf_counter() - wall0
     return recorder.result(meta)
 

@@ -84,6 +84,7 @@ class Slave:
             raise MasterError(f"instance {name!r}: {path.name} is not an FMI 2.0 "
                               f"co-simulation FMU (fmiVersion {md.fmiVersion})")
         self.md = md
+        self.path = path
         self.variables = {v.name: v for v in md.modelVariables}
         try:
             self.unzipdir = _extracted(path)
@@ -153,3 +154,59 @@ class Slave:
         finally:
             self.fmu = None
             self.unzipdir = None
+
+
+class SlavePool:
+    """Instances kept between the runs of one command and reused with fmi2Reset.
+
+    A run takes an idle instance of the same FMU file and instance name (reset, with the
+    run's log sink) or instantiates a new one, and gives it back terminated. fmi2Reset
+    costs 0-2 KiB per run against about 6 KiB for a new instance
+    (benchmarks/bench_lifecycle.py); an instance whose terminate or reset fails is freed.
+    """
+
+    def __init__(self) -> None:
+        self._idle: dict[tuple[str, str, int], list[Slave]] = {}
+
+    @staticmethod
+    def _key(name: str, fmu: Path) -> tuple[str, str, int]:
+        path = Path(fmu)
+        return name, str(path.resolve()), path.stat().st_mtime_ns if path.is_file() else 0
+
+    def acquire(self, name: str, fmu: Path, sink: LogSink) -> Slave:
+        idle = self._idle.get(self._key(name, fmu), [])
+        while idle:
+            slave = idle.pop()
+            slave.sink = sink
+            slave.messages.clear()
+            try:
+                slave.fmu.reset()
+                return slave
+            except Exception:
+                slave.free()
+        return Slave(name, fmu, sink)
+
+    def release(self, slave: Slave) -> None:
+        if slave.fmu is None or slave.fmu.component is None:
+            return
+        if slave.initialized:
+            try:
+                slave.fmu.terminate()
+            except Exception:
+                slave.free()
+                return
+            slave.initialized = False
+        self._idle.setdefault(self._key(slave.name, slave.path), []).append(slave)
+
+    def close(self) -> None:
+        """Free every idle instance."""
+        for slaves in self._idle.values():
+            for slave in slaves:
+                slave.free()
+        self._idle.clear()
+
+    def __enter__(self) -> SlavePool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -164,3 +164,21 @@ def test_repeated_runs_reuse_one_extracted_folder_per_fmu(fmu_dir, freed):
         simulate(passive_system(fmu_dir, 0.5), 0.1, 1e-3, sink=lambda *a: None)
     folders = {s.unzip_before_free for s in freed}
     assert len(folders) == 2  # plant and road, whatever the number of runs
+
+
+def test_a_pool_resets_instances_between_runs_with_identical_results(fmu_dir, freed):
+    """fmi2Reset instead of a new instance for repeated runs: same numbers, bit for bit."""
+    from master.slave import SlavePool
+
+    fresh = simulate(passive_system(fmu_dir, 0.5), 1.5, 1e-3, sink=lambda *a: None)
+    n_fresh = len(freed)
+    with SlavePool() as pool:
+        runs = [simulate(passive_system(fmu_dir, alpha), 1.5, 1e-3, sink=lambda *a: None,
+                         pool=pool) for alpha in (1.0, 0.5, 0.5)]
+        assert len(freed) - n_fresh == 2  # plant and road instantiated once for three runs
+        assert not any(getattr(s, "was_freed", False) for s in freed[n_fresh:])
+    assert all(getattr(s, "was_freed", False) for s in freed)  # the pool frees on exit
+    for res in runs[1:]:
+        for name in fresh.names:
+            np.testing.assert_array_equal(res[name], fresh[name])
+    assert not np.array_equal(runs[0]["plant.zs"], fresh["plant.zs"])  # alpha did apply
