@@ -44,7 +44,16 @@ import time as _time
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
-from .cosim import ALGORITHMS, Progress, _fmi_error, _Network, _partial, _Recorder, initialize
+from .cosim import (
+    ALGORITHMS,
+    Progress,
+    _fmi_error,
+    _Network,
+    _partial,
+    _Recorder,
+    defer_sigint,
+    initialize,
+)
 from .results import Result
 from .slave import LogSink, MasterError, Slave, stderr_sink
 from .system import System
@@ -97,6 +106,7 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
     t = start_time
     current = ""
     wall0 = _time.perf_counter()
+    interrupted, previous_handler = defer_sigint()
 
     def free_saved() -> None:
         for s, st in saved:
@@ -129,6 +139,10 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
             atol_v = np.array([atol.get(n, atol.get("*", 1e-9)) for n in dst_names])
         else:
             atol_v = np.full(len(dst_names), float(atol))
+        if not (np.all(np.isfinite(atol_v)) and np.all(atol_v > 0.0)):
+            # atol = 0 makes 0/0 for an input at rest: no usable error estimate
+            raise MasterError(f"atol = {atol!r} is not allowed: every absolute tolerance "
+                              f"must be finite and > 0")
         peak = np.zeros(len(dst_names))
         # Every held input value, in one buffer: after propagate(t) the values at t; after
         # the Gauss-Seidel updates of a step the values each destination stepped with.
@@ -159,6 +173,8 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
             new = propagate(t_new)
             scale = atol_v + rtol * np.maximum(np.maximum(np.abs(u_held), np.abs(new)), peak)
             err = float(np.max(np.abs(new - u_held) / scale)) if len(new) else 0.0
+            if not math.isfinite(err):  # a NaN input cannot be judged: never accept it
+                err = math.inf
             if err > 1.0 and m > 1:
                 stats["steps_rejected"] += 1
                 for s, st in saved:
@@ -168,7 +184,7 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
                 free_saved()
                 net.touch()
                 # err is about proportional to h: jump straight to a step that should pass.
-                m = max(1, m >> max(1, math.ceil(math.log2(err))))
+                m = max(1, m >> max(1, math.ceil(math.log2(min(err, 2.0**62)))))
                 propagate(t)
                 continue
             free_saved()
@@ -180,6 +196,8 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
             peak = np.maximum(peak, np.abs(new))
             n += m
             t = t_new
+            if interrupted:
+                raise KeyboardInterrupt
             if recorder.n == len(recorder.table):
                 recorder.grow()
             recorder.record(t)
@@ -196,11 +214,19 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
         meta["error"] = str(e)
         e.result = _partial(recorder, _stats(meta, stats), wall0)
         raise
+    except KeyboardInterrupt:
+        msg = f"interrupted by the user at t = {t:g} s"
+        meta["error"] = msg
+        raise MasterError(msg, _partial(recorder, _stats(meta, stats), wall0)) from None
     except Exception as e:
         msg = f"instance {current!r} at t = {t:g} s: {type(e).__name__}: {e}"
         meta["error"] = msg
         raise MasterError(msg, _partial(recorder, _stats(meta, stats), wall0)) from e
     finally:
+        if previous_handler is not None:
+            import signal
+
+            signal.signal(signal.SIGINT, previous_handler)
         try:
             for s, st in saved:
                 if s.fmu is not None:

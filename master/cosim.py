@@ -352,6 +352,17 @@ class _Recorder:
         return Result.from_table(self.names, self.table[: self.n][:, self._inverse], metadata)
 
 
+def defer_sigint() -> tuple[list, object]:
+    """Take Ctrl-C as a flag checked between steps (a KeyboardInterrupt raised inside an
+    FMU's Python code would become fmi2Fatal). Returns (flag list, previous handler or
+    None); restore with ``signal.signal(signal.SIGINT, previous)``."""
+    interrupted: list = []
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGINT, lambda *_: interrupted.append(True))
+    return interrupted, previous
+
+
 def initialize(system: System, slaves: dict[str, Slave], start_time: float,
                stop_time: float) -> None:
     """setupExperiment, enterInitializationMode, the start values, exitInitializationMode;
@@ -421,10 +432,7 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
     wall0 = _time.perf_counter()
     # Ctrl-C is deferred to the end of the current step: a KeyboardInterrupt raised
     # inside an FMU's Python code would turn into fmi2Fatal.
-    interrupted = []
-    previous_handler = None
-    if threading.current_thread() is threading.main_thread():
-        previous_handler = signal.signal(signal.SIGINT, lambda *_: interrupted.append(True))
+    interrupted, previous_handler = defer_sigint()
     try:
         for inst in system.instances:
             if inst.name in slaves:

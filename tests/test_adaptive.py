@@ -96,3 +96,13 @@ def test_accuracy_against_reference(fmu_dir: Path) -> None:
         assert err(ada, key, col) <= err(fixed, key, col)
     assert err(ada, "alpha_hat", "estimator.alpha_hat") <= 1.05 * err(
         fixed, "alpha_hat", "estimator.alpha_hat")
+
+
+@pytest.mark.parametrize("atol", [0.0, -1.0, float("nan")])
+def test_absolute_tolerance_must_be_usable(fmu_dir, atol):
+    """atol = 0 makes 0/0 = NaN estimates for an input at rest."""
+    from master.adaptive import simulate_adaptive
+    from master.scenarios import passive_system
+
+    with pytest.raises(MasterError, match="atol"):
+        simulate_adaptive(passive_system(fmu_dir, 0.5), 0.1, rtol=1e-3, atol=atol)

@@ -92,3 +92,20 @@ def test_ctrl_c_stops_cleanly_and_keeps_partial_results(tmp_path, fmu_dir):
     assert not res.complete and "interrupted" in res.metadata["error"]
     assert 0 < len(res.data) < 60001 and res["time"][-1] > 0.5
     assert not list(out.glob(".*"))  # no half-written temporary file left behind
+
+
+def test_ctrl_c_in_the_adaptive_master_is_clean_too(tmp_path, fmu_dir):
+    import signal
+    import time
+
+    out = tmp_path / "rough"
+    p = subprocess.Popen([sys.executable, "-m", "master.cli", "run", "rough", "--out", str(out),
+                          "--fmus", str(fmu_dir), "--quiet", "--algorithm", "adaptive"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "interrupted by the user at t = " in err and "Traceback" not in err
+    res = read_csv(out / "ftc_rough.csv")
+    assert not res.complete and res["time"][-1] > 0.5

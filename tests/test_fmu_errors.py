@@ -77,3 +77,26 @@ def test_setting_an_output_is_an_error_not_a_crash(fmu_dir):
             d.step(1e-3)
         assert e.value.status == DISCARD
         assert any("zs is an output and cannot be set" in m for _, _, m in d.log)
+
+
+def test_integer_access_with_a_wrong_reference_is_not_fatal(fmu_dir):
+    with Driver(fmu_dir / "RoadProfile.fmu") as d:
+        zr = d.vr(["zr"])[0]  # a Real
+        assert d.fmu.getInteger([zr]) == [0]  # no fmi2Fatal
+        with pytest.raises(FMICallException) as e:
+            d.step(1e-3)
+        assert e.value.status == DISCARD
+        assert any("fmi2GetInteger" in m and "TypeError" in m for _, _, m in d.log)
+
+
+def test_nan_input_read_through_an_output_is_transient(fmu_dir):
+    """A NaN alpha_hat makes F_req NaN and discards the step, and nothing more."""
+    with Driver(fmu_dir / "LpvFtcController.fmu") as d:
+        d.set(alpha_hat=math.nan, zdef_dot=0.1, zs_dot=0.1)
+        assert math.isnan(d.get("F_req")[0])
+        with pytest.raises(FMICallException):
+            d.step(1e-3)
+        d.t -= 1e-3
+        d.set(alpha_hat=0.5)
+        assert math.isfinite(d.get("F_req")[0])
+        d.step(1e-3)

@@ -218,8 +218,40 @@ class FtcSlave(Fmi2Slave):
         try:
             return float(var.getter())
         except Exception as e:
-            self._fail(f"cannot evaluate {var.name}: {type(e).__name__}: {e}")
+            # e.g. a NaN input the output depends on: NaN now, and the next step is
+            # discarded by the input check; not a persistent error.
+            self.log(f"cannot evaluate {var.name}: {type(e).__name__}: {e}", Fmi2Status.error)
             return math.nan
+
+    # Integer, Boolean and String access: pythonfmu's versions raise on an unknown value
+    # reference or a type mismatch, which would become fmi2Fatal.
+    def _safe(self, function: str, call, fallback):
+        try:
+            return call()
+        except Exception as e:
+            self._fail(f"{function}: {type(e).__name__}: {e}")
+            return fallback
+
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        return self._safe("fmi2GetInteger", lambda: Fmi2Slave.get_integer(self, vrs),
+                          [0] * len(vrs))
+
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        return self._safe("fmi2GetBoolean", lambda: Fmi2Slave.get_boolean(self, vrs),
+                          [False] * len(vrs))
+
+    def get_string(self, vrs: list[int]) -> list[str]:
+        return self._safe("fmi2GetString", lambda: Fmi2Slave.get_string(self, vrs),
+                          [""] * len(vrs))
+
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._safe("fmi2SetInteger", lambda: Fmi2Slave.set_integer(self, vrs, values), None)
+
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        self._safe("fmi2SetBoolean", lambda: Fmi2Slave.set_boolean(self, vrs, values), None)
+
+    def set_string(self, vrs: list[int], values: list[str]) -> None:
+        self._safe("fmi2SetString", lambda: Fmi2Slave.set_string(self, vrs, values), None)
 
     def _set_real_one(self, vr: int, value: float) -> None:
         var = self._real_var(vr, "fmi2SetReal")
