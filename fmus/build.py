@@ -99,10 +99,6 @@ def _stage(spec: FmuSpec, pkg: str, stage: Path, guid: str) -> Path:
         for f in sorted((HERE / sub).glob("*.py")):
             shutil.copy2(f, pkg_dir / sub / f.name)
     for res in spec.resources:
-        if res == ARTIFACT and not res.is_file():
-            from synthesis import synthesize  # "synthesize if needed" (DESIGN.md)
-
-            synthesize(ARTIFACT)
         if not res.is_file():
             raise FileNotFoundError(f"{spec.model} needs {res}; run `semiactive-ftc synthesize`")
         shutil.copy2(res, stage / res.name)
@@ -171,6 +167,10 @@ def build_all(out_dir: Path = DEFAULT_OUT, force: bool = False,
               models: list[str] | None = None) -> dict[str, Path]:
     """Build every FMU (or those named in ``models``); return model -> path."""
     chosen = [s for s in SPECS if models is None or s.model in models]
+    if any(ARTIFACT in s.resources for s in chosen) and not ARTIFACT.is_file():
+        from synthesis import synthesize  # "synthesize if needed" (DESIGN.md)
+
+        synthesize(ARTIFACT)
     unknown = set(models or ()) - {s.model for s in SPECS}
     if unknown:
         raise ValueError(f"unknown FMU(s) {sorted(unknown)}; known: {[s.model for s in SPECS]}")
