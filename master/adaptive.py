@@ -47,12 +47,12 @@ from fmpy.fmi1 import FMICallException
 from .cosim import (
     ALGORITHMS,
     Progress,
-    _fmi_error,
     _Network,
     _partial,
     _Recorder,
     defer_sigint,
     initialize,
+    stopped,
 )
 from .results import Result
 from .slave import LogSink, MasterError, Slave, stderr_sink
@@ -206,22 +206,12 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
             if progress is not None:
                 progress(t - start_time, stop_time - start_time)
         meta["complete"] = True
-    except FMICallException as e:
-        msg = _fmi_error(e, current, slaves, t)
-        meta["error"] = msg
-        raise MasterError(msg, _partial(recorder, _stats(meta, stats), wall0)) from None
-    except MasterError as e:
-        meta["error"] = str(e)
-        e.result = _partial(recorder, _stats(meta, stats), wall0)
-        raise
-    except KeyboardInterrupt:
-        msg = f"interrupted by the user at t = {t:g} s"
-        meta["error"] = msg
-        raise MasterError(msg, _partial(recorder, _stats(meta, stats), wall0)) from None
-    except Exception as e:
-        msg = f"instance {current!r} at t = {t:g} s: {type(e).__name__}: {e}"
-        meta["error"] = msg
-        raise MasterError(msg, _partial(recorder, _stats(meta, stats), wall0)) from e
+    except (Exception, KeyboardInterrupt) as e:
+        err = stopped(e, current, slaves, t, meta,
+                      lambda: _partial(recorder, _stats(meta, stats), wall0))
+        if err is e:
+            raise
+        raise err from (None if isinstance(e, FMICallException | KeyboardInterrupt) else e)
     finally:
         if previous_handler is not None:
             import signal

@@ -465,22 +465,11 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
             if progress is not None:
                 progress(t - start_time, stop_time - start_time)
         meta["complete"] = True
-    except FMICallException as e:
-        msg = _fmi_error(e, current, slaves, t)
-        meta["error"] = msg
-        raise MasterError(msg, _partial(recorder, meta, wall0)) from None
-    except MasterError as e:
-        meta["error"] = str(e)
-        e.result = _partial(recorder, meta, wall0)
-        raise
-    except KeyboardInterrupt:
-        msg = f"interrupted by the user at t = {t:g} s"
-        meta["error"] = msg
-        raise MasterError(msg, _partial(recorder, meta, wall0)) from None
-    except Exception as e:
-        msg = f"instance {current!r} at t = {t:g} s: {type(e).__name__}: {e}"
-        meta["error"] = msg
-        raise MasterError(msg, _partial(recorder, meta, wall0)) from e
+    except (Exception, KeyboardInterrupt) as e:
+        err = stopped(e, current, slaves, t, meta, lambda: _partial(recorder, meta, wall0))
+        if err is e:
+            raise
+        raise err from (None if isinstance(e, FMICallException | KeyboardInterrupt) else e)
     finally:
         if previous_handler is not None:
             signal.signal(signal.SIGINT, previous_handler)
@@ -491,6 +480,24 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
                 s.free()
     meta["wall_time"] = _time.perf_counter() - wall0
     return recorder.result(meta)
+
+
+def stopped(e: BaseException, current: str, slaves: dict[str, Slave], t: float, meta: dict,
+            partial) -> MasterError:
+    """The one MasterError a failed run raises (``e`` itself if it already is one), its
+    message in ``meta["error"]`` and the result so far, ``partial()``, attached."""
+    if isinstance(e, MasterError):
+        meta["error"] = str(e)
+        e.result = partial()
+        return e
+    if isinstance(e, FMICallException):
+        msg = _fmi_error(e, current, slaves, t)
+    elif isinstance(e, KeyboardInterrupt):
+        msg = f"interrupted by the user at t = {t:g} s"
+    else:
+        msg = f"instance {current!r} at t = {t:g} s: {type(e).__name__}: {e}"
+    meta["error"] = msg
+    return MasterError(msg, partial())
 
 
 def _partial(recorder: _Recorder | None, meta: dict, wall0: float) -> Result | None:
