@@ -113,6 +113,8 @@ class FtcSlave(Fmi2Slave):
         self.time = 0.0
         self._error: str | None = None
         self._by_name = {v.name: v for v in self.VARIABLES}
+        self._real_inputs = tuple(v for v in self.VARIABLES
+                                  if v.causality == "input" and v.type == "Real")
         starts = self._starts()
         for v in self.VARIABLES:
             if v.causality == "output":
@@ -287,9 +289,7 @@ class FtcSlave(Fmi2Slave):
     def input_problems(self) -> list[str]:
         """Non-finite or out-of-range inputs, one message per variable."""
         out = []
-        for v in self.VARIABLES:
-            if v.causality != "input" or v.type != "Real":
-                continue
+        for v in self._real_inputs:
             x = getattr(self, v.name)
             if not math.isfinite(x):
                 out.append(f"input {v.name} = {x!r} is not allowed: must be finite")
