@@ -49,36 +49,34 @@ def _growth(samples: list[int]) -> tuple[float, int]:
 def lifecycle(path: Path, cycles: int, steps: int) -> dict[str, tuple[float, int]]:
     md = read_model_description(str(path))
     ident = md.coSimulation.modelIdentifier
-    out = {}
 
-    rss, dirs = [], []
-    for i in range(cycles):
-        d = extract(str(path))
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=ident,
-                        instanceName=f"fresh{i}")
+    def cycle(folder: str, name: str) -> None:
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=ident,
+                        instanceName=name)
         fmu.instantiate()
         _run(fmu, steps)
         fmu.terminate()
         fmu.freeInstance()
-        dirs.append(d)
+
+    out = {}
+    folders = [extract(str(path)) for _ in range(cycles)]  # "fresh": one per cycle
+    rss = []
+    for i, folder in enumerate(folders):
+        cycle(folder, f"fresh{i}")
         rss.append(rss_kib())
-    for d in dirs:
-        shutil.rmtree(d, ignore_errors=True)
+    for folder in folders:
+        shutil.rmtree(folder, ignore_errors=True)
     out["fresh"] = _growth(rss)
 
-    d = extract(str(path))
+    folder = extract(str(path))
     rss = []
     for i in range(cycles):
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=ident,
-                        instanceName=f"reused{i}")
-        fmu.instantiate()
-        _run(fmu, steps)
-        fmu.terminate()
-        fmu.freeInstance()
+        cycle(folder, f"reused{i}")
         rss.append(rss_kib())
     out["reused"] = _growth(rss)
 
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=ident, instanceName="r")
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=ident,
+                    instanceName="r")
     fmu.instantiate()
     rss = []
     for _ in range(cycles):
@@ -87,7 +85,7 @@ def lifecycle(path: Path, cycles: int, steps: int) -> dict[str, tuple[float, int
         fmu.reset()
         rss.append(rss_kib())
     fmu.freeInstance()
-    shutil.rmtree(d, ignore_errors=True)
+    shutil.rmtree(folder, ignore_errors=True)
     out["reset"] = _growth(rss)
     return out
 
