@@ -6,17 +6,17 @@ Every measurement runs in its own fresh Python process (``--worker KIND``), ``--
 times, interleaved, and the wall time is taken inside the worker around one whole run
 (load, instantiate, initialize, step, record, free; interpreter start excluded):
 
-* ``gs``, ``jacobi``: our fmpy master, ``master.cosim.simulate`` at 1 ms;
+* ``gs``, ``jacobi``: our fmpy master, ``master.engine.cosim.simulate`` at 1 ms;
 * ``floor``: the same pythonfmu slave classes (``fmus.slaves.*``) instantiated directly in
   the process and driven in the Gauss-Seidel order with their own ``get_real`` /
   ``set_real`` / ``do_step``, with the same links and recording: the master without FMI
   (no ctypes, no C++ pythonfmu layer, no fmpy);
 * ``libcosim``, ``ecospy``: the exported ``.ssp`` in libcosimpy and ecospy at 1 ms
   (``master.interop``), observing the same signals;
-* ``adaptive``: ``master.adaptive.simulate_adaptive``, with its macro-step count.
+* ``adaptive``: ``master.engine.adaptive.simulate_adaptive``, with its macro-step count.
 
 Accuracy of ``gs`` and ``adaptive`` against the monolithic reference at 0.1 ms
-(``master.convergence.reference``) is computed in the parent. Not a test.
+(``master.app.convergence.reference``) is computed in the parent. Not a test.
 """
 
 from __future__ import annotations
@@ -72,15 +72,15 @@ def _system():
 
 def floor_run(system) -> tuple[float, np.ndarray]:
     """The system's slave classes driven directly in Python, Gauss-Seidel at 1 ms, with the
-    master's exchange plan (``master.cosim._Port`` / ``_Inputs``): per instance one
+    master's exchange plan (``master.engine.cosim._Port`` / ``_Inputs``): per instance one
     ``get_real`` of everything read from it, again only after a change (after a set, only
     its feed-through outputs), per destination one ``set_real`` of all its connected
-    inputs, only when a source changed: the same calls as ``master.cosim`` minus FMI (no
-    fmpy, ctypes or C++ pythonfmu layer)."""
+    inputs, only when a source changed: the same calls as ``master.engine.cosim`` minus FMI
+    (no fmpy, ctypes or C++ pythonfmu layer)."""
     import importlib
 
     from fmus.build import ARTIFACT, SPECS
-    from master.system import Connection
+    from master.engine.system import Connection
 
     wall0 = time.perf_counter()
     by_model = {s.model: s for s in SPECS}
@@ -214,13 +214,13 @@ def worker(kind: str, out: Path) -> None:
     signals = [ref for _, ref in ERR_SIGNALS]
     extra: dict = {}
     if kind in ("gs", "jacobi"):
-        from master.cosim import simulate
+        from master.engine.cosim import simulate
 
         res = simulate(system, STOP, STEP, algorithm="gauss-seidel" if kind == "gs"
                        else "jacobi", sink=lambda *a: None)
         wall, data = res.metadata["wall_time"], res
     elif kind in ADAPTIVE:
-        from master.adaptive import simulate_adaptive
+        from master.engine.adaptive import simulate_adaptive
 
         res = simulate_adaptive(system, STOP, sink=lambda *a: None, **ADAPTIVE[kind])
         wall, data = res.metadata["wall_time"], res
@@ -232,7 +232,8 @@ def worker(kind: str, out: Path) -> None:
         refs = system.recorded()
         data = {"time": table[:, 0], **{r: table[:, refs.index(r) + 1] for r in signals}}
     else:
-        from master import interop, ssp
+        from master.interop import hosts as interop
+        from master.interop import ssp
 
         path = Path(tempfile.mkdtemp(prefix="bench_ssp_")) / "bump_ftc.ssp"
         ssp.write(system, path, STEP, STOP)
@@ -283,7 +284,7 @@ def profile(top: int = 15) -> str:
     import io
     import pstats
 
-    from master.cosim import simulate
+    from master.engine.cosim import simulate
 
     system = _system()
     pr = cProfile.Profile()
@@ -334,7 +335,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.worker:
         worker(args.worker, args.out)
         return 0
-    from master.convergence import reference
+    from master.app.convergence import reference
 
     ref = reference(ALPHA, "ftc")
     runs: dict[str, list[dict]] = {k: [] for k in args.kinds}

@@ -16,6 +16,7 @@ import shutil
 import sys
 import tempfile
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -120,15 +121,17 @@ def _stage(spec: FmuSpec, pkg: str, stage: Path, guid: str) -> Path:
     return script
 
 
-def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False) -> Path:
-    """Build ``spec`` into ``out_dir`` unless an up-to-date FMU is already there."""
+def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False
+              ) -> tuple[Path, bool]:
+    """Build ``spec`` into ``out_dir`` unless an up-to-date FMU is already there; returns
+    the FMU's path and whether it was (re)built."""
     from pythonfmu.builder import FmuBuilder
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / f"{spec.model}.fmu"
     if not force and is_current(target, spec):
-        return target
+        return target, False
     dig = digest(spec)
     pkg = module_name(spec, dig)
     impl = getattr(importlib.import_module(f"fmus.slaves.{spec.module}"), spec.cls)
@@ -160,18 +163,28 @@ def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False) -
                     zi.external_attr = info.external_attr
                     zout.writestr(zi, data, zipfile.ZIP_DEFLATED)
     os.replace(partial, target)
-    return target
+    return target, True
 
 
 def build_all(out_dir: Path = DEFAULT_OUT, force: bool = False,
-              models: list[str] | None = None) -> dict[str, Path]:
-    """Build every FMU (or those named in ``models``); return model -> path."""
+              models: list[str] | None = None,
+              on_build: Callable[[str, Path, bool], None] | None = None) -> dict[str, Path]:
+    """Build every FMU (or those named in ``models``) that is stale; return model -> path.
+    ``on_build(model, path, rebuilt)`` is called once per FMU, before a rebuild starts
+    (``rebuilt`` True) or when it is up to date (False). The synthesis artifact must exist
+    (``semiactive-ftc synthesize`` writes it; the command line runs it when missing)."""
     chosen = [s for s in SPECS if models is None or s.model in models]
-    if any(ARTIFACT in s.resources for s in chosen) and not ARTIFACT.is_file():
-        from synthesis import synthesize  # "synthesize if needed" (DESIGN.md)
-
-        synthesize(ARTIFACT)
     unknown = set(models or ()) - {s.model for s in SPECS}
     if unknown:
         raise ValueError(f"unknown FMU(s) {sorted(unknown)}; known: {[s.model for s in SPECS]}")
-    return {s.model: build_one(s, out_dir, force) for s in chosen}
+    if any(ARTIFACT in s.resources for s in chosen) and not ARTIFACT.is_file():
+        raise FileNotFoundError(f"the synthesis artifact {ARTIFACT} is missing: run "
+                                "`semiactive-ftc synthesize` first")
+    built = {}
+    for s in chosen:
+        target = Path(out_dir) / f"{s.model}.fmu"
+        stale = force or not is_current(target, s)
+        if on_build is not None:
+            on_build(s.model, target, stale)
+        built[s.model] = build_one(s, out_dir, force=True)[0] if stale else target
+    return built

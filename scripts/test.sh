@@ -12,5 +12,5 @@ fi
 python3 -m venv .venv
 .venv/bin/pip install -q -e '.[test,interop]'
 # ecospy's wheel ships its ecos/proxyfmu binaries without the run bit.
-.venv/bin/python -c "from master.interop import ensure_executable; ensure_executable()"
+.venv/bin/python -c "from master.interop.hosts import ensure_executable; ensure_executable()"
 exec .venv/bin/python -m pytest "$@"

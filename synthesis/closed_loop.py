@@ -70,7 +70,7 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
 
 def metrics(r: dict, alpha: float | None = None) -> dict:
     """The DESIGN.md metrics of one run (SI units), as for the co-simulation."""
-    from master.metrics import signal_metrics
+    from analysis.metrics import signal_metrics
 
     return signal_metrics(r["t"], r["zs"], r["zus"], r["zdef"], r["zs_ddot"], r["F_tire"],
                           r["alpha_hat"], alpha)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from master.slave import Slave
+from master.engine.slave import Slave
 
 
 class Driver:

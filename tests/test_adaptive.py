@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from fmpy.fmi2 import FMU2Slave
 
-from master.adaptive import simulate_adaptive, summary
-from master.cosim import simulate
+from master.engine.adaptive import simulate_adaptive, summary
+from master.engine.cosim import simulate
+from master.engine.slave import MasterError
 from master.scenarios import bump_system
-from master.slave import MasterError
 
 QUIET = {"sink": lambda *a: None}
 
@@ -82,7 +82,7 @@ def test_bad_options_and_clean_failure(fmu_dir: Path) -> None:
 
 
 def test_accuracy_against_reference(fmu_dir: Path) -> None:
-    from master.convergence import reference
+    from master.app.convergence import reference
 
     ref = reference(0.5, "ftc")
     sys_ = bump_system(fmu_dir, 0.5, True, "b")
@@ -101,7 +101,7 @@ def test_accuracy_against_reference(fmu_dir: Path) -> None:
 @pytest.mark.parametrize("atol", [0.0, -1.0, float("nan")])
 def test_absolute_tolerance_must_be_usable(fmu_dir, atol):
     """atol = 0 makes 0/0 = NaN estimates for an input at rest."""
-    from master.adaptive import simulate_adaptive
+    from master.engine.adaptive import simulate_adaptive
     from master.scenarios import passive_system
 
     with pytest.raises(MasterError, match="atol"):

@@ -14,12 +14,12 @@ import pytest
 
 from fmus.core.model import TABLE1
 from fmus.core.quarter_car import QuarterCar
-from master.adaptive import simulate_adaptive
-from master.cosim import simulate
-from master.results import Result
+from master.engine.adaptive import simulate_adaptive
+from master.engine.cosim import simulate
+from master.engine.results import Result
+from master.engine.slave import Slave
+from master.engine.system import Connection, System
 from master.scenarios import bump_system, passive_system
-from master.slave import Slave
-from master.system import Connection, System
 
 QUIET = {"sink": lambda *a: None}
 
@@ -251,7 +251,7 @@ def test_fast_real_access_never_raises_out_of_a_callback(fmu_dir: Path) -> None:
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "master.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "master", *args], capture_output=True,
                           text=True, timeout=600)
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from fmus.core.model import TABLE1
-from master.results import read_csv
+from master.engine.results import read_csv
 
 RUNS = ("nominal", "ftc", "nominal_healthy", "ftc_healthy", "passive_c0",
         "passive_c0_healthy", "passive_cmin")
@@ -25,7 +25,7 @@ FIGURES = ("fig5_alpha_hat.png", "fig6_zs.png", "fig7_zus.png", "fig8_zdef.png",
 @pytest.fixture(scope="module")
 def bump(tmp_path_factory, fmu_dir):
     out = tmp_path_factory.mktemp("bump")
-    r = subprocess.run([sys.executable, "-m", "master.cli", "run", "bump", "--out", str(out),
+    r = subprocess.run([sys.executable, "-m", "master", "run", "bump", "--out", str(out),
                         "--fmus", str(fmu_dir), "--quiet"], capture_output=True, text=True,
                        timeout=900)
     assert r.returncode == 0, r.stderr

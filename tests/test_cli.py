@@ -4,11 +4,11 @@ import json
 import subprocess
 import sys
 
-from master.results import read_csv
+from master.engine.results import read_csv
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "master.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "master", *args], capture_output=True,
                           text=True, cwd=cwd, timeout=600)
 
 
@@ -80,7 +80,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_partial_results(tmp_path, fmu_dir):
     import time
 
     out = tmp_path / "rough"
-    p = subprocess.Popen([sys.executable, "-m", "master.cli", "run", "rough", "--out", str(out),
+    p = subprocess.Popen([sys.executable, "-m", "master", "run", "rough", "--out", str(out),
                           "--fmus", str(fmu_dir), "--quiet"], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
     time.sleep(6.0)  # well into the 600 s run
@@ -99,7 +99,7 @@ def test_ctrl_c_in_the_adaptive_master_is_clean_too(tmp_path, fmu_dir):
     import time
 
     out = tmp_path / "rough"
-    p = subprocess.Popen([sys.executable, "-m", "master.cli", "run", "rough", "--out", str(out),
+    p = subprocess.Popen([sys.executable, "-m", "master", "run", "rough", "--out", str(out),
                           "--fmus", str(fmu_dir), "--quiet", "--algorithm", "adaptive"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(6.0)

@@ -11,7 +11,7 @@ import pytest
 from fmpy.util import read_csv, write_csv
 
 from fmus.build import SPECS
-from master.cross_check import generate, replay
+from master.interop.cross_check import generate, replay
 
 MODELS = [s.model for s in SPECS]
 

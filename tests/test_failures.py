@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from master import ssp
-from master.results import read_csv
+from master.engine.results import read_csv
+from master.interop import ssp
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +33,7 @@ def _variant(good: Path, out: Path, edit=None, drop: str | None = None) -> Path:
 
 
 def _simulate(path: Path, *args: str):
-    return subprocess.run([sys.executable, "-m", "master.cli", "simulate", str(path), "--quiet",
+    return subprocess.run([sys.executable, "-m", "master", "simulate", str(path), "--quiet",
                            *args], capture_output=True, text=True, timeout=300)
 
 

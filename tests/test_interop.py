@@ -2,7 +2,7 @@
 as in our master, run in the same coupling scheme (Jacobi: all three step every FMU with
 the inputs of the previous communication point, then transfer once).
 
-Every third-party run is in a subprocess (master.interop.run_isolated), so a crash of a
+Every third-party run is in a subprocess (master.interop.hosts.run_isolated), so a crash of a
 native host is a test failure, not a dead pytest.
 
 Tolerances (max |difference| over the whole run, 6 s at 1 ms):
@@ -25,7 +25,8 @@ from pathlib import Path
 
 import pytest
 
-from master import interop, ssp
+from master.interop import hosts as interop
+from master.interop import ssp
 
 PLANT = ["plant.zs", "plant.zdef"]
 BUMP = PLANT + ["estimator.alpha_hat"]

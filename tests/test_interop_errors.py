@@ -1,6 +1,6 @@
 """Bad input in third-party hosts: no crash, and no silent wrong answer (issue 6).
 
-Each host runs in a subprocess (master.interop.run_isolated), so a segfault or abort is a
+Each host runs in a subprocess (master.interop.hosts.run_isolated), so a segfault or abort is a
 test failure. The FMUs answer a bad parameter or input with fmi2Discard; what the host
 does with it is the host's choice:
 
@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from master import interop, ssp
+from master.interop import hosts as interop
+from master.interop import ssp
 
 BAD = {
     "negative_mass": ("plant", "ms", -315.0),

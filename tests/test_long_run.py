@@ -15,7 +15,7 @@ from fmus.core.fafe import FafeEstimator
 from fmus.core.lpv_controller import DEFAULT_MU, LpvController
 from fmus.core.model import TABLE1
 from fmus.core.quarter_car import QuarterCar
-from master.cosim import simulate
+from master.engine.cosim import simulate
 from master.scenarios import ROUGH_STOP, fault_square_wave, rough_runs
 
 

@@ -7,11 +7,11 @@ import os
 import numpy as np
 import pytest
 
-from master import results
-from master.cosim import simulate
+from master.engine import results
+from master.engine.cosim import simulate
+from master.engine.slave import MasterError, Slave
+from master.engine.system import Connection, Instance, System
 from master.scenarios import passive_system
-from master.slave import MasterError, Slave
-from master.system import Connection, Instance, System
 
 
 @pytest.fixture
@@ -168,7 +168,7 @@ def test_repeated_runs_reuse_one_extracted_folder_per_fmu(fmu_dir, freed):
 
 def test_a_pool_resets_instances_between_runs_with_identical_results(fmu_dir, freed):
     """fmi2Reset instead of a new instance for repeated runs: same numbers, bit for bit."""
-    from master.slave import SlavePool
+    from master.engine.slave import SlavePool
 
     fresh = simulate(passive_system(fmu_dir, 0.5), 1.5, 1e-3, sink=lambda *a: None)
     n_fresh = len(freed)

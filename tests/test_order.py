@@ -6,11 +6,11 @@ from pathlib import Path
 
 import pytest
 
-from master import order as order_mod
-from master.order import derive_order
+from master.engine import order as order_mod
+from master.engine.order import derive_order
+from master.engine.slave import MasterError
+from master.engine.system import Connection, Instance, System
 from master.scenarios import bump_system
-from master.slave import MasterError
-from master.system import Connection, Instance, System
 
 
 def test_bump_order(fmu_dir: Path) -> None:

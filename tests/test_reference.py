@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from fmus.build import ARTIFACT
-from master import convergence
-from master.cosim import simulate
+from master.app import convergence
+from master.engine.cosim import simulate
 from master.scenarios import bump_system
 from synthesis.closed_loop import simulate as monolithic
 

@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from master import scenarios, ssp
-from master.cosim import simulate
-from master.slave import stderr_sink
+from master import scenarios
+from master.engine.cosim import simulate
+from master.engine.slave import stderr_sink
+from master.interop import ssp
 
 QUIET = stderr_sink(min_status=3)
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..engine.results import Result
+from ..scenarios import Run
 from .plots import plot_signals
-from .results import Result
-from .scenarios import Run
 
 # The paper draws "LPV nominal without FTC" in blue and "LPV-FTC" in red.
 _STYLE = {"nominal": {"color": "tab:blue", "lw": 1.3}, "ftc": {"color": "tab:red", "lw": 1.3},

@@ -10,7 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .results import Result  # noqa: E402
+from ..engine.results import Result  # noqa: E402
 
 
 def plot_signals(runs: Sequence[tuple[str, Result]], signals: Sequence[tuple[str, str]],

@@ -1,10 +1,12 @@
-"""Performance metrics of one run (DESIGN.md ``metrics.json`` keys, SI units)."""
+"""Performance metrics of one run (the ``metrics.json`` keys of docs/interfaces.md, SI units).
+
+Pure numpy: used by the co-simulation master (``master``) and by the monolithic
+reference loop (``synthesis.closed_loop``) alike, so both report the same numbers.
+"""
 
 from __future__ import annotations
 
 import numpy as np
-
-from .results import Result
 
 ALPHA_BAND = 0.05  # alpha_hat is "settled" once it stays within this of the true alpha
 
@@ -42,8 +44,9 @@ def signal_metrics(t, zs, zus, zdef, zs_ddot, F_tire, alpha_hat=None,
     return m
 
 
-def run_metrics(result: Result, alpha: float | None = None) -> dict[str, float | None]:
-    """:func:`signal_metrics` of a co-simulation result."""
+def run_metrics(result, alpha: float | None = None) -> dict[str, float | None]:
+    """:func:`signal_metrics` of a co-simulation result (``result.data``: a structured array
+    with ``time`` and ``plant.*`` fields, as :class:`master.engine.results.Result` holds)."""
     d = result.data
     names = d.dtype.names
     return signal_metrics(d["time"], d["plant.zs"], d["plant.zus"], d["plant.zdef"],

@@ -7,17 +7,28 @@ import json
 import sys
 from pathlib import Path
 
-from . import metrics, results
-from .cosim import ALGORITHMS, simulate, text_progress
-from .scenarios import SCENARIOS, STEP, STOP_TIME
-from .slave import MasterError, SlavePool, stderr_sink
+from analysis import metrics
+
+from ..engine import results
+from ..engine.cosim import ALGORITHMS, simulate, text_progress
+from ..engine.slave import MasterError, SlavePool, stderr_sink
+from ..scenarios import SCENARIOS, STEP, STOP_TIME
+from .fmu_files import ensure_fmus
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from fmus.build import build_all
+    from fmus.build import ARTIFACT, build_all
 
-    for model, path in build_all(Path(args.out), force=args.force).items():
-        print(f"{model}: {path}")
+    if not ARTIFACT.is_file():
+        from synthesis import synthesize
+
+        print(f"synthesis artifact {ARTIFACT} missing: synthesizing ...", file=sys.stderr)
+        synthesize(ARTIFACT)
+
+    def report(model: str, path: Path, rebuilt: bool) -> None:
+        print(f"{model}: {'building' if rebuilt else 'up to date'} {path}", flush=True)
+
+    build_all(Path(args.out), force=args.force, on_build=report)
     return 0
 
 
@@ -78,12 +89,12 @@ def _simulate_run(run, args: argparse.Namespace, stop: float, progress, pool=Non
     """One run of a scenario with the chosen algorithm and stepping order."""
     system = run.system
     if args.order == "derived":
-        from .order import ordered
+        from ..engine.order import ordered
 
         system = ordered(system)
     order = [i.name for i in system.instances]
     if args.algorithm == "adaptive":
-        from .adaptive import simulate_adaptive
+        from ..engine.adaptive import simulate_adaptive
 
         kw: dict = {k: v for k, v in (("rtol", args.rtol), ("h_min", args.h_min),
                                       ("h_max", args.h_max), ("atol", _atol(args.atol)))
@@ -105,16 +116,13 @@ def _simulate_run(run, args: argparse.Namespace, stop: float, progress, pool=Non
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from fmus.build import build_all
-
     if args.algorithm != "adaptive":
         given = [f"--{k.replace('_', '-')}" for k in ("rtol", "atol", "h_min", "h_max")
                  if getattr(args, k) is not None]
         if given:
             raise MasterError(f"{', '.join(given)}: only with --algorithm adaptive")
     out = Path(args.out or f"results/{args.scenario}")
-    fmu_dir = Path(args.fmus)
-    build_all(fmu_dir)
+    fmu_dir = ensure_fmus(args.fmus, quiet=args.quiet)
     runs = SCENARIOS[args.scenario](fmu_dir)
     atol = _atol(args.atol)
     if isinstance(atol, dict):
@@ -128,8 +136,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _run_all(args: argparse.Namespace, runs, out: Path, pool) -> int:
+    from ..engine.adaptive import summary
     from . import figures
-    from .adaptive import summary
 
     table: dict[str, dict] = {}
     done = []
@@ -161,12 +169,9 @@ def _run_all(args: argparse.Namespace, runs, out: Path, pool) -> int:
 
 
 def _cmd_order(args: argparse.Namespace) -> int:
-    from fmus.build import build_all
+    from ..engine.order import derive_order
 
-    from .order import derive_order
-
-    fmu_dir = Path(args.fmus)
-    build_all(fmu_dir)
+    fmu_dir = ensure_fmus(args.fmus)
     shown: dict[str, str] = {}
     for run in SCENARIOS[args.scenario](fmu_dir):
         _, text = derive_order(run.system)
@@ -180,14 +185,12 @@ def _cmd_order(args: argparse.Namespace) -> int:
 
 
 def _cmd_convergence(args: argparse.Namespace) -> int:
-    from fmus.build import build_all
-
     from . import convergence
 
-    build_all(Path(args.fmus))
+    fmu_dir = ensure_fmus(args.fmus)
     paths = []
     for mode in args.mode:
-        report = convergence.study(Path(args.fmus), alpha=args.alpha, mode=mode,
+        report = convergence.study(fmu_dir, alpha=args.alpha, mode=mode,
                                    sink=stderr_sink())
         paths += convergence.write(report, Path(args.out))
         print(Path(paths[-2]).read_text())
@@ -196,15 +199,15 @@ def _cmd_convergence(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
-    from . import ssp
+    from ..interop import ssp
 
     out = Path(args.out) if args.out else None
-    print(ssp.export(args.scenario, args.mode, out, Path(args.fmus)))
+    print(ssp.export(args.scenario, args.mode, out, ensure_fmus(args.fmus)))
     return 0
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from . import ssp
+    from ..interop import ssp
 
     path = Path(args.system)
     out = Path(args.out) if args.out else path.with_suffix(".csv")
@@ -227,18 +230,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_cross_check(args: argparse.Namespace) -> int:
-    from fmus.build import build_all
+    from ..interop.cross_check import generate
 
-    from .cross_check import generate
-
-    build_all(Path(args.fmus))
-    for folder in generate(Path(args.out), Path(args.fmus)):
+    for folder in generate(Path(args.out), ensure_fmus(args.fmus)):
         print(folder)
     return 0
 
 
 def _cmd_host_env(args: argparse.Namespace) -> int:
-    from .interop import host_env_lines
+    from ..interop.hosts import host_env_lines
 
     print(host_env_lines())
     return 0
@@ -246,6 +246,9 @@ def _cmd_host_env(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from fmus.build import DEFAULT_OUT
+
+    FMUS_HELP = (f"folder of the FMUs to run (default {DEFAULT_OUT}, built where stale; any "
+                 "other folder is used as it is, nothing is built into it)")
 
     parser = argparse.ArgumentParser(
         prog="semiactive-ftc",
@@ -268,7 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default %(default)s)")
     p.add_argument("--stop", type=float, default=None, help=f"stop time in s (default "
                    f"{STOP_TIME:g}; the rough scenario: 600)")
-    p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
+    p.add_argument("--fmus", default=None, help=FMUS_HELP)
     p.add_argument("--algorithm", choices=[*ALGORITHMS, "adaptive"], default="gauss-seidel",
                    help="coupling scheme: fixed-step Gauss-Seidel or Jacobi, or a variable "
                    "step with error control and rollback (Gauss-Seidel; default %(default)s)")
@@ -290,10 +293,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("order", help="the Gauss-Seidel stepping order derived for each "
                        "system of a scenario, and why")
     p.add_argument("scenario", choices=sorted(SCENARIOS))
-    p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
+    p.add_argument("--fmus", default=None, help=FMUS_HELP)
     p.set_defaults(func=_cmd_order)
 
-    from .ssp import SCENARIOS as SSP_SCENARIOS
+    from ..interop.ssp import SCENARIOS as SSP_SCENARIOS
 
     p = sub.add_parser("export-ssp", help="write a self-contained SSP 1.0 archive of a "
                        "scenario for third-party tools")
@@ -301,7 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=["nominal", "ftc"], default="ftc",
                    help="controller mode of the bump scenario (default %(default)s)")
     p.add_argument("--out", default=None, help="output .ssp (default SCENARIO[_MODE].ssp)")
-    p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
+    p.add_argument("--fmus", default=None, help=FMUS_HELP)
     p.set_defaults(func=_cmd_export_ssp)
 
     p = sub.add_parser("simulate", help="run any SSP system with the fmpy master")
@@ -318,7 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("cross-check", help="write FMI cross-check artefacts "
                        "({Model}_ref.csv, _ref.opt, _in.csv) for every FMU")
     p.add_argument("--out", default="results/cross-check", help="folder (default %(default)s)")
-    p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
+    p.add_argument("--fmus", default=None, help=FMUS_HELP)
     p.set_defaults(func=_cmd_cross_check)
 
     p = sub.add_parser("host-env", help="print the environment (LD_PRELOAD, PYTHONHOME, "
@@ -330,7 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results/convergence", help="folder (default %(default)s)")
     p.add_argument("--alpha", type=float, default=0.5, help="true damper efficiency")
     p.add_argument("--mode", nargs="+", default=["ftc", "nominal"], choices=["ftc", "nominal"])
-    p.add_argument("--fmus", default=str(DEFAULT_OUT), help="FMU folder (default %(default)s)")
+    p.add_argument("--fmus", default=None, help=FMUS_HELP)
     p.set_defaults(func=_cmd_convergence)
     return parser
 

@@ -1,4 +1,4 @@
-"""SSP 1.0 system files: write a :class:`~master.system.System` as an ``.ssp`` archive and
+"""SSP 1.0 system files: write a :class:`~master.engine.system.System` as an ``.ssp`` archive and
 read an ``.ssd`` / ``.ssp`` back (standard library XML only).
 
 Written archive (``SystemStructure.ssd`` + ``resources/*.fmu``):
@@ -31,7 +31,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from .system import Connection, Instance, System
+from ..engine.system import Connection, Instance, System
 
 NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -205,7 +205,7 @@ def write(system: System, out: Path, step: float, stop: float, start: float = 0.
 def scenario_system(scenario: str, mode: str, fmu_dir: Path, alpha: float = 0.5) -> System:
     """The system of a scenario: ``bump`` (``mode`` nominal or ftc), ``passive`` (c_min) or
     ``passive_c0`` (PassiveDamper FMU with c0), with true damper efficiency ``alpha``."""
-    from . import scenarios
+    from .. import scenarios
 
     if mode not in ("nominal", "ftc"):
         raise SspError(f"mode {mode!r}: choose 'nominal' or 'ftc'")
@@ -227,14 +227,14 @@ SCENARIOS = ("bump", "passive", "passive_c0")
 def export(scenario: str, mode: str = "ftc", out: Path | None = None,
            fmu_dir: Path | None = None, *, alpha: float = 0.5, step: float | None = None,
            stop: float | None = None, bindings: str = "inline") -> Path:
-    """``semiactive-ftc export-ssp``: build the FMUs if stale and write the scenario's
-    ``.ssp`` (default ``SCENARIO[_MODE].ssp`` in the current folder)."""
-    from fmus.build import DEFAULT_OUT, build_all
+    """``semiactive-ftc export-ssp``: write the scenario's ``.ssp`` from the FMUs in
+    ``fmu_dir`` (default: the build folder; the command line builds them first), by
+    default ``SCENARIO[_MODE].ssp`` in the current folder."""
+    from fmus.build import DEFAULT_OUT
 
-    from .scenarios import STEP, STOP_TIME
+    from ..scenarios import STEP, STOP_TIME
 
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
-    build_all(fmu_dir)
     system = scenario_system(scenario, mode, fmu_dir, alpha)
     if out is None:
         out = Path(f"{scenario}_{mode}.ssp" if scenario == "bump" else f"{scenario}.ssp")
@@ -387,10 +387,10 @@ def simulate_file(path: Path, step: float | None = None, stop: float | None = No
 
     ``step`` / ``stop`` default to the file's annotations / DefaultExperiment (then 1 ms and
     the stop time of the bump scenario); ``record`` adds signals (inputs too) to the
-    recorded ones. Returns the :class:`~master.results.Result`.
+    recorded ones. Returns the :class:`~master.engine.results.Result`.
     """
-    from .cosim import simulate
-    from .scenarios import STEP, STOP_TIME
+    from ..engine.cosim import simulate
+    from ..scenarios import STEP, STOP_TIME
 
     work = Path(tempfile.mkdtemp(prefix="ssp_run_"))
     try:

@@ -1,7 +1,7 @@
 """Run an ``.ssp`` in third-party masters: libcosim (``libcosimpy``), Ecos (``ecospy``
 in-process, and the ``ecos`` command-line host) and our own fmpy master, and compare.
 
-All tools return a :class:`~master.results.Result` with ``time`` and the requested
+All tools return a :class:`~master.engine.results.Result` with ``time`` and the requested
 ``instance.variable`` signals sampled at every communication point from the start time.
 
 Coupling schemes (read from the sources of libcosim and Ecos, checked numerically here):
@@ -34,11 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .results import Result, read_csv, write
-from .system import Connection
+from ..engine.results import Result, read_csv, write
+from ..engine.system import Connection
 
 TOOLS = ("ours", "libcosim", "ecospy", "ecos-cli")
-PARAMETER_SET = "initialValues"  # master.ssp.PARAMETER_SET; Ecos applies sets by name only
+PARAMETER_SET = "initialValues"  # master.interop.ssp.PARAMETER_SET; Ecos applies sets by name only
 
 
 class InteropError(RuntimeError):
@@ -125,8 +125,8 @@ def ensure_executable() -> list[Path]:
 
 def _default_experiment(ssp: Path, stop: float | None, step: float | None
                         ) -> tuple[float, float, float]:
+    from ..scenarios import STEP, STOP_TIME
     from . import ssp as sspmod
-    from .scenarios import STEP, STOP_TIME
 
     with tempfile.TemporaryDirectory() as tmp:
         _, exp = sspmod.read(ssp, Path(tmp))
@@ -145,7 +145,7 @@ def _steps(start: float, stop: float, step: float) -> int:
 def run_ours(ssp: Path, signals: list[str], stop: float | None = None,
              step: float | None = None, algorithm: str = "jacobi") -> Result:
     """Our fmpy master on the SSP (Jacobi by default, the scheme of libcosim and Ecos)."""
-    from .slave import stderr_sink
+    from ..engine.slave import stderr_sink
     from .ssp import simulate_file
 
     start, stop, step = _default_experiment(Path(ssp), stop, step)
@@ -350,7 +350,7 @@ def run_isolated(tool: str, ssp: Path, signals: list[str], stop: float | None = 
     hang becomes an :class:`InteropError` naming the exit status and the last lines."""
     with tempfile.TemporaryDirectory(prefix=f"interop_{tool}_") as tmp:
         out = Path(tmp) / "result.csv"
-        cmd = [sys.executable, "-m", "master.interop", tool, str(Path(ssp).resolve()),
+        cmd = [sys.executable, "-m", "master.interop.hosts", tool, str(Path(ssp).resolve()),
                "--out", str(out), "--signals", *signals]
         if stop is not None:
             cmd += ["--stop", repr(float(stop))]
@@ -384,14 +384,14 @@ def max_differences(a: Result, b: Result, signals: list[str]) -> dict[str, float
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m master.interop TOOL SSP --out FILE.csv --signals ...`` (used by
-    :func:`run_isolated`); also ``python -m master.interop host-env``."""
+    """``python -m master.interop.hosts TOOL SSP --out FILE.csv --signals ...`` (used by
+    :func:`run_isolated`); also ``python -m master.interop.hosts host-env``."""
     if argv is None:
         argv = sys.argv[1:]
     if argv[:1] == ["host-env"]:
         print(host_env_lines())
         return 0
-    p = argparse.ArgumentParser(prog="python -m master.interop")
+    p = argparse.ArgumentParser(prog="python -m master.interop.hosts")
     p.add_argument("tool", choices=TOOLS)
     p.add_argument("ssp")
     p.add_argument("--out", required=True)

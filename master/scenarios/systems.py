@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .system import Connection, Instance, System
+from ..engine.system import Connection, Instance, System
 
 PLANT_OUTPUTS = ("zs", "zs_dot", "zus", "zus_dot", "zs_ddot", "zdef", "zdef_dot",
                  "F_sa", "F_tire")

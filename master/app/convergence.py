@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .cosim import simulate
-from .results import atomic_write
-from .scenarios import STOP_TIME, bump_system
+from ..engine.cosim import simulate
+from ..engine.results import atomic_write
+from ..scenarios import STOP_TIME, bump_system
 
 STEPS = (4e-3, 2e-3, 1e-3, 5e-4)
 REF_STEP = 1e-4

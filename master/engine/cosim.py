@@ -1,4 +1,4 @@
-"""Fixed-step co-simulation of a :class:`~master.system.System` with fmpy.
+"""Fixed-step co-simulation of a :class:`~master.engine.system.System` with fmpy.
 
 Algorithm (per communication step [t, t + h]):
 

@@ -1,0 +1,1 @@
+"""Evaluation of suspension runs, shared by the master and the synthesis (numpy only)."""

@@ -1,0 +1,7 @@
+"""``python -m master``: the ``semiactive-ftc`` command line."""
+
+import sys
+
+from .app.cli import main
+
+sys.exit(main())

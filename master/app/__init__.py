@@ -1,0 +1,1 @@
+"""Front-ends: the ``semiactive-ftc`` command line, figures and studies."""

@@ -1,0 +1,46 @@
+"""The FMU folder a command runs: ours, built when stale, or the user's, taken as it is."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..engine.slave import MasterError
+
+
+def ensure_fmus(fmu_dir: Path | str | None, *, quiet: bool = False) -> Path:
+    """The folder of the FMUs to run.
+
+    ``None`` or the default build folder: the project's FMUs, synthesized first if the
+    artifact is missing and rebuilt where stale, each rebuild announced on stderr (unless
+    ``quiet``). Any other folder holds the user's own FMUs: it must exist, and nothing in
+    it is built or overwritten.
+    """
+    from fmus.build import ARTIFACT, DEFAULT_OUT, build_all
+
+    folder = DEFAULT_OUT if fmu_dir is None else Path(fmu_dir)
+    if folder.resolve() != DEFAULT_OUT.resolve():
+        if not folder.is_dir():
+            raise MasterError(f"--fmus {str(folder)!r}: no such folder (FMUs are built only "
+                              f"into the default folder {DEFAULT_OUT})")
+        return folder
+    if not ARTIFACT.is_file():
+        from synthesis import synthesize
+
+        if not quiet:
+            print(f"synthesis artifact {ARTIFACT} missing: synthesizing ...", file=sys.stderr)
+        synthesize(ARTIFACT)
+
+    def announce(model: str, path: Path, rebuilt: bool) -> None:
+        if rebuilt and not quiet:
+            print(f"building {path} (sources changed or missing) ...", file=sys.stderr)
+
+    build_all(folder, on_build=announce)
+    return folder
+
+
+def require(fmu_dir: Path, *models: str) -> None:
+    """A clear error if one of the named FMUs is not in ``fmu_dir``."""
+    missing = [m for m in models if not (Path(fmu_dir) / f"{m}.fmu").is_file()]
+    if missing:
+        raise MasterError(f"{fmu_dir}: missing {', '.join(m + '.fmu' for m in missing)}")

@@ -1,0 +1,1 @@
+"""The co-simulation engine: systems, FMU instances, coupling schemes, result files."""
