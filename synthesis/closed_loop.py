@@ -30,7 +30,8 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
     ctrl = LpvController(artifact["controller"], p, mu=mu, rho_min=0.01, rho_max=1.0,
                          fault_tolerant=(mode == "ftc"))
     n = int(round(t_end / h))
-    keys = ("t", "zs", "zs_dot", "zus", "zus_dot", "zdef", "zs_ddot", "zr", "F_req", "F_sa",
+    keys = ("t", "zs", "zs_dot", "zus", "zus_dot", "zdef", "zs_ddot", "zus_ddot", "zr", "F_req",
+            "F_sa",
             "u", "rho", "eps", "alpha_hat", "f_hat", "F_tire")
     out = {k: np.empty(n + 1) for k in keys}
 
@@ -50,7 +51,8 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
         f_hat, ah = est.outputs(zdef, zdd, F_req)[:2]
         acc = plant.accelerations(zr, F_req, alpha)
         for key, v in (("t", t), ("zs", x[0]), ("zs_dot", x[1]), ("zus", x[2]),
-                       ("zus_dot", x[3]), ("zdef", zdef), ("zs_ddot", acc[0]), ("zr", zr),
+                       ("zus_dot", x[3]), ("zdef", zdef), ("zs_ddot", acc[0]),
+                       ("zus_ddot", acc[1]), ("zr", zr),
                        ("F_req", F_req), ("F_sa", plant.damper_force(zdd, F_req, alpha)),
                        ("u", u), ("rho", rho), ("eps", eps), ("alpha_hat", ah),
                        ("f_hat", f_hat), ("F_tire", p.kt * (x[2] - zr))):

@@ -265,7 +265,7 @@ def test_cli_adaptive_run_has_statistics_on_screen_and_in_metadata(tmp_path, fmu
     meta = json.loads((out / "passive_cmin.json").read_text())
     assert meta["algorithm"] == "adaptive (gauss-seidel)" and meta["rtol"] == 0.01
     assert meta["steps_accepted"] > 0 and meta["step_max"] <= 0.032
-    assert meta["order"] == "derived" and meta["stepping_order"] == ["plant", "road"]
+    assert meta["order"] == "derived" and meta["stepping_order"] == ["plant", "road", "fault"]
     q = _cli("run", "passive", "--out", str(tmp_path / "q"), "--fmus", str(fmu_dir), "--stop",
              "1", "--algorithm", "adaptive", "--atol", "*=1e-6,plant.zr_dot=1e-5", "--quiet")
     assert q.returncode == 0, q.stderr

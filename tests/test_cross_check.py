@@ -32,7 +32,7 @@ def test_layout_and_files(tree):
         names = {p.name for p in f.iterdir()}
         expected = {f"{m}.fmu", f"{m}_ref.opt", f"{m}_ref.csv", "README.md"}
         assert expected <= names
-        assert (f"{m}_in.csv" in names) == (m != "RoadProfile")
+        assert (f"{m}_in.csv" in names) == (m not in ("RoadProfile", "FaultProfile"))
         opt = (f / f"{m}_ref.opt").read_text().splitlines()
         assert [line.split(",")[0] for line in opt] == ["StartTime", "StopTime", "StepSize",
                                                        "RelTol"]

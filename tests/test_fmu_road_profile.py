@@ -34,18 +34,29 @@ def test_default_bump_shape_start_end_peak(fmu_dir):
 
 
 def test_parameters_move_the_bump(fmu_dir):
-    t, zr, _ = _profile(fmu_dir, bump_height=0.05, bump_start=0.5, bump_duration=1.0)
+    # 8.33 m at 30 km/h: 1 s on the bump
+    t, zr, _ = _profile(fmu_dir, bump_height=0.05, bump_start=0.5, bump_length=30 / 3.6)
     assert zr.max() == pytest.approx(0.05)
     assert t[np.argmax(zr)] == pytest.approx(1.0, abs=1e-9)
     assert np.all(zr[t < 0.5] == 0.0) and np.all(zr[t > 1.5 + 1e-12] == 0.0)
 
 
-def test_invalid_duration_is_a_clear_non_fatal_error(fmu_dir):
+@pytest.mark.parametrize("speed, duration", [(15.0, 1.0), (60.0, 0.25), (90.0, 1 / 6)])
+def test_speed_sets_the_time_on_the_bump(fmu_dir, speed, duration):
+    """The default 4.17 m bump: 0.5 s at 30 km/h, so duration = 0.5 * 30 / speed."""
+    t, zr, _ = _profile(fmu_dir, speed=speed)
+    inside = t[zr > 0.0]
+    assert inside[0] == pytest.approx(1.0, abs=1.01e-3)
+    assert inside[-1] == pytest.approx(1.0 + duration, abs=1.01e-3)
+    assert t[np.argmax(zr)] == pytest.approx(1.0 + duration / 2, abs=0.51e-3)
+
+
+def test_invalid_length_is_a_clear_non_fatal_error(fmu_dir):
     from fmpy.fmi1 import FMICallException
 
-    with Driver(fmu_dir / "RoadProfile.fmu", {"bump_duration": -1.0}) as d:
+    with Driver(fmu_dir / "RoadProfile.fmu", {"bump_length": -1.0}) as d:
         with pytest.raises(FMICallException) as e:
             d.step(1e-3)
         assert e.value.status == 2  # fmi2Discard, never fmi2Fatal
         messages = " ".join(m for _, _, m in d.log)
-        assert "bump_duration = -1.0" in messages and "> 0 s" in messages
+        assert "bump_length = -1.0" in messages and "> 0 m" in messages

@@ -42,7 +42,8 @@ def test_save_restore_is_bit_identical(fmu_dir, model):
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     inputs = [v for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
     outputs = [v.name for v in md.modelVariables if v.causality == "output"]
-    starts = {"alpha": 0.6} if model == "QuarterCar" else {}
+    starts = {"QuarterCar": {"alpha": 0.6},  # a leaking damper; a fault that switches
+              "FaultProfile": {"shape": 4, "alpha1": 0.5, "period": 0.3}}.get(model, {})
     with Driver(path, starts) as d:
         _run(d, inputs, outputs, 0, 700)  # t1 = 0.7 s
         state = d.fmu.getFMUstate()

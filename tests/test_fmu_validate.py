@@ -33,6 +33,7 @@ def test_quarter_car_dependencies_are_true(fmu_dir):
     assert deps["F_sa"] == ["F_req", "alpha"]
     assert deps["zs_ddot"] == ["F_req", "alpha"]
     assert deps["F_tire"] == ["zr"]
+    assert deps["zus_ddot"] == ["F_req", "alpha", "zr"]
 
 
 def test_unique_module_names_and_staleness(fmu_dir):

@@ -12,11 +12,12 @@ from hypothesis import strategies as st
 
 from fmus.build import ARTIFACT
 from fmus.core.fafe import FafeEstimator
+from fmus.core.fault import alpha_at
 from fmus.core.lpv_controller import DEFAULT_MU, LpvController
 from fmus.core.model import TABLE1
 from fmus.core.quarter_car import QuarterCar
 from master.engine.cosim import simulate
-from master.scenarios import ROUGH_STOP, fault_square_wave, rough_runs
+from master.scenarios import ROUGH_FAULT, ROUGH_STOP, rough_runs
 
 
 def _in_domain(F, v, alpha):
@@ -33,8 +34,10 @@ def test_600_s_rough_road_with_switching_fault_stays_physical(fmu_dir):
     for name in d.dtype.names:
         assert np.all(np.isfinite(d[name])), name
     assert np.max(np.abs(d["plant.zs"])) < 0.3 and np.max(np.abs(d["plant.zdef"])) < 0.2
-    alpha = np.array([fault_square_wave(t) for t in d["time"]])
-    np.testing.assert_array_equal(d["plant.alpha"], alpha)  # the fault really switched
+    f = ROUGH_FAULT
+    alpha = np.array([alpha_at(t, f["shape"], f["alpha0"], f["alpha1"], f["t0"], 0.0,
+                               f["period"]) for t in d["time"]])
+    np.testing.assert_array_equal(d["fault.alpha"], alpha)  # the fault really switched
     assert set(np.unique(alpha)) == {0.3, 1.0}
     assert np.all(_in_domain(d["plant.F_sa"], d["plant.zdef_dot"], alpha))
     a = d["estimator.alpha_hat"]

@@ -61,7 +61,7 @@ def test_jacobi_and_gauss_seidel_orders(fmu_dir):
     like Jacobi; with the road first it reads zr(t + h), an O(h) coupling error."""
     quiet = {"sink": lambda *x: None}
     plant_first = passive_system(fmu_dir, 1.0)
-    assert [i.name for i in plant_first.instances] == ["plant", "road"]
+    assert [i.name for i in plant_first.instances] == ["plant", "road", "fault"]
     a = simulate(plant_first, 3.0, 1e-3, **quiet)
     b = simulate(plant_first, 3.0, 1e-3, algorithm="jacobi", **quiet)
     np.testing.assert_array_equal(a["plant.zs"], b["plant.zs"])
@@ -163,7 +163,7 @@ def test_repeated_runs_reuse_one_extracted_folder_per_fmu(fmu_dir, freed):
     for _ in range(3):
         simulate(passive_system(fmu_dir, 0.5), 0.1, 1e-3, sink=lambda *a: None)
     folders = {s.unzip_before_free for s in freed}
-    assert len(folders) == 2  # plant and road, whatever the number of runs
+    assert len(folders) == 3  # plant, road and fault, whatever the number of runs
 
 
 def test_a_pool_resets_instances_between_runs_with_identical_results(fmu_dir, freed):
@@ -175,7 +175,7 @@ def test_a_pool_resets_instances_between_runs_with_identical_results(fmu_dir, fr
     with SlavePool() as pool:
         runs = [simulate(passive_system(fmu_dir, alpha), 1.5, 1e-3, sink=lambda *a: None,
                          pool=pool) for alpha in (1.0, 0.5, 0.5)]
-        assert len(freed) - n_fresh == 2  # plant and road instantiated once for three runs
+        assert len(freed) - n_fresh == 3  # plant, road, fault instantiated once for 3 runs
         assert not any(getattr(s, "was_freed", False) for s in freed[n_fresh:])
     assert all(getattr(s, "was_freed", False) for s in freed)  # the pool frees on exit
     for res in runs[1:]:

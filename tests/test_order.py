@@ -16,7 +16,7 @@ from master.scenarios import bump_system
 def test_bump_order(fmu_dir: Path) -> None:
     system = bump_system(fmu_dir, 0.5, True, "bump")
     order, text = derive_order(system)
-    assert order == ["plant", "estimator", "controller", "road"]
+    assert order == ["plant", "estimator", "controller", "road", "fault"]
     system.instances.reverse()  # the constraints do not depend on the declared order
     rev, _ = derive_order(system)
     assert rev[0] == "plant" and rev.index("estimator") < rev.index("controller")
@@ -61,5 +61,5 @@ def test_algebraic_loop_is_refused(monkeypatch) -> None:
 def test_declared_feedthrough_of_the_plant(fmu_dir: Path) -> None:
     table, inputs = order_mod._feedthrough(fmu_dir / "QuarterCar.fmu")
     assert inputs == {"zr", "zr_dot", "F_req", "alpha"}
-    assert table["F_req"] == {"zs_ddot", "F_sa"}
+    assert table["F_req"] == {"zs_ddot", "zus_ddot", "F_sa"}
     assert table["zr_dot"] == set()

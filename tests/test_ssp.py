@@ -86,7 +86,7 @@ def test_ssd_file_and_unpacked_folder_are_read_too(archives, tmp_path):
         zf.extractall(tmp_path)
     for path in (tmp_path, tmp_path / ssp.SSD_NAME):
         system, exp = ssp.read(path)
-        assert [i.name for i in system.instances] == ["plant", "road"]
+        assert [i.name for i in system.instances] == ["plant", "road", "fault"]
         assert all(i.fmu.is_file() for i in system.instances)
         assert exp.step == scenarios.STEP
 

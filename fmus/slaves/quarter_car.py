@@ -33,6 +33,8 @@ VARIABLES = (
     Var("zus_dot", "output", "m/s", "Unsprung mass velocity"),
     Var("zs_ddot", "output", "m/s2", "Sprung mass acceleration (comfort)",
         depends=_FORCE_INPUTS),
+    Var("zus_ddot", "output", "m/s2", "Unsprung mass acceleration",
+        depends=_FORCE_INPUTS + ("zr",)),
     Var("zdef", "output", "m", "Suspension deflection zs - zus"),
     Var("zdef_dot", "output", "m/s", "Suspension deflection rate zs_dot - zus_dot"),
     Var("F_sa", "output", "N", "Force the damper actually delivers: alpha * "
@@ -78,4 +80,6 @@ class QuarterCarSlave(FtcSlave):
             return self.core.p.kt * (zus - self.zr)
         if name == "zs_ddot":
             return self.core.accelerations(self.zr, self.F_req, self.alpha)[0]
+        if name == "zus_ddot":
+            return self.core.accelerations(self.zr, self.F_req, self.alpha)[1]
         raise KeyError(name)

@@ -17,10 +17,11 @@ VARIABLES = (
     Var("bump_height", "parameter", "m", "Bump amplitude h", 0.03, min=-1.0, max=1.0),
     Var("bump_start", "parameter", "s", "Time t0 at which the wheel reaches the bump",
         1.0, min=0.0),
-    Var("bump_duration", "parameter", "s", "Time T the wheel spends on the bump", 0.5,
+    Var("bump_length", "parameter", "m", "Bump length along the road; the wheel is on it "
+        "for T = bump_length / speed (0.5 s at 30 km/h by default)", road.PAPER_BUMP_LENGTH,
         min=1e-6),
-    Var("speed", "parameter", "km/h", "Vehicle speed; bump length = speed * T; sets the "
-        "temporal frequencies of the ISO 8608 road", 30.0, min=1e-6),
+    Var("speed", "parameter", "km/h", "Vehicle speed: sets the time T on the bump and the "
+        "temporal frequencies of the ISO 8608 road", road.PAPER_SPEED, min=1e-6),
     Var("zr", "output", "m", "Road height under the wheel"),
     Var("zr_dot", "output", "m/s", "Road height rate under the wheel"),
 )
@@ -37,7 +38,7 @@ class RoadProfileSlave(FtcSlave):
     def _configure(self) -> None:
         problems = road.bump_problems(self.parameter("bump_height"),
                                       self.parameter("bump_start"),
-                                      self.parameter("bump_duration"),
+                                      self.parameter("bump_length"),
                                       self.parameter("speed"))
         profile, cls = int(self.profile), int(self.road_class)
         if profile not in (BUMP, ISO8608):
@@ -49,6 +50,8 @@ class RoadProfileSlave(FtcSlave):
             problems.append(f"seed = {int(self.seed)} is not allowed: must be >= 0")
         if problems:
             raise ValueError("; ".join(problems))
+        self._duration = road.bump_duration(self.parameter("bump_length"),
+                                            self.parameter("speed"))
         self.random = (road.Iso8608Road("ABCDEFGH"[cls - 1], self.parameter("speed"),
                                         int(self.seed)) if profile == ISO8608 else None)
 
@@ -60,8 +63,7 @@ class RoadProfileSlave(FtcSlave):
             zr, zr_dot = self.random(self.time)
         else:
             zr, zr_dot = road.bump(self.time, self.parameter("bump_height"),
-                                   self.parameter("bump_start"),
-                                   self.parameter("bump_duration"))
+                                   self.parameter("bump_start"), self._duration)
         if name == "zr":
             return zr
         if name == "zr_dot":

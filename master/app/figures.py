@@ -84,7 +84,7 @@ def scenario_figures(scenario: str, done: list[tuple[Run, Result]], out: Path) -
     if scenario == "rough":
         return [plot_signals(
             runs, [("plant.zs", "zs (m)"), ("plant.zdef", "zdef (m)"),
-                   ("plant.alpha", "alpha (1)"), ("estimator.alpha_hat", "alpha_hat (1)"),
+                   ("fault.alpha", "alpha (1)"), ("estimator.alpha_hat", "alpha_hat (1)"),
                    ("plant.F_sa", "F_sa (N)")],
             out / "rough.png", "ISO 8608 class D road, alpha switching 1 <-> 0.3")]
     raise KeyError(f"no figures defined for scenario {scenario!r}")

@@ -5,13 +5,17 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from fmus.core import fault
+from fmus.core.road import PAPER_BUMP_LENGTH, PAPER_SPEED
+
 from ..engine.system import Connection, Instance, System
 
-PLANT_OUTPUTS = ("zs", "zs_dot", "zus", "zus_dot", "zs_ddot", "zdef", "zdef_dot",
+PLANT_OUTPUTS = ("zs", "zs_dot", "zus", "zus_dot", "zs_ddot", "zus_ddot", "zdef", "zdef_dot",
                  "F_sa", "F_tire")
 
-# Section 5 of the paper: 30 km/h, 3 cm bump on [1, 1.5] s, 0 to 6 s, 1 ms.
-BUMP_ROAD = {"bump_height": 0.03, "bump_start": 1.0, "bump_duration": 0.5, "speed": 30.0}
+# Section 5 of the paper: 30 km/h, 3 cm bump on [1, 1.5] s (4.17 m long), 0 to 6 s, 1 ms.
+BUMP_ROAD = {"bump_height": 0.03, "bump_start": 1.0, "bump_length": PAPER_BUMP_LENGTH,
+             "speed": PAPER_SPEED}
 STOP_TIME = 6.0
 STEP = 1e-3
 
@@ -51,8 +55,17 @@ CONTROLLER_OUTPUTS = ("F_req", "u", "rho", "eps")
 
 
 def _plant_and_road(fmu_dir: Path, alpha: float) -> tuple[list[Instance], list[Connection]]:
-    return ([Instance("plant", fmu_dir / "QuarterCar.fmu", {"alpha": alpha})],
-            [Connection("road.zr", "plant.zr"), Connection("road.zr_dot", "plant.zr_dot")])
+    return ([Instance("plant", fmu_dir / "QuarterCar.fmu")],
+            [Connection("road.zr", "plant.zr"), Connection("road.zr_dot", "plant.zr_dot"),
+             Connection("fault.alpha", "plant.alpha")])
+
+
+def _sources(fmu_dir: Path, alpha: float) -> list[Instance]:
+    """The road and the fault profile (constant ``alpha``), stepped last: pure functions of
+    time that the others read at the start of each step."""
+    return [Instance("road", fmu_dir / "RoadProfile.fmu", dict(BUMP_ROAD)),
+            Instance("fault", fmu_dir / "FaultProfile.fmu",
+                     {"shape": fault.CONSTANT, "alpha0": alpha})]
 
 
 def bump_system(fmu_dir: Path, alpha: float, fault_tolerant: bool, name: str) -> System:
@@ -69,7 +82,7 @@ def bump_system(fmu_dir: Path, alpha: float, fault_tolerant: bool, name: str) ->
         Instance("estimator", fmu_dir / "FafeEstimator.fmu"),
         Instance("controller", fmu_dir / "LpvFtcController.fmu",
                  {"fault_tolerant": fault_tolerant}),
-        Instance("road", fmu_dir / "RoadProfile.fmu", dict(BUMP_ROAD)),
+        *_sources(fmu_dir, alpha),
     ]
     conns += [
         Connection("plant.zdef", "estimator.zdef"),
@@ -95,7 +108,7 @@ def passive_damper_system(fmu_dir: Path, alpha: float, c: float | None, name: st
         instances.append(Instance("controller", fmu_dir / "PassiveDamper.fmu", {"c": c}))
         conns += [Connection("plant.zdef_dot", "controller.zdef_dot"),
                   Connection("controller.F_req", "plant.F_req")]
-    instances.append(Instance("road", fmu_dir / "RoadProfile.fmu", dict(BUMP_ROAD)))
+    instances += _sources(fmu_dir, alpha)
     return System(name, instances, conns, [f"plant.{v}" for v in PLANT_OUTPUTS])
 
 
@@ -122,18 +135,16 @@ def bump_runs(fmu_dir: Path) -> list[Run]:
 
 ROUGH_ROAD = {"profile": 2, "road_class": 4, "seed": 8608, "speed": 30.0}  # ISO 8608 class D
 ROUGH_STOP, ROUGH_SWITCH = 600.0, 60.0  # [s] duration; alpha toggles 1 <-> 0.3 this often
-
-
-def fault_square_wave(t: float, period: float = 2 * ROUGH_SWITCH, low: float = 0.3) -> float:
-    """alpha(t): healthy for half a period, then a 70 % leak, repeating."""
-    return 1.0 if (t % period) < 0.5 * period else low
+# alpha(t): healthy for half a period, then a 70 % leak, repeating (FaultProfile shape 4).
+ROUGH_FAULT = {"shape": fault.SQUARE, "alpha0": 1.0, "alpha1": 0.3, "t0": 0.0,
+               "period": 2 * ROUGH_SWITCH}
 
 
 def rough_runs(fmu_dir: Path) -> list[Run]:
     """Long hostile run: 600 s of ISO 8608 class D road, alpha switching 1 <-> 0.3."""
     system = bump_system(fmu_dir, 1.0, True, "ftc_rough")
     system.instance("road").start_values.update(ROUGH_ROAD)
-    system.signals["plant.alpha"] = fault_square_wave
+    system.instance("fault").start_values.update(ROUGH_FAULT)
     return [Run("ftc_rough", system, float("nan"), "LPV-FTC, ISO 8608 D, alpha 1 <-> 0.3",
                 extra={"stop": ROUGH_STOP, "output_interval": 0.01})]
 

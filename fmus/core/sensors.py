@@ -1,0 +1,90 @@
+"""What a car measures: noisy, biased, quantised samples of the plant's true signals.
+
+Three sensors of a semi-active suspension ECU: the suspension height sensor (deflection
+zdef), a MEMS accelerometer on the body (zs_ddot) and one on the wheel carrier (zus_ddot).
+No derived signal is measured: a deflection *rate* is not a sensor.
+
+Noise model: band-limited white noise of constant density. ``sigma`` is the standard
+deviation of one sample at the reference sampling period ``H_REF`` = 1 ms; a sample taken
+after a communication step h has the standard deviation sigma * sqrt(H_REF / h) (the
+anti-aliasing filter of a sensor sampled at 1/h passes a band proportional to 1/h). The
+measurement at a communication point is
+
+    y = quantise(true + bias + noise),  quantise(v) = q * floor(v / q + 1/2)  (q > 0)
+
+with one new noise sample per communication step, drawn from a PCG64 generator seeded by
+``seed``: deterministic per seed, and the generator state is part of the saved state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+H_REF = 1e-3  # [s] sampling period at which sigma is the per-sample standard deviation
+CHANNELS = ("zdef", "zs_ddot", "zus_ddot")
+UNITS = {"zdef": "m", "zs_ddot": "m/s2", "zus_ddot": "m/s2"}
+# Defaults: a 0.1 mm height sensor, automotive MEMS accelerometers (body, wheel).
+DEFAULT_SIGMA = {"zdef": 1e-4, "zs_ddot": 0.05, "zus_ddot": 0.5}
+SEED_MAX = 2**31 - 1
+
+
+class Sensors:
+    """Noise generator and measurement function of the three channels (order CHANNELS)."""
+
+    def __init__(self, sigma: tuple[float, float, float], bias: tuple[float, float, float],
+                 quantum: tuple[float, float, float], seed: int):
+        problems = []
+        for kind, values, lo_ok in (("sigma", sigma, True), ("bias", bias, False),
+                                    ("q", quantum, True)):
+            for ch, v in zip(CHANNELS, values):
+                name = f"{kind}_{ch}"
+                if not math.isfinite(v) or (lo_ok and v < 0.0):
+                    rule = "finite and >= 0" if lo_ok else "finite"
+                    problems.append(f"{name} = {v!r} is not allowed: must be {rule} "
+                                    f"{UNITS[ch]}")
+        if not (isinstance(seed, int) and 0 <= seed <= SEED_MAX):
+            problems.append(f"seed = {seed!r} is not allowed: must be an integer in "
+                            f"[0, {SEED_MAX}]")
+        if problems:
+            raise ValueError("; ".join(problems))
+        self.sigma = tuple(float(v) for v in sigma)
+        self.bias = tuple(float(v) for v in bias)
+        self.quantum = tuple(float(v) for v in quantum)
+        self.rng = np.random.Generator(np.random.PCG64(seed))
+        self.noise = self._draw(H_REF)
+
+    def _draw(self, h: float) -> tuple[float, float, float]:
+        scale = math.sqrt(H_REF / h)
+        z = self.rng.standard_normal(3)
+        return tuple(s * scale * float(v) for s, v in zip(self.sigma, z))
+
+    def step(self, h: float) -> None:
+        """A new noise sample for the communication point t + h."""
+        if not (math.isfinite(h) and h > 0.0):
+            raise ValueError(f"h = {h!r} is not allowed: must be finite and > 0")
+        self.noise = self._draw(float(h))
+
+    def measure(self, true: tuple[float, float, float]) -> tuple[float, float, float]:
+        """The three measurements of the true signals (zdef, zs_ddot, zus_ddot) now."""
+        out = []
+        for v, b, n, q in zip(true, self.bias, self.noise, self.quantum):
+            y = v + b + n
+            out.append(q * math.floor(y / q + 0.5) if q > 0.0 else y)
+        return tuple(out)
+
+    def get_state(self) -> dict:
+        return {"rng": self.rng.bit_generator.state, "noise": list(self.noise)}
+
+    def set_state(self, d: dict) -> None:
+        noise = tuple(float(v) for v in d["noise"])
+        if len(noise) != 3 or not all(math.isfinite(v) for v in noise):
+            raise ValueError("sensor state: noise must be 3 finite numbers")
+        state = d["rng"]
+        if not isinstance(state, dict) or state.get("bit_generator") != "PCG64":
+            raise ValueError("sensor state: rng must be a PCG64 state")
+        bg = np.random.PCG64()
+        bg.state = state
+        self.rng = np.random.Generator(bg)
+        self.noise = noise
