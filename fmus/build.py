@@ -152,7 +152,7 @@ def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False
             xml = model_description.complete(
                 zin.read("modelDescription.xml"), impl.VARIABLES,
                 description=impl.description, digest=dig, model_name=spec.model,
-                version=_package_version())
+                version=_package_version(), valid_step=getattr(impl, "VALID_STEP", None))
             partial = out_dir / f".{spec.model}.fmu.partial"
             with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
                 zout.writestr(zipfile.ZipInfo("modelDescription.xml", _ZIP_DATE), xml,

@@ -66,8 +66,12 @@ def guid_for(model_name: str, digest: str) -> str:
     return f"{{{guid}}}"
 
 
+TOOL = "semiactive-ftc"  # VendorAnnotations tool name
+
+
 def complete(xml_text: bytes, variables: tuple[Var, ...], *, description: str,
-             digest: str, model_name: str, version: str) -> bytes:
+             digest: str, model_name: str, version: str,
+             valid_step: tuple[float, float] | None = None) -> bytes:
     """Return the completed modelDescription.xml (deterministic for a given digest)."""
     root = ET.fromstring(xml_text)
     declared = {v.name: v for v in variables}
@@ -118,11 +122,15 @@ def complete(xml_text: bytes, variables: tuple[Var, ...], *, description: str,
                           dependencies=" ".join(map(str, sorted(deps))))
 
     # Optional sections in schema order.
-    for tag in ("UnitDefinitions", "DefaultExperiment"):
+    for tag in ("UnitDefinitions", "DefaultExperiment", "VendorAnnotations"):
         for old in root.findall(tag):
             root.remove(old)
     root.append(_unit_definitions(v.unit for v in variables if v.type == "Real"))
     root.append(ET.Element("DefaultExperiment", DEFAULT_EXPERIMENT))
+    if valid_step is not None:
+        vendor = ET.SubElement(root, "VendorAnnotations")
+        tool = ET.SubElement(vendor, "Tool", name=TOOL)
+        ET.SubElement(tool, "ValidStepSize", min=_fmt(valid_step[0]), max=_fmt(valid_step[1]))
     children = sorted(list(root), key=lambda e: _ORDER.index(e.tag))
     for child in list(root):
         root.remove(child)

@@ -20,8 +20,8 @@ class Driver:
         self.fmu.setupExperiment(startTime=start_time)
         self.fmu.enterInitializationMode()
         self.slave.initialized = True
-        for k, v in (start_values or {}).items():
-            self.slave.set_value(k, v)
+        for k, v in (start_values or {}).items():  # raw: the FMU's own checks are tested
+            self.slave.set_value(k, v, check_range=False)
         self.fmu.exitInitializationMode()
 
     def vr(self, names) -> list[int]:

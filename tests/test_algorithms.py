@@ -258,8 +258,8 @@ def _cli(*args):
 def test_cli_adaptive_run_has_statistics_on_screen_and_in_metadata(tmp_path, fmu_dir):
     out = tmp_path / "p"
     r = _cli("run", "passive", "--out", str(out), "--fmus", str(fmu_dir), "--stop", "2",
-             "--algorithm", "adaptive", "--rtol", "1e-2", "--h-min", "5e-4", "--h-max",
-             "0.032", "--order", "derived")
+             "--algorithm", "adaptive", "--rtol", "1e-2", "--atol", "1e-9", "--h-min", "5e-4",
+             "--h-max", "0.032", "--order", "derived")
     assert r.returncode == 0, r.stderr
     assert "steps accepted" in r.stderr and "rejected and retried" in r.stderr
     meta = json.loads((out / "passive_cmin.json").read_text())
@@ -267,7 +267,8 @@ def test_cli_adaptive_run_has_statistics_on_screen_and_in_metadata(tmp_path, fmu
     assert meta["steps_accepted"] > 0 and meta["step_max"] <= 0.032
     assert meta["order"] == "derived" and meta["stepping_order"] == ["plant", "road", "fault"]
     q = _cli("run", "passive", "--out", str(tmp_path / "q"), "--fmus", str(fmu_dir), "--stop",
-             "1", "--algorithm", "adaptive", "--atol", "*=1e-6,plant.zr_dot=1e-5", "--quiet")
+             "1", "--algorithm", "adaptive", "--rtol", "1e-3", "--atol",
+             "*=1e-6,plant.zr_dot=1e-5", "--quiet")
     assert q.returncode == 0, q.stderr
     assert q.stderr == ""
 
@@ -280,8 +281,11 @@ def test_cli_algorithm_options_and_order_command(tmp_path, fmu_dir):
     bad = _cli("run", "passive", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--rtol", "1")
     assert bad.returncode == 1 and "only with --algorithm adaptive" in bad.stderr
     bad = _cli("run", "passive", "--out", str(tmp_path), "--fmus", str(fmu_dir),
-               "--algorithm", "adaptive", "--atol", "plant.nope=1")
+               "--algorithm", "adaptive", "--rtol", "1e-3", "--atol", "plant.nope=1")
     assert bad.returncode == 1 and "unknown inputs ['plant.nope']" in bad.stderr
+    bad = _cli("run", "passive", "--out", str(tmp_path), "--fmus", str(fmu_dir),
+               "--algorithm", "adaptive")  # defaults that deliver no stated accuracy
+    assert bad.returncode == 1 and "needs explicit --rtol and --atol" in bad.stderr
     o = _cli("order", "bump", "--fmus", str(fmu_dir))
     assert o.returncode == 0, o.stderr
     assert "Gauss-Seidel order: plant, estimator, controller, road" in o.stdout

@@ -75,7 +75,8 @@ def test_host_env_names_the_python_library():
 
 
 def test_ctrl_c_stops_cleanly_and_keeps_partial_results(tmp_path, fmu_dir):
-    """SIGINT mid-run: exit 130, every FMU freed, the CSV so far written, marked incomplete."""
+    """SIGINT mid-run: exit 130, every FMU freed, the CSV so far written beside the
+    results folder (OUT.incomplete), marked incomplete."""
     import signal
     import time
 
@@ -87,11 +88,12 @@ def test_ctrl_c_stops_cleanly_and_keeps_partial_results(tmp_path, fmu_dir):
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err
-    assert "interrupted by the user at t = " in err
-    res = read_csv(out / "ftc_rough.csv")
+    assert "interrupted by the user (Ctrl-C) at t = " in err
+    assert not out.exists()  # no complete set was there: nothing in its place
+    res = read_csv(tmp_path / "rough.incomplete" / "ftc_rough.csv")
     assert not res.complete and "interrupted" in res.metadata["error"]
     assert 0 < len(res.data) < 60001 and res["time"][-1] > 0.5
-    assert not list(out.glob(".*"))  # no half-written temporary file left behind
+    assert [p.name for p in tmp_path.glob(".*")] == [".rough.lock"]  # no staging left
 
 
 def test_ctrl_c_in_the_adaptive_master_is_clean_too(tmp_path, fmu_dir):
@@ -100,12 +102,13 @@ def test_ctrl_c_in_the_adaptive_master_is_clean_too(tmp_path, fmu_dir):
 
     out = tmp_path / "rough"
     p = subprocess.Popen([sys.executable, "-m", "master", "run", "rough", "--out", str(out),
-                          "--fmus", str(fmu_dir), "--quiet", "--algorithm", "adaptive"],
+                          "--fmus", str(fmu_dir), "--quiet", "--algorithm", "adaptive",
+                          "--rtol", "1e-3", "--atol", "1e-6"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(6.0)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err
-    assert "interrupted by the user at t = " in err and "Traceback" not in err
-    res = read_csv(out / "ftc_rough.csv")
+    assert "interrupted by the user (Ctrl-C) at t = " in err and "Traceback" not in err
+    res = read_csv(tmp_path / "rough.incomplete" / "ftc_rough.csv")
     assert not res.complete and res["time"][-1] > 0.5

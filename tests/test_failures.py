@@ -96,7 +96,8 @@ def test_fmu_error_mid_run_keeps_partial_results(good, tmp_path):
     assert "instance 'plant'" in line and "fmi2DoStep returned Discard" in line
     assert "input F_req" in line and "outside the allowed range" in line
     assert "[plant] Error: input F_req" in r.stderr  # the FMU's own log line, prefixed
-    res = read_csv(out)
+    assert not out.exists()  # the partial result goes beside, never in place of a result
+    res = read_csv(tmp_path / "e.incomplete.csv")
     assert not res.complete and res.metadata["error"]
     t_fail = res["time"][-1]
     assert 1.0 < t_fail < 1.5 and f"t = {t_fail:g} s" in line
@@ -140,4 +141,4 @@ def test_guid_mismatch_is_a_clear_error(good, tmp_path):
     line = _one_line(r)
     assert "instance 'plant'" in line and "GUID mismatch" in line
     assert "{00000000-0000-0000-0000-000000000000}" in line and "t = 0 s" in line
-    assert not read_csv(tmp_path / "g.csv").complete
+    assert not read_csv(tmp_path / "g.incomplete.csv").complete

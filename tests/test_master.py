@@ -76,15 +76,36 @@ def test_jacobi_and_gauss_seidel_orders(fmu_dir):
     assert errs[0] / errs[1] == pytest.approx(2.0, rel=0.1)  # first order in h
 
 
-def test_fmu_error_mid_run_stops_cleanly_with_partial_results(fmu_dir, freed, tmp_path):
+def test_out_of_range_start_value_is_refused_before_the_run(fmu_dir, freed):
     system = passive_system(fmu_dir, 0.5)
     system.instance("plant").start_values["ms"] = -315.0
+    with pytest.raises(MasterError, match=r"plant\.ms = -315\.0 is outside its declared "
+                                          r"range \[0(\.0)?, inf\] kg") as e:
+        simulate(system, 1.0, 1e-3, sink=lambda *a: None)
+    assert e.value.result is not None and len(e.value.result.data) == 0
+    _assert_all_freed(freed)
+
+
+@pytest.mark.parametrize("value, text", [(True, "is not a Real"), ("0_5", "is a String"),
+                                         (float("nan"), "finite")])
+def test_wrongly_typed_start_value_is_refused(fmu_dir, freed, value, text):
+    system = passive_system(fmu_dir, 0.5)
+    system.instance("plant").start_values["ms"] = value
+    with pytest.raises(MasterError, match=f"plant.ms \\(Real\\): .*{text}"):
+        simulate(system, 1.0, 1e-3, sink=lambda *a: None)
+    _assert_all_freed(freed)
+
+
+def test_fmu_error_at_the_first_step_stops_cleanly_with_partial_results(fmu_dir, freed,
+                                                                       tmp_path):
+    system = passive_system(fmu_dir, 0.5)
+    system.instance("plant").start_values["c_min"] = 6000.0  # in range, but above c_max
     logs = []
     with pytest.raises(MasterError) as e:
         simulate(system, 1.0, 1e-3, sink=lambda *a: logs.append(a))
     msg = str(e.value)
-    assert "'plant'" in msg and "fmi2DoStep" in msg and "Discard" in msg and "ms = -315.0" in msg
-    assert "t = 0 s" in msg
+    assert "'plant'" in msg and "fmi2DoStep" in msg and "Discard" in msg
+    assert "c_max = 5000.0 is not allowed" in msg and "t = 0 s" in msg
     part = e.value.result
     assert part is not None and not part.complete and part.metadata["error"] == msg
     assert len(part.data) == 1  # the initial point only

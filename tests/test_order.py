@@ -63,3 +63,33 @@ def test_declared_feedthrough_of_the_plant(fmu_dir: Path) -> None:
     assert inputs == {"zr", "zr_dot", "F_req", "alpha"}
     assert table["F_req"] == {"zs_ddot", "zus_ddot", "F_sa"}
     assert table["zr_dot"] == set()
+
+
+def test_self_loop_of_one_instance_is_an_algebraic_loop(monkeypatch) -> None:
+    _fake(monkeypatch, {"A": {"u": {"y"}}})
+    with pytest.raises(MasterError, match=r"algebraic loop.*A\.y -> A\.u -> A\.y"):
+        derive_order(_system(["A"], [("A.y", "A.u")]))
+    # through dynamics only (u does not feed y directly): no loop
+    assert order_mod.algebraic_loops([Connection("A.y", "A.u")], {"A": {"u": set()}}) == []
+
+
+def test_loops_are_found_at_variable_level_and_named() -> None:
+    ft = {"A": {"u": {"y"}, "v": set()}, "B": {"u": {"y"}}, "C": {"u": {"y"}}}
+    conns = [Connection("A.y", "B.u"), Connection("B.y", "C.u"), Connection("C.y", "A.u")]
+    assert order_mod.algebraic_loops(conns, ft) == [
+        ["A.y", "B.u", "B.y", "C.u", "C.y", "A.u", "A.y"]]
+    # the same instances coupled through A.v, which feeds nothing directly: no loop
+    conns[-1] = Connection("C.y", "A.v")
+    assert order_mod.algebraic_loops(conns, ft) == []
+
+
+def test_instance_level_feedthrough_both_ways_is_not_a_loop(monkeypatch) -> None:
+    """A.u -> A.y and B.u -> B.y are direct, but A.y feeds B.u while B.z (a state output)
+    feeds A.w, which feeds A.x, which B only integrates: no variable-level cycle, and
+    every instance is ordered."""
+    _fake(monkeypatch, {"A": {"u": {"y"}, "w": {"x"}}, "B": {"u": {"y"}, "v": set()},
+                        "C": {"u": set(), "v": set()}})
+    system = _system(["A", "B", "C"], [("A.y", "B.u"), ("B.y", "C.u"), ("B.z", "A.w"),
+                                       ("A.x", "B.v"), ("C.y", "A.u")])
+    order, _ = derive_order(system)
+    assert sorted(order) == ["A", "B", "C"]

@@ -97,6 +97,9 @@ class FtcSlave(Fmi2Slave):
     """Base of the FMU classes: declared variables, input checks, safe callbacks."""
 
     VARIABLES: ClassVar[tuple[Var, ...]] = ()
+    # Communication steps [s] this FMU's results are validated for (None: any); written
+    # into modelDescription.xml (VendorAnnotations) for masters, warned about once here.
+    VALID_STEP: ClassVar[tuple[float, float] | None] = None
     author = "semiactive-ftc developers"
     license = "MIT"
 
@@ -112,6 +115,7 @@ class FtcSlave(Fmi2Slave):
                          Fmi2Status.warning)
         self.time = 0.0
         self._error: str | None = None
+        self._step_warned = False
         self._by_name = {v.name: v for v in self.VARIABLES}
         self._real_inputs = tuple(v for v in self.VARIABLES
                                   if v.causality == "input" and v.type == "Real")
@@ -324,6 +328,13 @@ class FtcSlave(Fmi2Slave):
                 self.log(f"communication step size = {step_size!r} s is not allowed: "
                          f"must be finite and > 0 (at t = {current_time:g} s)", Fmi2Status.error)
                 return False
+            rng = self.VALID_STEP
+            if rng is not None and not self._step_warned and not (
+                    rng[0] * (1 - 1e-9) <= step_size <= rng[1] * (1 + 1e-9)):
+                self._step_warned = True
+                self.log(f"communication step {step_size:g} s is outside the range "
+                         f"[{rng[0]:g}, {rng[1]:g}] s this FMU is validated for: its results "
+                         "are not validated at this step", Fmi2Status.warning)
             problems = self.input_problems()
             if problems:
                 for msg in problems:

@@ -54,6 +54,9 @@ class FafeEstimatorSlave(FtcSlave):
     """Adaptive estimator of the damper efficiency from y = (zdef, zdef_dot) and F_req."""
 
     VARIABLES = VARIABLES
+    # README "Co-simulation against the monolithic reference": within 1-2 % of the 0.1 ms
+    # reference up to 2 ms; at 4 ms its smooth-road filter (poles ~200 rad/s) breaks down.
+    VALID_STEP = (1e-4, 2e-3)
     description = ("FAFE fault estimator (Nguyen, Sename, Dugard 2015, sec. 3): adaptive "
                    "observer of the damper efficiency alpha from zdef, zdef_dot and F_req")
 

@@ -40,6 +40,9 @@ class LpvFtcControllerSlave(FtcSlave):
     """Polytopic LPV state feedback scheduled by rho(eps) over the fault-adapted domain."""
 
     VARIABLES = VARIABLES
+    # Closed-loop poles designed inside |s| < 600 rad/s for a 1 ms step; convergence
+    # checked from 0.1 ms to 2 ms (README, "Co-simulation against the monolithic reference").
+    VALID_STEP = (1e-4, 2e-3)
     description = ("LPV/H-infinity fault-tolerant semi-active suspension controller "
                    "(Nguyen, Sename, Dugard 2015, sec. 4), scheduled by rho(eps)")
 

@@ -11,7 +11,7 @@ from analysis import metrics
 
 from ..engine import results
 from ..engine.cosim import ALGORITHMS, simulate, text_progress
-from ..engine.slave import MasterError, SlavePool, stderr_sink
+from ..engine.slave import MasterError, SlavePool, Terminated, stderr_sink
 from ..scenarios import SCENARIOS, STEP, STOP_TIME
 from .fmu_files import ensure_fmus
 
@@ -38,20 +38,33 @@ def _synthesize(argv: list[str]) -> int:
     return main_synthesize(argv)
 
 
+# metrics.md columns: key, unit, and whether a "% vs" row compares it (a relative change
+# of an estimate or a settling time says nothing).
+_COLUMNS = (("peak_zs", "m", True), ("rms_zs", "m", True), ("peak_zus", "m", True),
+            ("peak_zdef", "m", True), ("rms_zs_ddot", "m/s²", True),
+            ("peak_zs_ddot", "m/s²", True), ("rms_F_tire", "N", True),
+            ("alpha_hat_final", "1", False), ("alpha_hat_settle_time", "s", False))
+
+
 def _write_tables(out: Path, table: dict[str, dict]) -> None:
     results.atomic_write(out / "metrics.json", json.dumps(table, indent=2, sort_keys=True) + "\n")
-    keys = ["peak_zs", "rms_zs", "peak_zus", "peak_zdef", "rms_zs_ddot", "peak_zs_ddot",
-            "rms_F_tire", "alpha_hat_final", "alpha_hat_settle_time"]
-    keys = [k for k in keys if any(k in m for m in table.values())]
-    lines = ["| run | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]
+    cols = [c for c in _COLUMNS if any(c[0] in m for m in table.values())]
+    lines = ["| run | " + " | ".join(f"{k} ({u})" for k, u, _ in cols) + " |",
+             "|---" * (len(cols) + 1) + "|"]
     for name, m in table.items():
-        cells = ["-" if m.get(k) is None else f"{m[k]:.4g}" for k in keys]
+        cells = ["-" if m.get(k) is None else f"{m[k]:.4g}" for k, _, _ in cols]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     for a, b in (("ftc", "nominal"), ("ftc_healthy", "nominal_healthy")):
         if a in table and b in table:
-            cells = [_percent(table[a].get(k), table[b].get(k)) for k in keys]
+            cells = [_percent(table[a].get(k), table[b].get(k)) if rel else ""
+                     for k, _, rel in cols]
             lines.append(f"| {a} vs {b} (%) | " + " | ".join(cells) + " |")
     results.atomic_write(out / "metrics.md", "\n".join(lines) + "\n")
+
+
+def _exit_code(e: MasterError) -> int:
+    """130 after Ctrl-C, 143 after SIGTERM (128 + the signal), else 1."""
+    return 128 + e.signal if getattr(e, "signal", None) else 1
 
 
 def _percent(new: float | None, ref: float | None) -> str:
@@ -105,14 +118,23 @@ def _simulate_run(run, args: argparse.Namespace, stop: float, progress, pool=Non
         h_min = kw.get("h_min", 1.25e-4)
         h_max = kw.get("h_max", 6.4e-2)
         kw["h0"] = min(max(args.step, h_min), h_max)
-        res = simulate_adaptive(system, stop, sink=stderr_sink(), progress=progress, **kw)
+        res = simulate_adaptive(system, stop, sink=stderr_sink(), progress=progress,
+                                strict=args.strict, **kw)
     else:
         res = simulate(system, stop, args.step, algorithm=args.algorithm, sink=stderr_sink(),
                        progress=progress, output_interval=run.extra.get("output_interval"),
-                       pool=pool)
+                       pool=pool, loop_iterations=args.iterate_loops, strict=args.strict)
     res.metadata["order"] = args.order
     res.metadata["stepping_order"] = order
     return res
+
+
+def default_out(args: argparse.Namespace) -> Path:
+    """results/SCENARIO for the default scheme, else results/SCENARIO_ALGORITHM[_derived]:
+    another scheme never overwrites the default run's results."""
+    tag = "" if args.algorithm == "gauss-seidel" else f"_{args.algorithm}"
+    tag += "_derived" if args.order == "derived" else ""
+    return Path(f"results/{args.scenario}{tag}")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -121,7 +143,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
                  if getattr(args, k) is not None]
         if given:
             raise MasterError(f"{', '.join(given)}: only with --algorithm adaptive")
-    out = Path(args.out or f"results/{args.scenario}")
+    elif args.rtol is None or args.atol is None:
+        raise MasterError("--algorithm adaptive needs explicit --rtol and --atol: the error "
+                          "it controls is the inputs' zero-order-hold defect, whose right "
+                          "size depends on each input (README, 'The master', gives the "
+                          "tolerances validated on the bump)")
+    out = Path(args.out) if args.out else default_out(args)
     fmu_dir = ensure_fmus(args.fmus, quiet=args.quiet)
     runs = SCENARIOS[args.scenario](fmu_dir)
     atol = _atol(args.atol)
@@ -136,33 +163,46 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _run_all(args: argparse.Namespace, runs, out: Path, pool) -> int:
+    """Every run of the scenario into one result set: ``out`` is replaced as a whole when
+    all runs and figures are done, or left alone (the partial set goes to
+    ``out.incomplete``)."""
     from ..engine.adaptive import summary
     from . import figures
 
-    table: dict[str, dict] = {}
-    done = []
-    for run in runs:
-        if not args.quiet:
-            print(f"running {run.name} ({run.label}) ...", file=sys.stderr)
-        progress = None if args.quiet else text_progress()
-        stop = args.stop if args.stop is not None else run.extra.get("stop", STOP_TIME)
-        try:
-            res = _simulate_run(run, args, stop, progress, pool)
-            if args.algorithm == "adaptive" and not args.quiet:
-                print(f"  {summary(res)}", file=sys.stderr)
-        except MasterError as e:
-            if e.result is not None:
-                results.write(e.result, out / f"{run.name}.csv")
-            print(f"semiactive-ftc: run {run.name} failed: {e} "
-                  f"(partial results, marked incomplete, in {out})", file=sys.stderr)
-            if table:
-                _write_tables(out, table)
-            return 130 if "interrupted" in str(e) else 1
-        results.write(res, out / f"{run.name}.csv")
-        table[run.name] = metrics.run_metrics(res, None if run.alpha != run.alpha else run.alpha)
-        done.append((run, res))
-    _write_tables(out, table)
-    pngs = figures.scenario_figures(args.scenario, done, out)
+    rs = results.ResultSet(out)  # lock, staging folder: an unwritable --out fails now
+    try:
+        table: dict[str, dict] = {}
+        done = []
+        for run in runs:
+            if not args.quiet:
+                print(f"running {run.name} ({run.label}) ...", file=sys.stderr)
+            progress = None if args.quiet else text_progress()
+            stop = args.stop if args.stop is not None else run.extra.get("stop", STOP_TIME)
+            try:
+                res = _simulate_run(run, args, stop, progress, pool)
+                if args.algorithm == "adaptive" and not args.quiet:
+                    print(f"  {summary(res)}", file=sys.stderr)
+            except MasterError as e:
+                if e.result is not None:
+                    results.write(e.result, rs.path(f"{run.name}.csv"))
+                if table:
+                    _write_tables(rs.staging, table)
+                where = rs.abandon()
+                kept = (f"results so far, marked incomplete, in {where}; " if where
+                        else "nothing was written; ")
+                print(f"semiactive-ftc: run {run.name} failed: {e} ({kept}{out} is "
+                      "unchanged)", file=sys.stderr)
+                return _exit_code(e)
+            results.write(res, rs.path(f"{run.name}.csv"))
+            table[run.name] = metrics.run_metrics(res, None if run.alpha != run.alpha
+                                                  else run.alpha)
+            done.append((run, res))
+        _write_tables(rs.staging, table)
+        pngs = figures.scenario_figures(args.scenario, done, rs.staging)
+        rs.commit()
+    finally:
+        if not rs.closed:  # interrupted outside a run (figures, writing)
+            rs.abandon()
     print(f"results in {out}/: " + ", ".join(f"{r.name}.csv" for r, _ in done)
           + ", metrics.json, metrics.md, " + ", ".join(p.name for p in pngs))
     return 0
@@ -207,26 +247,60 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    import shutil
+    import tempfile
+
     from ..interop import ssp
 
     path = Path(args.system)
     out = Path(args.out) if args.out else path.with_suffix(".csv")
+    if out.suffix.lower() != ".csv":
+        raise results.OutputError(f"--out {out}: the result is a CSV (NAME.csv; its "
+                                  "metadata goes to NAME.json beside it)")
+    partial = results.incomplete_path(out)
+    inputs = [path] + ([path / ssp.SSD_NAME] if path.is_dir() else [])
+    results.check_outputs([out, out.with_suffix(".json"), partial,
+                           partial.with_suffix(".json")], inputs)
+    results.check_writable(out.parent)
+    work = Path(tempfile.mkdtemp(prefix="ssp_run_"))
+    stream = None
     try:
-        res = ssp.simulate_file(path, args.step, args.stop, args.algorithm, sink=stderr_sink(),
-                                progress=None if args.quiet else text_progress())
-    except MasterError as e:
-        if e.result is not None:
-            results.write(e.result, out)
-            print(f"semiactive-ftc: {e} (partial results, marked incomplete, in {out})",
-                  file=sys.stderr)
+        try:
+            system, exp = ssp.read(path, work, limits=_limits(args))
+        except ssp.SspError as e:
+            msg = str(e) if str(path) in str(e) else f"{path}: {e}"  # the name once
+            print(f"semiactive-ftc: {msg}", file=sys.stderr)
             return 1
-        raise
-    except ssp.SspError as e:
-        print(f"semiactive-ftc: {path}: {e}", file=sys.stderr)
-        return 1
-    results.write(res, out)
+        step, stop = ssp.run_times(exp, args.step, args.stop)
+        stream = results.CsvStream(out, system.recorded())
+        try:
+            res = simulate(system, stop, step, start_time=exp.start, algorithm=args.algorithm,
+                           sink=stderr_sink(), progress=None if args.quiet else text_progress(),
+                           output_interval=args.output_interval,
+                           loop_iterations=args.iterate_loops, stream=stream,
+                           strict=args.strict)
+        except MasterError as e:
+            where = stream.commit(e.result, partial) if e.result is not None else None
+            stream = None
+            kept = (f"results so far, marked incomplete, in {where}" if where
+                    else "nothing was recorded")
+            print(f"semiactive-ftc: {e} ({kept}; {out} is unchanged)", file=sys.stderr)
+            return _exit_code(e)
+        stream.commit(res)
+        stream = None
+    finally:
+        if stream is not None:
+            stream.discard()
+        shutil.rmtree(work, ignore_errors=True)
     print(f"results in {out} (metadata in {out.with_suffix('.json')})")
     return 0
+
+
+def _limits(args: argparse.Namespace):
+    from ..interop import ssp
+
+    return ssp.Limits(max_bytes=int(args.max_archive_mb * 2**20),
+                      max_entries=args.max_archive_entries)
 
 
 def _cmd_cross_check(args: argparse.Namespace) -> int:
@@ -247,6 +321,12 @@ def _cmd_host_env(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from fmus.build import DEFAULT_OUT
 
+    ITERATE_HELP = ("resolve algebraic loops (cycles of direct feed-through, refused by "
+                    "default) by fixed-point iteration of the connections at every "
+                    "communication point, at most N passes; a loop that does not converge "
+                    "stops the run")
+    STRICT_HELP = ("refuse a communication step outside the range an FMU declares its "
+                   "results validated for (default: a warning)")
     FMUS_HELP = (f"folder of the FMUs to run (default {DEFAULT_OUT}, built where stale; any "
                  "other folder is used as it is, nothing is built into it)")
 
@@ -288,6 +368,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default 0.064)")
     p.add_argument("--quiet", action="store_true", help="no progress output and no "
                    "adaptive statistics on screen (they are in each run's JSON)")
+    p.add_argument("--iterate-loops", type=int, default=0, metavar="N", help=ITERATE_HELP)
+    p.add_argument("--strict", action="store_true", help=STRICT_HELP)
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("order", help="the Gauss-Seidel stepping order derived for each "
@@ -313,8 +395,21 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: the file's, else 1 ms)")
     p.add_argument("--stop", type=float, default=None, help="stop time in s (default: "
                    "the file's)")
-    p.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel")
-    p.add_argument("--out", default=None, help="result CSV (default SYSTEM.csv)")
+    p.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel",
+                   help="coupling scheme: Gauss-Seidel in the document's component order, or "
+                   "Jacobi (every FMU steps with the inputs of the step's start; default "
+                   "%(default)s)")
+    p.add_argument("--out", default=None, help="result CSV (default SYSTEM.csv beside the "
+                   "input; metadata in NAME.json; a failed run goes to NAME.incomplete.csv)")
+    p.add_argument("--output-interval", type=float, default=None, metavar="DT",
+                   help="record every DT s (a multiple of the step; default every step); the "
+                   "CSV is written while the run goes, so memory does not grow with it")
+    p.add_argument("--iterate-loops", type=int, default=0, metavar="N", help=ITERATE_HELP)
+    p.add_argument("--strict", action="store_true", help=STRICT_HELP)
+    p.add_argument("--max-archive-mb", type=float, default=512.0, metavar="MB",
+                   help="refuse an archive that unpacks to more (default %(default)g MiB)")
+    p.add_argument("--max-archive-entries", type=int, default=10000, metavar="N",
+                   help="refuse an archive with more entries (default %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_simulate)
 
@@ -338,21 +433,42 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum, frame) -> None:
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args, extra = parser.parse_known_args(argv)
-    if args.command == "synthesize":
-        return _synthesize(extra)
-    if extra:
-        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    """The command line; exit status 0, 1 (a one-line reason on stderr), 130 after Ctrl-C,
+    143 after SIGTERM. SIGTERM is taken like Ctrl-C: FMUs freed, temporary files removed,
+    results so far kept beside the complete ones."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     try:
+        parser = build_parser()
+        args, extra = parser.parse_known_args(argv)
+        if args.command == "synthesize":
+            return _synthesize(extra)
+        if extra:
+            parser.error(f"unrecognized arguments: {' '.join(extra)}")
         return args.func(args)
     except MasterError as e:
+        print(f"semiactive-ftc: {e}", file=sys.stderr)
+        return _exit_code(e)
+    except results.OutputError as e:
         print(f"semiactive-ftc: {e}", file=sys.stderr)
         return 1
     except (ValueError, OSError) as e:
         print(f"semiactive-ftc: {type(e).__name__}: {e}", file=sys.stderr)
         return 1
+    except Terminated:
+        print("semiactive-ftc: terminated (SIGTERM)", file=sys.stderr)
+        return 143
+    except KeyboardInterrupt:
+        print("semiactive-ftc: interrupted (Ctrl-C)", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -50,8 +50,10 @@ from .cosim import (
     _Network,
     _partial,
     _Recorder,
-    defer_sigint,
+    check_steps,
+    defer_signals,
     initialize,
+    raise_signal,
     stopped,
 )
 from .results import Result
@@ -73,7 +75,7 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
                       h_min: float = 1.25e-4, h_max: float = 6.4e-2, start_time: float = 0.0,
                       algorithm: str = "gauss-seidel", grow_below: float = 0.25,
                       sink: LogSink | None = None,
-                      progress: Progress | None = None) -> Result:
+                      progress: Progress | None = None, strict: bool = False) -> Result:
     """Run ``system`` with an error-controlled communication step (see the module doc).
 
     ``atol``: one absolute tolerance, or per connected input ``"instance.variable"`` (the
@@ -106,7 +108,7 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
     t = start_time
     current = ""
     wall0 = _time.perf_counter()
-    interrupted, previous_handler = defer_sigint()
+    interrupted, restore_signals = defer_signals()
 
     def free_saved() -> None:
         for s, st in saved:
@@ -123,7 +125,9 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
             if not cs.canGetAndSetFMUstate:
                 raise MasterError(f"instance {inst.name!r}: the FMU cannot get and set its "
                                   f"state; a step with rollback needs canGetAndSetFMUstate")
-        net = _Network(system, slaves, min(total, 4096) + 2)
+        net = _Network(system, slaves)
+        net.refuse_loops(False)
+        check_steps(slaves, h_min, m_max * h_min, sink, meta, strict)
         recorder = net.recorder
         order = [slaves[i.name] for i in system.instances]
         initialize(system, slaves, start_time, stop_time)
@@ -197,9 +201,7 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
             n += m
             t = t_new
             if interrupted:
-                raise KeyboardInterrupt
-            if recorder.n == len(recorder.table):
-                recorder.grow()
+                raise_signal(interrupted)
             recorder.record(t)
             if err < grow_below and 2 * m <= m_max and n % (2 * m) == 0:
                 m *= 2
@@ -213,10 +215,7 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
             raise
         raise err from (None if isinstance(e, FMICallException | KeyboardInterrupt) else e)
     finally:
-        if previous_handler is not None:
-            import signal
-
-            signal.signal(signal.SIGINT, previous_handler)
+        restore_signals()
         try:
             for s, st in saved:
                 if s.fmu is not None:

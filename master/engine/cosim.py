@@ -36,8 +36,9 @@ from collections.abc import Callable
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
+from .order import algebraic_loops, describe_loops, feedthrough_of
 from .results import Result
-from .slave import STATUS, LogSink, MasterError, Slave, SlavePool, stderr_sink
+from .slave import STATUS, LogSink, MasterError, Slave, SlavePool, Terminated, stderr_sink
 from .system import Connection, System
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
@@ -222,7 +223,8 @@ class _Network:
     :class:`_Inputs`, in stepping order, all input values in one buffer (links in plan
     order, then the driven signals), and the recorder."""
 
-    def __init__(self, system: System, slaves: dict[str, Slave], rows: int):
+    def __init__(self, system: System, slaves: dict[str, Slave],
+                 stream: Callable[[np.ndarray], None] | None = None):
         self.ports = {name: _Port(s) for name, s in slaves.items()}
         grouped: dict[str, dict[str, list[tuple[int, int, str]]]] = {}
         fed: dict[str, str] = {}
@@ -274,7 +276,9 @@ class _Network:
             value = (ctypes.c_double * 1).from_buffer(self.values, 8 * (offset + k))
             self.driven.append((self.ports[inst], (ctypes.c_uint * 1)(vr), value, offset + k,
                                 f, by_port.get(inst)))
-        self.recorder = _Recorder(system.recorded(), slaves, self.ports, rows)
+        self.recorder = _Recorder(system.recorded(), slaves, self.ports, stream)
+        self.loops = algebraic_loops(system.connections,
+                                     {n: feedthrough_of(s.md)[0] for n, s in slaves.items()})
         for port in self.ports.values():
             port.freeze()
         for i in self.inputs:
@@ -293,18 +297,54 @@ class _Network:
         for i in self.inputs:
             i.update()
 
+    def settle(self, t: float, iterations: int, tol: float) -> float:
+        """:meth:`propagate` repeated until no connected input changes by more than
+        ``tol`` (relative to 1 + |value|), at most ``iterations`` times: a fixed-point
+        (Gauss-Seidel) iteration of the algebraic loops at ``t``. Returns the last
+        change; a :class:`MasterError` if the iteration did not converge."""
+        self.propagate(t)
+        n = self.n_values
+        if n == 0:
+            return 0.0
+        last = np.frombuffer(self.values, count=n).copy()
+        change = math.inf
+        for _ in range(iterations):
+            self.propagate(t)
+            now = np.frombuffer(self.values, count=n)
+            change = float(np.max(np.abs(now - last) / (1.0 + np.abs(last))))
+            if change <= tol:
+                return change
+            last = now.copy()
+        raise MasterError(f"algebraic loop did not converge at t = {t:g} s: inputs still "
+                          f"change by {change:.3g} (relative) after {iterations} iterations")
+
+    def refuse_loops(self, allowed: bool) -> None:
+        """A clear error naming every algebraic loop, unless ``allowed``."""
+        if self.loops and not allowed:
+            raise MasterError(
+                f"algebraic loop (direct feed-through all around): {describe_loops(self.loops)}"
+                "; a fixed-step master would run it with inputs that disagree with their "
+                "sources. Break the loop (an FMU without direct feed-through in it) or let "
+                "the master iterate it at every communication point (--iterate-loops N)")
+
     def touch(self) -> None:
         """Every instance changed (FMU states restored): read everything again."""
         for port in self.ports.values():
             port.touch()
 
 
+CHUNK_BYTES = 4 * 2**20  # recorder chunk size: memory grows with what is recorded, by chunks
+
+
 class _Recorder:
-    """Preallocated table of the recorded signals, filled from the instances' shared
-    output buffers (one ``fmi2GetReal`` per changed instance per row)."""
+    """The recorded signals, filled from the instances' shared output buffers (one
+    ``fmi2GetReal`` per changed instance per row), in chunks of :data:`CHUNK_BYTES`:
+    nothing is allocated up front for the whole run, and with a ``stream`` each full chunk
+    is handed to it (in the declared column order) instead of being kept, so memory stays
+    bounded by one chunk whatever the run length."""
 
     def __init__(self, refs: list[str], slaves: dict[str, Slave], ports: dict[str, _Port],
-                 rows: int):
+                 stream: Callable[[np.ndarray], None] | None = None):
         self.names = refs
         by_inst: dict[str, tuple[list[int], list[int]]] = {}
         for col, ref in enumerate(refs):
@@ -319,7 +359,7 @@ class _Recorder:
             vrs.append(v.valueReference)
             cols.append(col + 1)
         # (port, value references, columns), the columns of one instance contiguous in the
-        # internal table and put back in the declared order by result().
+        # internal table and put back in the declared order when a chunk is done.
         self._pending = []
         perm = [0]
         start = 1
@@ -329,8 +369,12 @@ class _Recorder:
             start += len(vrs)
         self.groups: list = []
         self._inverse = np.argsort(np.asarray(perm))
-        self.table = np.full((rows, len(refs) + 1), np.nan)
-        self.n = 0
+        self._stream = stream
+        self._done: list[np.ndarray] = []  # finished chunks, declared column order
+        self.chunk_rows = max(16, CHUNK_BYTES // (8 * (len(refs) + 1)))
+        self.table = np.full((self.chunk_rows, len(refs) + 1), np.nan)
+        self.n = 0  # rows in the current chunk
+        self.rows = 0  # rows recorded in all
 
     def freeze(self) -> None:
         """After the ports' freeze: positions in their buffers."""
@@ -338,29 +382,70 @@ class _Recorder:
                        for port, vrs, a, b in self._pending]
 
     def record(self, t: float) -> None:
+        if self.n == self.chunk_rows:
+            self._finish_chunk()
         row = self.table[self.n]
         row[0] = t
         for port, idx, a, b in self.groups:
             out = port.read()
             row[a:b] = [out[i] for i in idx]
         self.n += 1
+        self.rows += 1
 
-    def grow(self) -> None:
-        self.table = np.vstack([self.table, np.full_like(self.table, np.nan)])
+    def _finish_chunk(self) -> None:
+        chunk = self.table[: self.n][:, self._inverse]
+        if self._stream is not None:
+            self._stream(chunk)
+        else:
+            self._done.append(chunk)
+        self.n = 0
 
     def result(self, metadata: dict) -> Result:
-        return Result.from_table(self.names, self.table[: self.n][:, self._inverse], metadata)
+        """The recorded rows (with a ``stream``: only those not streamed yet, which the
+        caller hands to the stream itself; ``metadata["rows"]`` counts them all)."""
+        tail = self.table[: self.n][:, self._inverse]
+        table = np.concatenate(self._done + [tail]) if self._done else tail
+        metadata = dict(metadata, rows=self.rows)
+        return Result.from_table(self.names, table, metadata)
 
 
-def defer_sigint() -> tuple[list, object]:
-    """Take Ctrl-C as a flag checked between steps (a KeyboardInterrupt raised inside an
-    FMU's Python code would become fmi2Fatal). Returns (flag list, previous handler or
-    None); restore with ``signal.signal(signal.SIGINT, previous)``."""
-    interrupted: list = []
-    previous = None
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGINT, lambda *_: interrupted.append(True))
-    return interrupted, previous
+def defer_signals() -> tuple[list[int], Callable[[], None]]:
+    """Take Ctrl-C (SIGINT) and SIGTERM as flags checked between steps: an exception
+    raised inside an FMU's Python code would become fmi2Fatal. Returns (the list the
+    signal numbers are appended to, a function restoring the previous handlers); see
+    :func:`raise_signal`."""
+    flags: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        return flags, lambda: None
+    previous = {sig: signal.signal(sig, lambda s, _frame: flags.append(s))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def restore() -> None:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return flags, restore
+
+
+def raise_signal(flags: list[int]) -> None:
+    """Raise what the first deferred signal stands for: :class:`Terminated` for SIGTERM,
+    KeyboardInterrupt for SIGINT."""
+    raise Terminated() if flags[0] == signal.SIGTERM else KeyboardInterrupt()
+
+
+def check_steps(slaves: dict[str, Slave], h_min: float, h_max: float, sink: LogSink,
+                meta: dict, strict: bool) -> None:
+    """Warn (``meta["warnings"]``, the log sink) or, if ``strict``, refuse communication
+    steps in [h_min, h_max] outside the range an FMU declares its results validated for."""
+    for name, s in slaves.items():
+        rng = s.valid_step
+        if rng is None or (rng[0] * (1 - 1e-9) <= h_min and h_max <= rng[1] * (1 + 1e-9)):
+            continue
+        steps = f"{h_min:g} s" if h_min == h_max else f"{h_min:g} to {h_max:g} s"
+        msg = (f"instance {name!r}: communication step {steps} is outside the range "
+               f"[{rng[0]:g}, {rng[1]:g}] s that {s.path.name} is validated for")
+        if strict:
+            raise MasterError(msg + " (--strict)")
+        meta.setdefault("warnings", []).append(msg)  # the FMU itself logs a warning too
 
 
 def initialize(system: System, slaves: dict[str, Slave], start_time: float,
@@ -399,10 +484,20 @@ def _fmi_error(e: FMICallException, current: str, slaves: dict[str, Slave], t: f
 def simulate(system: System, stop_time: float, step: float, *, start_time: float = 0.0,
              algorithm: str = "gauss-seidel", sink: LogSink | None = None,
              progress: Progress | None = None, output_interval: float | None = None,
-             pool: SlavePool | None = None) -> Result:
+             pool: SlavePool | None = None, loop_iterations: int = 0,
+             loop_tol: float = 1e-10,
+             stream: Callable[[np.ndarray], None] | None = None,
+             strict: bool = False) -> Result:
     """Run ``system`` from ``start_time`` to ``stop_time`` with communication step ``step``;
     record every ``output_interval`` (a multiple of the step; default: every step). With a
-    ``pool`` the instances come from it (fmi2Reset) and go back to it afterwards."""
+    ``pool`` the instances come from it (fmi2Reset) and go back to it afterwards.
+
+    A system with an algebraic loop is refused (:meth:`_Network.refuse_loops`) unless
+    ``loop_iterations`` > 0: the connections are then iterated at every communication point
+    until they change by at most ``loop_tol``. With a ``stream`` the recorded rows go to it
+    chunk by chunk (the returned result holds only the rows not streamed yet). A step
+    outside the range an FMU declares validated (:func:`check_steps`) is a warning in
+    the log and the metadata, an error with ``strict``."""
     if algorithm not in ALGORITHMS:
         raise MasterError(f"algorithm {algorithm!r} is not known; choose one of {ALGORITHMS}")
     if not (math.isfinite(step) and step > 0.0):
@@ -430,9 +525,9 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
     t = start_time
     current = ""
     wall0 = _time.perf_counter()
-    # Ctrl-C is deferred to the end of the current step: a KeyboardInterrupt raised
+    # Ctrl-C and SIGTERM are deferred to the end of the current step: an exception raised
     # inside an FMU's Python code would turn into fmi2Fatal.
-    interrupted, previous_handler = defer_sigint()
+    interrupted, restore_signals = defer_signals()
     try:
         for inst in system.instances:
             if inst.name in slaves:
@@ -440,11 +535,19 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
             current = inst.name
             slaves[inst.name] = (pool.acquire(inst.name, inst.fmu, sink) if pool is not None
                                  else Slave(inst.name, inst.fmu, sink))
-        net = _Network(system, slaves, n_steps // every + 2)
+        net = _Network(system, slaves, stream)
+        net.refuse_loops(loop_iterations > 0)
+        check_steps(slaves, step, step, sink, meta, strict)
         recorder = net.recorder
         initialize(system, slaves, start_time, stop_time)
         plan = net.plan
         propagate = net.propagate
+        if net.loops:
+            meta["loop_iterations"] = loop_iterations
+            meta["algebraic_loops"] = describe_loops(net.loops)
+
+            def propagate(t: float) -> None:
+                net.settle(t, loop_iterations, loop_tol)
         record = recorder.record
 
         propagate(t)
@@ -458,7 +561,7 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
                 port.step(t, step)
             t = start_time + (k + 1) * step
             if interrupted:
-                raise KeyboardInterrupt
+                raise_signal(interrupted)
             propagate(t)
             if (k + 1) % every == 0 or k + 1 == n_steps:
                 record(t)
@@ -471,8 +574,7 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
             raise
         raise err from (None if isinstance(e, FMICallException | KeyboardInterrupt) else e)
     finally:
-        if previous_handler is not None:
-            signal.signal(signal.SIGINT, previous_handler)
+        restore_signals()
         for s in slaves.values():
             if pool is not None:
                 pool.release(s)
@@ -490,14 +592,19 @@ def stopped(e: BaseException, current: str, slaves: dict[str, Slave], t: float, 
         meta["error"] = str(e)
         e.result = partial()
         return e
+    sig = None
     if isinstance(e, FMICallException):
         msg = _fmi_error(e, current, slaves, t)
+    elif isinstance(e, Terminated):
+        msg, sig = f"terminated (SIGTERM) at t = {t:g} s", signal.SIGTERM
     elif isinstance(e, KeyboardInterrupt):
-        msg = f"interrupted by the user at t = {t:g} s"
+        msg, sig = f"interrupted by the user (Ctrl-C) at t = {t:g} s", signal.SIGINT
     else:
         msg = f"instance {current!r} at t = {t:g} s: {type(e).__name__}: {e}"
     meta["error"] = msg
-    return MasterError(msg, partial())
+    err = MasterError(msg, partial())
+    err.signal = sig
+    return err
 
 
 def _partial(recorder: _Recorder | None, meta: dict, wall0: float) -> Result | None:

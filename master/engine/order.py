@@ -42,9 +42,9 @@ class _Edge:
     kind: str = ""  # "feed-through", "forward", "broken", "start-of-step", "free"
 
 
-def _feedthrough(fmu: Path) -> tuple[dict[str, set[str]], set[str]]:
-    """{input: outputs depending on it directly} and the inputs of one FMU."""
-    md = read_model_description(str(fmu))
+def feedthrough_of(md) -> tuple[dict[str, set[str]], set[str]]:
+    """{input: outputs depending on it directly} and the inputs of one FMU's model
+    description (fmpy's ``ModelDescription``)."""
     inputs = {v.name for v in md.modelVariables if v.causality == "input"}
     by_input: dict[str, set[str]] = {u: set() for u in inputs}
     for out in md.outputs:
@@ -54,6 +54,84 @@ def _feedthrough(fmu: Path) -> tuple[dict[str, set[str]], set[str]]:
         for u in names:
             by_input[u].add(out.variable.name)
     return by_input, inputs
+
+
+def _feedthrough(fmu: Path) -> tuple[dict[str, set[str]], set[str]]:
+    """:func:`feedthrough_of` the FMU file ``fmu``."""
+    return feedthrough_of(read_model_description(str(fmu)))
+
+
+def algebraic_loops(connections: list[Connection],
+                    feedthrough: dict[str, dict[str, set[str]]]) -> list[list[str]]:
+    """The algebraic loops of a system: cycles of connections and direct feed-through.
+
+    Graph over variables ``instance.variable``: a connection is an edge from the source
+    output to the destination input, and an input with direct feed-through to an output
+    of the same instance (``feedthrough[instance][input]``) an edge to that output. Every
+    strongly connected component with more than one variable is a loop (a self-loop of
+    one instance included: ``A.y -> A.u`` with ``u`` feeding ``y``); each is returned as
+    one cycle through it, a list of variables starting at an output, so a message can
+    name it. Empty when the system has none. Tarjan's algorithm, iterative."""
+    adj: dict[str, list[str]] = {}
+    for c in connections:
+        adj.setdefault(c.src, []).append(c.dst)
+        inst, var = Connection.split(c.dst)
+        for y in sorted(feedthrough.get(inst, {}).get(var, ())):
+            adj.setdefault(c.dst, []).append(f"{inst}.{y}")
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    comps: list[set[str]] = []
+    for root in sorted(adj):
+        if root in index:
+            continue
+        work = [(root, 0)]
+        while work:
+            v, i = work.pop()
+            if i == 0:
+                index[v] = low[v] = len(index)
+                stack.append(v)
+                on_stack.add(v)
+            succ = adj.get(v, [])
+            if i < len(succ):
+                work.append((v, i + 1))
+                w = succ[i]
+                if w not in index:
+                    work.append((w, 0))
+                elif w in on_stack:
+                    low[v] = min(low[v], index[w])
+                continue
+            if low[v] == index[v]:
+                comp = set()
+                while True:
+                    w = stack.pop()
+                    on_stack.discard(w)
+                    comp.add(w)
+                    if w == v:
+                        break
+                if len(comp) > 1:
+                    comps.append(comp)
+            if work:
+                parent = work[-1][0]
+                low[parent] = min(low[parent], low[v])
+    loops = []
+    for comp in comps:
+        start = min(v for v in comp if v in {c.src for c in connections})
+        path, seen, v = [start], {start}, start
+        while True:  # walk inside the component until the walk closes
+            v = next(w for w in adj[v] if w in comp)
+            if v in seen:
+                loops.append(path[path.index(v):] + [v])
+                break
+            path.append(v)
+            seen.add(v)
+    return sorted(loops)
+
+
+def describe_loops(loops: list[list[str]]) -> str:
+    """One line naming every algebraic loop, e.g. ``a.y -> b.u -> b.z -> a.v -> a.y``."""
+    return "; ".join(" -> ".join(loop) for loop in loops)
 
 
 def _reaches(adj: dict[str, set[str]], a: str, b: str) -> bool:
@@ -116,14 +194,18 @@ def derive_order(system: System) -> tuple[list[str], str]:
     for e in edges.values():
         e.cyclic = _reaches(full, e.dst, e.src)
 
+    loops = algebraic_loops(system.connections, ft)
+    if loops:
+        raise MasterError(f"algebraic loop (direct feed-through all around): "
+                          f"{describe_loops(loops)}; no stepping order can resolve it")
     adj: dict[str, set[str]] = {n: set() for n in names}
     for e in edges.values():
         if e.through:
+            # no variable-level loop, but instance-level feed-through both ways (through
+            # different variables): one of them must hold its value from the step start
             if _reaches(adj, e.dst, e.src):
-                loop = [f"{x.src}->{x.dst} ({', '.join(x.through)})"
-                        for x in edges.values() if x.through]
-                raise MasterError(f"algebraic loop: direct feed-through edges form a cycle "
-                                  f"through {e.src} and {e.dst}: {'; '.join(loop)}")
+                e.kind = "broken"
+                continue
             adj[e.src].add(e.dst)
             e.kind = "feed-through"
     soft = sorted((e for e in edges.values() if not e.through and e.cyclic),

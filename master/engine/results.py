@@ -1,14 +1,22 @@
 """Co-simulation results: a numpy structured array plus metadata, CSV and JSON files.
 
-Files are written atomically (temporary file, then rename), so a crash or Ctrl-C never
-leaves a half-written CSV. The metadata (``<name>.json`` beside the CSV) says whether the
-run is complete and, if not, why it stopped.
+Files are written atomically (temporary file in the same folder, then rename), so a crash,
+Ctrl-C or SIGTERM never leaves a half-written file, and a symlink planted at the target is
+replaced, never written through. Files get the usual mode (0666 minus the umask). The
+metadata (``<name>.json`` beside the CSV) says whether the run is complete and, if not,
+why it stopped. :class:`CsvStream` writes a long run's rows chunk by chunk (memory bounded
+by one chunk); :class:`ResultSet` commits a folder of results as a whole.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import errno
+import fcntl
 import json
 import os
+import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,36 +51,226 @@ class Result:
         return self.data.dtype.names
 
 
-def atomic_write(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder."""
-    path = Path(path)
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+# What open() and mkdir() give a new file or folder (mkstemp and mkdtemp give 0600, 0700).
+FILE_MODE = 0o666 & ~_umask()
+DIR_MODE = 0o777 & ~_umask()
+
+
+class OutputError(OSError):
+    """An output path that cannot be written, or one that would overwrite an input."""
+
+
+def _temp_beside(path: Path, mode: str = "w"):
+    """A new temporary file in ``path``'s folder (mode FILE_MODE): (file object, its path)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    os.fchmod(fd, FILE_MODE)
+    return os.fdopen(fd, mode, newline="\n" if "b" not in mode else None), Path(tmp)
+
+
+def atomic_write(path: Path, text: str | bytes) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder."""
+    path = Path(path)
+    f, tmp = _temp_beside(path, "wb" if isinstance(text, bytes) else "w")
     try:
-        with os.fdopen(fd, "w", newline="\n") as f:
+        with f:
             f.write(text)
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
+
+
+def check_outputs(outputs: list[Path], inputs: list[Path]) -> None:
+    """Refuse output paths that coincide with an input or with each other (the same file
+    by name or by inode), before anything is computed."""
+    def key(p: Path):
+        p = Path(p)
+        try:
+            st = p.stat()
+            return ("inode", st.st_dev, st.st_ino)
+        except OSError:
+            return ("path", str(p.resolve()))
+
+    seen: dict = {}
+    for p in inputs:
+        seen.setdefault(key(p), ("input", p))
+    for p in outputs:
+        k = key(p)
+        if k in seen:
+            kind, other = seen[k]
+            raise OutputError(f"output {p} would overwrite {'the ' + kind} {other}")
+        seen[k] = ("output", p)
+
+
+def check_writable(folder: Path) -> None:
+    """A clear error now if files cannot be created in ``folder`` (created if missing)."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        f, tmp = _temp_beside(folder / "probe")
+        f.close()
+        tmp.unlink()
+    except OSError as e:
+        raise OutputError(f"cannot write results into {folder}: {e.strerror or e}") from None
+
+
+def _csv_rows(table: np.ndarray) -> str:
+    return "".join(",".join(repr(float(x)) for x in row) + "\n" for row in table)
 
 
 def to_csv_text(result: Result) -> str:
     names = result.names
     cols = np.column_stack([result.data[n] for n in names]) if len(result.data) else None
-    lines = [",".join(names)]
-    if cols is not None:
-        lines += [",".join(repr(float(x)) for x in row) for row in cols]
-    return "\n".join(lines) + "\n"
+    return ",".join(names) + "\n" + (_csv_rows(cols) if cols is not None else "")
 
 
 def write(result: Result, csv_path: Path) -> Path:
     """Write ``result`` as CSV and its metadata as JSON beside it; return the CSV path."""
     csv_path = Path(csv_path)
+    json_path = csv_path.with_suffix(".json")
+    if json_path == csv_path:
+        raise OutputError(f"{csv_path}: a result CSV cannot be named .json (its metadata "
+                          "goes to NAME.json beside it)")
     atomic_write(csv_path, to_csv_text(result))
-    atomic_write(csv_path.with_suffix(".json"),
-                 json.dumps(result.metadata, indent=2, sort_keys=True, default=str) + "\n")
+    atomic_write(json_path, metadata_text(result.metadata))
     return csv_path
+
+
+def metadata_text(metadata: dict) -> str:
+    return json.dumps(metadata, indent=2, sort_keys=True, default=str) + "\n"
+
+
+class CsvStream:
+    """A result CSV written while the run goes: rows go to a temporary file beside the
+    target chunk by chunk; :meth:`commit` renames it into place with its metadata, so the
+    target only ever holds a complete file. Same format as :func:`write`."""
+
+    def __init__(self, csv_path: Path, names: list[str]):
+        self.path = Path(csv_path)
+        self.file, self.tmp = _temp_beside(self.path)
+        self.file.write(",".join(["time", *names]) + "\n")
+
+    def __call__(self, table: np.ndarray) -> None:
+        self.file.write(_csv_rows(table))
+
+    def commit(self, tail: Result, path: Path | None = None) -> Path:
+        """Append the rows of ``tail`` not streamed yet, then move the file to ``path``
+        (default the target) and write the metadata beside it."""
+        path = Path(path) if path is not None else self.path
+        if len(tail.data):
+            self(np.column_stack([tail.data[n] for n in tail.names]))
+        self.file.close()
+        os.replace(self.tmp, path)
+        atomic_write(path.with_suffix(".json"), metadata_text(tail.metadata))
+        return path
+
+    def discard(self) -> None:
+        self.file.close()
+        self.tmp.unlink(missing_ok=True)
+
+
+def incomplete_path(path: Path) -> Path:
+    """Where the partial results of an interrupted or failed run go: beside the complete
+    ones (``NAME.incomplete.csv``, ``DIR.incomplete``), never over them."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}.incomplete{path.suffix}")
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux renameat2 RENAME_EXCHANGE); False if the system or
+    file system cannot."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    AT_FDCWD, RENAME_EXCHANGE = -100, 2
+    rc = renameat2(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE)
+    if rc == 0:
+        return True
+    if ctypes.get_errno() in (errno.EINVAL, errno.ENOSYS, errno.EXDEV):
+        return False
+    raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()), str(a))
+
+
+class ResultSet:
+    """A folder of results (CSVs, metrics, figures) committed as a whole.
+
+    Everything is written into a staging folder beside ``out``; :meth:`commit` puts it in
+    place of the previous set in one atomic exchange (Linux ``renameat2``; elsewhere two
+    renames), so ``out`` always holds one complete, consistent set: ``metrics.json``
+    always matches the CSVs next to it. A failed or interrupted run :meth:`abandon` s its
+    staging folder to ``out.incomplete`` instead, leaving ``out`` alone. A lock file beside
+    ``out`` refuses a second writer while one runs; staging folders left by a killed run
+    are removed by the next one.
+    """
+
+    def __init__(self, out: Path):
+        self.out = Path(out)
+        parent = self.out.parent
+        check_writable(parent)
+        self._lock = open(parent / f".{self.out.name}.lock", "a+")  # noqa: SIM115
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._lock.close()
+            raise OutputError(f"{self.out} is being written by another run right now; "
+                              "wait for it or choose another --out") from None
+        for stale in parent.glob(f".{self.out.name}.staging-*"):
+            shutil.rmtree(stale, ignore_errors=True)  # left by a killed run (we hold the lock)
+        self.staging = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.staging-", dir=parent))
+        os.chmod(self.staging, DIR_MODE)
+        self.closed = False
+
+    def path(self, name: str) -> Path:
+        return self.staging / name
+
+    def commit(self) -> Path:
+        """Put the staged set in place of ``out`` and release the lock."""
+        if self.out.is_symlink() or (self.out.exists() and not self.out.is_dir()):
+            raise OutputError(f"{self.out} exists and is not a results folder")
+        if self.out.is_dir() and _exchange(self.staging, self.out):
+            shutil.rmtree(self.staging, ignore_errors=True)  # now holds the previous set
+        else:
+            old = None
+            if self.out.is_dir():
+                old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.old-", dir=self.out.parent))
+                os.rename(self.out, old / "set")
+            os.rename(self.staging, self.out)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+        self._close()
+        return self.out
+
+    def abandon(self) -> Path | None:
+        """Move what was staged to ``out.incomplete`` (replacing an earlier one); None if
+        nothing was written."""
+        target = None
+        if any(self.staging.iterdir()):
+            target = incomplete_path(self.out)
+            if target.is_dir() and not target.is_symlink():
+                shutil.rmtree(target)
+            elif target.exists() or target.is_symlink():
+                target.unlink()
+            os.rename(self.staging, target)
+        else:
+            shutil.rmtree(self.staging, ignore_errors=True)
+        self._close()
+        return target
+
+    def _close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            with contextlib.suppress(OSError):
+                fcntl.flock(self._lock, fcntl.LOCK_UN)
+            self._lock.close()
 
 
 def read_csv(csv_path: Path) -> Result:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import atexit
+import math
+import re
 import shutil
 import sys
 from collections.abc import Callable
@@ -16,6 +18,9 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
+from . import values
+
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 
 LogSink = Callable[[str, int, str], None]  # (instance, status, message)
@@ -47,11 +52,17 @@ def _remove_extracted() -> None:
 
 
 class MasterError(Exception):
-    """A co-simulation failure, with the partial result when there is one."""
+    """A co-simulation failure, with the partial result when there is one; ``signal`` is
+    the signal number when the run was stopped by SIGINT or SIGTERM."""
 
     def __init__(self, message: str, result=None):
         super().__init__(message)
         self.result = result
+        self.signal: int | None = None
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where it is safe (between steps, or outside FMU code)."""
 
 
 def stderr_sink(min_status: int = 1) -> LogSink:
@@ -83,6 +94,12 @@ class Slave:
         if md.fmiVersion != "2.0" or md.coSimulation is None:
             raise MasterError(f"instance {name!r}: {path.name} is not an FMI 2.0 "
                               f"co-simulation FMU (fmiVersion {md.fmiVersion})")
+        ident = md.coSimulation.modelIdentifier or ""
+        if not _IDENTIFIER.match(ident):
+            # it names the shared library binaries/<platform>/<modelIdentifier>.so
+            raise MasterError(f"instance {name!r}: {path.name}: modelIdentifier {ident!r} is "
+                              "not a C identifier (FMI 2.0); refused, it names the library "
+                              "that would be loaded")
         self.md = md
         self.path = path
         self.variables = {v.name: v for v in md.modelVariables}
@@ -102,6 +119,19 @@ class Slave:
             self.free()
             raise MasterError(f"instance {name!r}: cannot instantiate {path.name}: {e}"
                               + (f" ({detail})" if detail else "")) from None
+
+    @property
+    def valid_step(self) -> tuple[float, float] | None:
+        """The communication steps [s] the FMU declares its results validated for
+        (``VendorAnnotations/Tool[@name='semiactive-ftc']/ValidStepSize``), or None."""
+        import xml.etree.ElementTree as ET
+
+        try:
+            root = ET.parse(Path(self.unzipdir) / "modelDescription.xml").getroot()
+            el = root.find("VendorAnnotations/Tool[@name='semiactive-ftc']/ValidStepSize")
+            return None if el is None else (float(el.get("min")), float(el.get("max")))
+        except (OSError, ET.ParseError, TypeError, ValueError):
+            return None
 
     def _log(self, env, instance_name, status, category, message) -> None:
         text = message.decode("utf-8", "replace") if message else ""
@@ -126,14 +156,30 @@ class Slave:
                               f"expected {' or '.join(sorted(causality))}")
         return v
 
-    def set_value(self, name: str, value: float | bool) -> None:
+    def set_value(self, name: str, value: float | int | bool | str,
+                  check_range: bool = True) -> None:
+        """Set a parameter or input start value, checked against the variable's FMI type
+        (:func:`master.engine.values.coerce`) and, unless ``check_range`` is False (tests
+        of the FMU's own checks), its declared min/max."""
         v = self.variable(name, {"parameter", "input"})
+        try:
+            x = values.coerce(value, v.type) if check_range else value
+        except ValueError as e:
+            raise MasterError(f"{self.name}.{name} ({v.type}): {e}") from None
+        if check_range and v.type in ("Real", "Integer"):
+            lo = float(v.min) if v.min is not None else -math.inf
+            hi = float(v.max) if v.max is not None else math.inf
+            if not lo <= x <= hi:
+                raise MasterError(f"{self.name}.{name} = {value!r} is outside its declared "
+                                  f"range [{v.min if v.min is not None else '-inf'}, "
+                                  f"{v.max if v.max is not None else 'inf'}]"
+                                  + (f" {v.unit}" if v.unit else ""))
         if v.type == "Real":
-            self.fmu.setReal([v.valueReference], [float(value)])
+            self.fmu.setReal([v.valueReference], [x])
         elif v.type == "Boolean":
-            self.fmu.setBoolean([v.valueReference], [bool(value)])
+            self.fmu.setBoolean([v.valueReference], [x])
         elif v.type == "Integer":
-            self.fmu.setInteger([v.valueReference], [int(value)])
+            self.fmu.setInteger([v.valueReference], [x])
         else:
             raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import io
 import math
+import os
 import shutil
 import tempfile
 import xml.etree.ElementTree as ET
@@ -31,6 +32,8 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
+from ..engine import values
+from ..engine.results import FILE_MODE
 from ..engine.system import Connection, Instance, System
 
 NS = {
@@ -184,6 +187,7 @@ def write(system: System, out: Path, step: float, stop: float, start: float = 0.
     ssd, extra = system_to_ssd(system, step, stop, start, bindings)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    os.fchmod(fd, FILE_MODE)  # the usual mode of a new file, not mkstemp's 0600
     try:
         with open(fd, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr(SSD_NAME, ssd)
@@ -245,55 +249,125 @@ def export(scenario: str, mode: str = "ftc", out: Path | None = None,
 # -- reading --------------------------------------------------------------------------------
 
 
-def _value(el: ET.Element) -> float | bool | int | str:
+def _value(el: ET.Element, where: str) -> float | bool | int | str:
+    """The typed value of an ``ssv:Real|Integer|Boolean|String`` element, parsed strictly
+    (:func:`master.engine.values.parse`); ``where`` names the component and parameter."""
     tag = el.tag.split("}")[-1]
     raw = el.get("value")
     if raw is None:
-        raise SspError(f"ssv:{tag} has no value attribute")
-    if tag == "Real":
-        return float(raw)
-    if tag == "Integer":
-        return int(raw)
-    if tag == "Boolean":
-        if raw.strip() not in ("true", "false", "1", "0"):
-            raise SspError(f"Boolean value {raw!r} is not valid")
-        return raw.strip() in ("true", "1")
-    if tag == "String":
-        return raw
-    raise SspError(f"parameter type ssv:{tag} is not supported")
+        raise SspError(f"{where}: ssv:{tag} has no value attribute")
+    try:
+        return values.parse(raw, tag)
+    except ValueError as e:
+        raise SspError(f"{where}: {e}") from None
 
 
-def _parse_parameter_set(pset: ET.Element) -> dict[str, float | bool | int | str]:
+def _parse_parameter_set(pset: ET.Element, component: str) -> dict[str, float | bool | int | str]:
     out: dict[str, float | bool | int | str] = {}
     for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
+        name = p.get("name", "")
+        where = f"component {component!r}, parameter {name!r}"
         children = list(p)
         if not children:
-            raise SspError(f"parameter {p.get('name')!r} has no value")
-        out[p.get("name", "")] = _value(children[0])
+            raise SspError(f"{where} has no value")
+        out[name] = _value(children[0], where)
     return out
+
+
+def _time(raw: str, what: str) -> float:
+    try:
+        return values.parse(raw, "Real")
+    except ValueError as e:
+        raise SspError(f"{what}: {e}") from None
 
 
 def _experiment(root: ET.Element) -> Experiment:
     exp = Experiment()
     de = root.find("ssd:DefaultExperiment", NS)
     if de is not None:
-        exp.start = float(de.get("startTime", "0"))
+        exp.start = _time(de.get("startTime", "0"), "DefaultExperiment startTime")
         if de.get("stopTime") is not None:
-            exp.stop = float(de.get("stopTime"))
+            exp.stop = _time(de.get("stopTime"), "DefaultExperiment stopTime")
         fsa = de.find("ssd:Annotations/ssc:Annotation/osp:Algorithm/osp:FixedStepAlgorithm", NS)
         if fsa is not None and fsa.get("baseStepSize"):
-            exp.step = float(fsa.get("baseStepSize"))
+            exp.step = _time(fsa.get("baseStepSize"), "osp:FixedStepAlgorithm baseStepSize")
     if exp.step is None:
         fsm = root.find(".//oms:FixedStepMaster", NS)
         if fsm is not None and fsm.get("stepSize"):
-            exp.step = float(fsm.get("stepSize"))
+            exp.step = _time(fsm.get("stepSize"), "oms:FixedStepMaster stepSize")
     return exp
+
+
+def run_times(exp: Experiment, step: float | None, stop: float | None) -> tuple[float, float]:
+    """(step, stop): the given ones, else the file's, else 1 ms and the bump's 6 s."""
+    from ..scenarios import STEP, STOP_TIME
+
+    step = step if step is not None else (exp.step or STEP)
+    stop = stop if stop is not None else (exp.stop if exp.stop is not None else STOP_TIME)
+    return step, stop
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What an untrusted archive may be: checked before anything is unpacked or parsed."""
+
+    max_bytes: int = 512 * 2**20  # total unpacked size of the archive
+    max_entries: int = 10_000  # entries in the archive
+    max_ssd_bytes: int = 8 * 2**20  # the SystemStructure.ssd (and each .ssv)
+    max_elements: int = 200_000  # XML elements in the .ssd (and each .ssv)
+
+
+def _check_archive(zf: zipfile.ZipFile, path: Path, limits: Limits) -> None:
+    infos = zf.infolist()
+    if len(infos) > limits.max_entries:
+        raise SspError(f"{path}: {len(infos)} entries, more than the limit of "
+                       f"{limits.max_entries} (--max-archive-entries)")
+    total = sum(i.file_size for i in infos)
+    if total > limits.max_bytes:
+        raise SspError(f"{path}: unpacks to {total / 2**20:.1f} MiB, more than the limit of "
+                       f"{limits.max_bytes / 2**20:g} MiB (--max-archive-mb)")
+    for i in infos:
+        name = i.filename
+        parts = Path(name).parts
+        if name.startswith(("/", "\\")) or ".." in parts or ":" in name.split("/")[0]:
+            raise SspError(f"{path}: entry {name!r} points outside the archive")
+        if (i.external_attr >> 16) & 0o170000 == 0o120000:
+            raise SspError(f"{path}: entry {name!r} is a symbolic link")
+
+
+def _parse_xml(path: Path, limits: Limits, what: str) -> ET.Element:
+    """Parse a (possibly hostile) SSD/SSV file within the size and element limits."""
+    size = path.stat().st_size
+    if size > limits.max_ssd_bytes:
+        raise SspError(f"{what} {path.name}: {size / 2**20:.1f} MiB, more than the limit of "
+                       f"{limits.max_ssd_bytes / 2**20:g} MiB")
+    count = 0
+    try:
+        for _ in ET.iterparse(path, events=("start",)):
+            count += 1
+            if count > limits.max_elements:
+                raise SspError(f"{what} {path.name}: more than {limits.max_elements} XML "
+                               "elements")
+        return ET.parse(path).getroot()
+    except ET.ParseError as e:
+        raise SspError(f"{what} {path.name}: not valid XML: {e}") from None
+
+
+def _inside(base: Path, rel: str, what: str) -> Path:
+    """``base / rel``, refused unless it stays inside ``base`` (no absolute path, no
+    ``..`` out of it, no symbolic link out of it)."""
+    if not rel or Path(rel).is_absolute() or rel.startswith(("/", "\\")) or "://" in rel:
+        raise SspError(f"{what} {rel!r}: must be a path inside the system's folder")
+    target = (base / rel).resolve()
+    if not target.is_relative_to(base.resolve()):
+        raise SspError(f"{what} {rel!r} points outside the system's folder {base}")
+    return target
 
 
 class _Source:
     """An unpacked .ssp (temporary folder) or the folder of an .ssd file."""
 
-    def __init__(self, path: Path, workdir: Path | None):
+    def __init__(self, path: Path, workdir: Path | None, limits: Limits):
         path = Path(path)
         if not path.exists():
             raise SspError(f"{path}: no such file")
@@ -303,6 +377,7 @@ class _Source:
             target = Path(workdir) if workdir is not None else Path(
                 tempfile.mkdtemp(prefix=f"{path.stem}_ssp_"))
             with zipfile.ZipFile(path) as zf:
+                _check_archive(zf, path, limits)
                 zf.extractall(target)
             self.dir, self.ssd = target, target / SSD_NAME
         else:
@@ -311,7 +386,8 @@ class _Source:
             raise SspError(f"{path}: no {SSD_NAME} in it")
 
 
-def read(path: Path, workdir: Path | None = None) -> tuple[System, Experiment]:
+def read(path: Path, workdir: Path | None = None,
+         limits: Limits = Limits()) -> tuple[System, Experiment]:
     """Read an ``.ssp`` archive, an unpacked SSP folder or an ``.ssd`` file.
 
     An archive is unpacked into ``workdir`` (default: a new temporary folder, which the
@@ -319,13 +395,15 @@ def read(path: Path, workdir: Path | None = None) -> tuple[System, Experiment]:
     Instances keep the document order (the stepping order of our master); start values
     come from each component's first parameter binding (inline or ``.ssv``); the recorded
     extra outputs are every output connector. Only flat systems of FMU components with
-    plain connections are accepted.
+    plain connections are accepted. An archive is checked against ``limits`` before it is
+    unpacked (size, entries, no entry outside it, no links), the SSD and every ``.ssv``
+    before they are parsed (size, element count); FMU sources and ``.ssv`` files must
+    lie inside the system's folder. Running an FMU runs its code with the user's rights:
+    these checks keep an archive from reaching outside itself or exhausting the machine,
+    they do not make a hostile FMU safe (README, "Security").
     """
-    src = _Source(Path(path), workdir)
-    try:
-        root = ET.parse(src.ssd).getroot()
-    except ET.ParseError as e:
-        raise SspError(f"{src.ssd}: not valid XML: {e}") from None
+    src = _Source(Path(path), workdir, limits)
+    root = _parse_xml(src.ssd, limits, "SSD")
     if root.tag != _q("ssd:SystemStructureDescription"):
         raise SspError(f"{src.ssd}: root element is not ssd:SystemStructureDescription")
     if root.get("version") not in ("1.0", "2.0"):
@@ -344,7 +422,7 @@ def read(path: Path, workdir: Path | None = None) -> tuple[System, Experiment]:
         kind = comp.get("type", FMU_MIME)
         if kind != FMU_MIME:
             raise SspError(f"component {name!r}: type {kind!r} is not an FMU")
-        fmu = (src.dir / source).resolve()
+        fmu = _inside(src.dir, source, f"component {name!r}: source")
         if not fmu.is_file():
             raise SspError(f"component {name!r}: source {source!r} not found")
         starts: dict = {}
@@ -353,14 +431,14 @@ def read(path: Path, workdir: Path | None = None) -> tuple[System, Experiment]:
                 raise SspError(f"component {name!r}: parameter binding prefixes are not "
                                "supported")
             if pb.get("source"):
-                ssv = src.dir / pb.get("source")
+                ssv = _inside(src.dir, pb.get("source"), f"component {name!r}: parameter file")
                 if not ssv.is_file():
                     raise SspError(f"component {name!r}: {pb.get('source')!r} not found")
-                pset = ET.parse(ssv).getroot()
+                pset = _parse_xml(ssv, limits, f"component {name!r}: parameter file")
             else:
                 pset = pb.find("ssd:ParameterValues/ssv:ParameterSet", NS)
             if pset is not None:
-                starts = _parse_parameter_set(pset)
+                starts = _parse_parameter_set(pset, name)
                 break  # the first binding, as libcosim does by default
         instances.append(Instance(name, fmu, starts))
         outputs += [f"{name}.{c.get('name')}"
@@ -369,8 +447,15 @@ def read(path: Path, workdir: Path | None = None) -> tuple[System, Experiment]:
     connections = []
     for c in sys_el.findall("ssd:Connections/ssd:Connection", NS):
         lt = c.find("ssc:LinearTransformation", NS)
-        if lt is not None and (float(lt.get("factor", 1)) != 1 or float(lt.get("offset", 0))):
-            raise SspError("connections with a linear transformation are not supported")
+        if lt is not None:
+            try:
+                factor = values.parse(lt.get("factor", "1"), "Real")
+                offset = values.parse(lt.get("offset", "0"), "Real")
+            except ValueError as e:
+                raise SspError(f"connection {c.get('startElement')}.{c.get('startConnector')}"
+                               f": linear transformation: {e}") from None
+            if factor != 1 or offset:
+                raise SspError("connections with a linear transformation are not supported")
         if c.find("ssc:BooleanMappingTransformation", NS) is not None or \
                 c.find("ssc:IntegerMappingTransformation", NS) is not None:
             raise SspError("connections with a mapping transformation are not supported")
@@ -390,14 +475,12 @@ def simulate_file(path: Path, step: float | None = None, stop: float | None = No
     recorded ones. Returns the :class:`~master.engine.results.Result`.
     """
     from ..engine.cosim import simulate
-    from ..scenarios import STEP, STOP_TIME
 
     work = Path(tempfile.mkdtemp(prefix="ssp_run_"))
     try:
         system, exp = read(Path(path), work)
         system.outputs += [r for r in record or () if r not in system.outputs]
-        step = step if step is not None else (exp.step or STEP)
-        stop = stop if stop is not None else (exp.stop if exp.stop is not None else STOP_TIME)
+        step, stop = run_times(exp, step, stop)
         return simulate(system, stop, step, start_time=exp.start, algorithm=algorithm,
                         **kwargs)
     finally:
