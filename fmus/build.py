@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import model_description
+from . import documentation, model_description
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -61,7 +61,7 @@ def _package_version() -> str:
 
 def _sources() -> list[Path]:
     files = sorted((HERE / "core").glob("*.py")) + sorted((HERE / "slaves").glob("*.py"))
-    return files + [HERE / "build.py", HERE / "model_description.py"]
+    return files + [HERE / "build.py", HERE / "model_description.py", HERE / "documentation.py"]
 
 
 def digest(spec: FmuSpec) -> str:
@@ -123,6 +123,14 @@ def _stage(spec: FmuSpec, pkg: str, stage: Path, guid: str) -> Path:
     return script
 
 
+def _write_documentation(zout: zipfile.ZipFile, spec: FmuSpec, impl: type, dig: str) -> None:
+    """model.png and documentation/ (FMI 2.0 section 2.3), from the FMU's declarations."""
+    for name, data in documentation.entries(
+            spec.model, impl, spec.resources, version=_package_version(),
+            guid=model_description.guid_for(spec.model, dig)):
+        zout.writestr(zipfile.ZipInfo(name, _ZIP_DATE), data, zipfile.ZIP_DEFLATED)
+
+
 def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False
               ) -> tuple[Path, bool]:
     """Build ``spec`` into ``out_dir`` unless an up-to-date FMU is already there; returns
@@ -157,6 +165,7 @@ def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False
             with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
                 zout.writestr(zipfile.ZipInfo("modelDescription.xml", _ZIP_DATE), xml,
                               zipfile.ZIP_DEFLATED)
+                _write_documentation(zout, spec, impl, dig)
                 for info in sorted(zin.infolist(), key=lambda i: i.filename):
                     if info.filename == "modelDescription.xml" or info.is_dir():
                         continue
