@@ -244,6 +244,13 @@ def _cmd_host_env(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_docs(args: argparse.Namespace) -> int:
+    from .interface_doc import DEFAULT_OUT, write
+
+    print(write(Path(args.out) if args.out else DEFAULT_OUT))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from fmus.build import DEFAULT_OUT
 
@@ -335,6 +342,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", nargs="+", default=["ftc", "nominal"], choices=["ftc", "nominal"])
     p.add_argument("--fmus", default=None, help=FMUS_HELP)
     p.set_defaults(func=_cmd_convergence)
+
+    p = sub.add_parser("docs", help="write docs/interfaces.md (the FMUs' variables, the "
+                       "signal flow and the scenarios) from the code")
+    p.add_argument("--out", default=None, help="folder (default: the repository's docs/)")
+    p.set_defaults(func=_cmd_docs)
     return parser
 
 
