@@ -251,6 +251,14 @@ def _cmd_docs(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .plot_csv import plot
+
+    print(plot([Path(c) for c in args.csv], Path(args.out) if args.out else None, args.vars,
+               Path(args.fmus) if args.fmus else None))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from fmus.build import DEFAULT_OUT
 
@@ -347,6 +355,20 @@ def build_parser() -> argparse.ArgumentParser:
                        "signal flow and the scenarios) from the code")
     p.add_argument("--out", default=None, help="folder (default: the repository's docs/)")
     p.set_defaults(func=_cmd_docs)
+
+    p = sub.add_parser("plot", help="plot result CSVs against time, one subplot per unit")
+    p.add_argument("csv", nargs="+", help="RESULT.csv (time, then instance.variable "
+                   "columns); several are overlaid")
+    p.add_argument("--vars", action="append", default=None, metavar="VAR[,VAR...]",
+                   help="columns to plot: names or shell patterns ('plant.z*'), "
+                   "comma-separated, repeatable; default: every column that varies (at "
+                   "most 32)")
+    p.add_argument("--out", default=None, help="PNG to write (default: the first CSV's "
+                   "name with .png)")
+    p.add_argument("--fmus", default=None, help="folder of FMUs whose modelDescription "
+                   "gives the units (default: the build folder, if it exists; nothing is "
+                   "built)")
+    p.set_defaults(func=_cmd_plot)
     return parser
 
 
