@@ -318,6 +318,21 @@ def _cmd_host_env(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_docs(args: argparse.Namespace) -> int:
+    from .interface_doc import DEFAULT_OUT, write
+
+    print(write(Path(args.out) if args.out else DEFAULT_OUT))
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .plot_csv import plot
+
+    print(plot([Path(c) for c in args.csv], Path(args.out) if args.out else None, args.vars,
+               Path(args.fmus) if args.fmus else None))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from fmus.build import DEFAULT_OUT
 
@@ -430,6 +445,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", nargs="+", default=["ftc", "nominal"], choices=["ftc", "nominal"])
     p.add_argument("--fmus", default=None, help=FMUS_HELP)
     p.set_defaults(func=_cmd_convergence)
+
+    p = sub.add_parser("docs", help="write docs/interfaces.md (the FMUs' variables, the "
+                       "signal flow and the scenarios) from the code")
+    p.add_argument("--out", default=None, help="folder (default: the repository's docs/)")
+    p.set_defaults(func=_cmd_docs)
+
+    p = sub.add_parser("plot", help="plot result CSVs against time, one subplot per unit")
+    p.add_argument("csv", nargs="+", help="RESULT.csv (time, then instance.variable "
+                   "columns); several are overlaid")
+    p.add_argument("--vars", action="append", default=None, metavar="VAR[,VAR...]",
+                   help="columns to plot: names or shell patterns ('plant.z*'), "
+                   "comma-separated, repeatable; default: every column that varies (at "
+                   "most 32)")
+    p.add_argument("--out", default=None, help="PNG to write (default: the first CSV's "
+                   "name with .png)")
+    p.add_argument("--fmus", default=None, help="folder of FMUs whose modelDescription "
+                   "gives the units (default: the build folder, if it exists; nothing is "
+                   "built)")
+    p.set_defaults(func=_cmd_plot)
     return parser
 
 
