@@ -10,10 +10,11 @@ from pathlib import Path
 from analysis import metrics
 
 from ..engine import results
-from ..engine.cosim import ALGORITHMS, simulate, text_progress
+from ..engine.cosim import ALGORITHMS, simulate
 from ..engine.slave import MasterError, SlavePool, Terminated, stderr_sink
 from ..scenarios import SCENARIOS, STEP, STOP_TIME
 from .fmu_files import ensure_fmus
+from .progress import run_progress, steps
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
@@ -176,7 +177,7 @@ def _run_all(args: argparse.Namespace, runs, out: Path, pool) -> int:
         for run in runs:
             if not args.quiet:
                 print(f"running {run.name} ({run.label}) ...", file=sys.stderr)
-            progress = None if args.quiet else text_progress()
+            progress = run_progress(run.name, args.quiet)
             stop = args.stop if args.stop is not None else run.extra.get("stop", STOP_TIME)
             try:
                 res = _simulate_run(run, args, stop, progress, pool)
@@ -231,7 +232,7 @@ def _cmd_convergence(args: argparse.Namespace) -> int:
     paths = []
     for mode in args.mode:
         report = convergence.study(fmu_dir, alpha=args.alpha, mode=mode,
-                                   sink=stderr_sink())
+                                   sink=stderr_sink(), wrap=steps)
         paths += convergence.write(report, Path(args.out))
         print(Path(paths[-2]).read_text())
     print("written: " + ", ".join(str(p) for p in paths))
@@ -275,7 +276,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         stream = results.CsvStream(out, system.recorded())
         try:
             res = simulate(system, stop, step, start_time=exp.start, algorithm=args.algorithm,
-                           sink=stderr_sink(), progress=None if args.quiet else text_progress(),
+                           sink=stderr_sink(), progress=run_progress(path.name, args.quiet),
                            output_interval=args.output_interval,
                            loop_iterations=args.iterate_loops, stream=stream,
                            strict=args.strict)
@@ -342,6 +343,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "stops the run")
     STRICT_HELP = ("refuse a communication step outside the range an FMU declares its "
                    "results validated for (default: a warning)")
+    SCENARIO_HELP = ("bump: section 5 of the paper (LPV nominal vs LPV-FTC with a 50 %% leak, "
+                     "healthy runs, passive c0 and c_min); passive: the soft c_min damper "
+                     "alone (F_req = 0), leaking and healthy; rough: 600 s of ISO 8608 "
+                     "class D with alpha switching 1 <-> 0.3")
     FMUS_HELP = (f"folder of the FMUs to run (default {DEFAULT_OUT}, built where stale; any "
                  "other folder is used as it is, nothing is built into it)")
 
@@ -360,8 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=None)  # its own parser: synthesis.main_synthesize
 
     p = sub.add_parser("run", help="co-simulate a scenario with the fmpy master")
-    p.add_argument("scenario", choices=sorted(SCENARIOS))
-    p.add_argument("--out", default=None, help="results folder (default results/SCENARIO)")
+    p.add_argument("scenario", choices=sorted(SCENARIOS), help=SCENARIO_HELP)
+    p.add_argument("--out", default=None, help="results folder (default results/SCENARIO, "
+                   "results/SCENARIO_ALGORITHM[_derived] for another scheme)")
     p.add_argument("--step", type=float, default=STEP, help="communication step in s "
                    "(default %(default)s)")
     p.add_argument("--stop", type=float, default=None, help=f"stop time in s (default "
@@ -389,7 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("order", help="the Gauss-Seidel stepping order derived for each "
                        "system of a scenario, and why")
-    p.add_argument("scenario", choices=sorted(SCENARIOS))
+    p.add_argument("scenario", choices=sorted(SCENARIOS), help=SCENARIO_HELP)
     p.add_argument("--fmus", default=None, help=FMUS_HELP)
     p.set_defaults(func=_cmd_order)
 
@@ -397,10 +403,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("export-ssp", help="write a self-contained SSP 1.0 archive of a "
                        "scenario for third-party tools")
-    p.add_argument("scenario", choices=sorted(SSP_SCENARIOS))
+    p.add_argument("scenario", choices=sorted(SSP_SCENARIOS),
+                   help="bump: the paper's four FMUs; passive: the c_min damper (F_req = 0); "
+                   "passive_c0: the PassiveDamper FMU with c0")
     p.add_argument("--mode", choices=["nominal", "ftc"], default="ftc",
                    help="controller mode of the bump scenario (default %(default)s)")
-    p.add_argument("--out", default=None, help="output .ssp (default SCENARIO[_MODE].ssp)")
+    p.add_argument("--out", default=None, help="output .ssp (default "
+                   "results/ssp/SCENARIO[_MODE].ssp)")
     p.add_argument("--fmus", default=None, help=FMUS_HELP)
     p.set_defaults(func=_cmd_export_ssp)
 
@@ -441,7 +450,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("convergence", help="co-simulation vs the monolithic reference at "
                        "communication steps 4, 2, 1, 0.5 ms (table and log-log plot)")
     p.add_argument("--out", default="results/convergence", help="folder (default %(default)s)")
-    p.add_argument("--alpha", type=float, default=0.5, help="true damper efficiency")
+    p.add_argument("--alpha", type=float, default=0.5, help="true damper efficiency "
+                   "(default %(default)s)")
     p.add_argument("--mode", nargs="+", default=["ftc", "nominal"], choices=["ftc", "nominal"])
     p.add_argument("--fmus", default=None, help=FMUS_HELP)
     p.set_defaults(func=_cmd_convergence)

@@ -39,12 +39,19 @@ def _peaks(zs, zdef, alpha_hat) -> dict[str, float]:
 
 
 def study(fmu_dir: Path, alpha: float = 0.5, mode: str = "ftc", steps=STEPS,
-          ref_step: float = REF_STEP, sink=None) -> dict:
-    """Errors of the co-simulation at each step against the fine-step monolithic run."""
-    ref = reference(alpha, mode, ref_step)
-    ref_peaks = _peaks(ref["zs"], ref["zdef"], ref["alpha_hat"])
+          ref_step: float = REF_STEP, sink=None, wrap=None) -> dict:
+    """Errors of the co-simulation at each step against the fine-step monolithic run.
+    ``wrap(items, label, total)`` may wrap the runs (the reference first) in a progress
+    bar."""
+    jobs = [None, *steps]  # None: the reference
+    if wrap is not None:
+        jobs = wrap(jobs, f"convergence {mode}", len(jobs))
     rows = []
-    for h in steps:
+    for h in jobs:
+        if h is None:
+            ref = reference(alpha, mode, ref_step)
+            ref_peaks = _peaks(ref["zs"], ref["zdef"], ref["alpha_hat"])
+            continue
         stride = round(h / ref_step)
         if abs(stride * ref_step - h) > 1e-12:
             raise ValueError(f"step {h} is not a multiple of the reference step {ref_step}")

@@ -28,7 +28,6 @@ from __future__ import annotations
 import ctypes
 import math
 import signal
-import sys
 import threading
 import time as _time
 from collections.abc import Callable
@@ -44,23 +43,6 @@ from .system import Connection, System
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
 Progress = Callable[[float, float], None]
-
-
-def text_progress(stream=sys.stderr, min_wall: float = 2.0) -> Progress:
-    """A progress line on ``stream``, shown once a run has taken ``min_wall`` seconds."""
-    t0 = _time.perf_counter()
-    last = [0.0]
-
-    def report(t: float, stop: float) -> None:
-        now = _time.perf_counter() - t0
-        if now < min_wall or now - last[0] < 0.5 and t < stop:
-            return
-        last[0] = now
-        frac = t / stop if stop > 0 else 1.0
-        end = "\n" if t >= stop else ("\r" if stream.isatty() else "\n")
-        print(f"  t = {t:8.3f} s / {stop:g} s ({100 * frac:5.1f} %), {now:6.1f} s wall",
-              end=end, file=stream, flush=True)
-    return report
 
 
 class _Port:

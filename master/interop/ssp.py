@@ -233,7 +233,7 @@ def export(scenario: str, mode: str = "ftc", out: Path | None = None,
            stop: float | None = None, bindings: str = "inline") -> Path:
     """``semiactive-ftc export-ssp``: write the scenario's ``.ssp`` from the FMUs in
     ``fmu_dir`` (default: the build folder; the command line builds them first), by
-    default ``SCENARIO[_MODE].ssp`` in the current folder."""
+    default ``results/ssp/SCENARIO[_MODE].ssp`` under the current folder."""
     from fmus.build import DEFAULT_OUT
 
     from ..scenarios import STEP, STOP_TIME
@@ -241,7 +241,8 @@ def export(scenario: str, mode: str = "ftc", out: Path | None = None,
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
     system = scenario_system(scenario, mode, fmu_dir, alpha)
     if out is None:
-        out = Path(f"{scenario}_{mode}.ssp" if scenario == "bump" else f"{scenario}.ssp")
+        out = Path("results", "ssp", f"{scenario}_{mode}.ssp" if scenario == "bump"
+                   else f"{scenario}.ssp")
     return write(system, Path(out), STEP if step is None else step,
                  STOP_TIME if stop is None else stop, bindings=bindings)
 
