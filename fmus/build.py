@@ -5,6 +5,13 @@ name unique to the model *and* to a digest of its sources (DESIGN.md: all python
 in one process share ``sys.modules``, so equal names would make the second FMU run the
 first one's code, and a rebuilt FMU reloaded in the same process would run stale code).
 The same digest decides whether an existing FMU is stale.
+
+Binaries: only linux64 is shipped (the one platform tested). ``binaries/linux64/<model>.so``
+is our loader (``fmus/loader/sftc_loader.c``, compiled here with the machine's C compiler
+against the building Python's headers), pythonfmu's own library beside it as
+``<model>.pythonfmu.so``, and ``python-runtime.txt`` records the building Python (its
+shared libpython, home and site-packages) for hosts that bring no Python of their own.
+pythonfmu's win64 binary is dropped: nothing here can test a Windows loader.
 """
 
 from __future__ import annotations
@@ -13,7 +20,10 @@ import hashlib
 import importlib
 import os
 import shutil
+import site
+import subprocess
 import sys
+import sysconfig
 import tempfile
 import zipfile
 from collections.abc import Callable
@@ -51,6 +61,71 @@ SPECS: tuple[FmuSpec, ...] = (
 )
 
 
+LOADER_SOURCE = HERE / "loader" / "sftc_loader.c"
+LOADER_CACHE = ROOT / "build" / "loader"
+PLATFORM = "linux64"  # the only platform shipped and tested
+REAL_LIBRARY_SUFFIX = ".pythonfmu.so"  # pythonfmu's library, renamed beside the loader
+RUNTIME_FILE = "python-runtime.txt"
+
+
+class LoaderBuildError(RuntimeError):
+    """The C loader could not be compiled (one-line reason)."""
+
+
+def libpython_path() -> str:
+    """The building Python's shared libpython, or "" if it was built without one."""
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    for key in ("INSTSONAME", "LDLIBRARY"):
+        name = sysconfig.get_config_var(key)
+        if name and ".so" in name and (Path(libdir) / name).is_file():
+            return str(Path(libdir) / name)
+    return ""
+
+
+def runtime_config() -> str:
+    """``python-runtime.txt``: what the loader needs to start this Python in a host that
+    has none (the libpython to load, its home, the site-packages with numpy)."""
+    lines = ["# Python runtime recorded by `semiactive-ftc build` for hosts without Python",
+             f"libpython={libpython_path()}",
+             f"home={sys.base_prefix}",
+             f"version={sys.version_info.major}.{sys.version_info.minor}"]
+    lines += [f"sitepackages={p}" for p in site.getsitepackages() if Path(p).is_dir()]
+    return "\n".join(lines) + "\n"
+
+
+def _compiler() -> str:
+    return os.environ.get("CC") or sysconfig.get_config_var("CC").split()[0] or "cc"
+
+
+def loader_library() -> Path:
+    """Compile the loader once per source/compiler/Python (cached under build/loader)."""
+    include = sysconfig.get_paths()["include"]
+    if not (Path(include) / "Python.h").is_file():
+        raise LoaderBuildError(f"building the FMUs needs this Python's C headers: no Python.h "
+                               f"in {include} (Debian: apt-get install python3-dev)")
+    cc = _compiler()
+    if shutil.which(cc) is None:
+        raise LoaderBuildError(f"building the FMUs needs a C compiler: {cc!r} is not on PATH "
+                               "(Debian: apt-get install gcc; or set CC)")
+    cmd = [cc, "-std=c11", "-O2", "-Wall", "-Wextra", "-Wno-format-truncation", "-fPIC",
+           "-shared", "-fvisibility=hidden", f"-I{include}", "-o", "{out}",
+           str(LOADER_SOURCE), "-ldl", "-lpthread"]
+    key = hashlib.sha256(LOADER_SOURCE.read_bytes() + " ".join(cmd).encode()
+                         + sys.version.encode()).hexdigest()[:16]
+    out = LOADER_CACHE / f"sftc_loader-{key}.so"
+    if out.is_file():
+        return out
+    LOADER_CACHE.mkdir(parents=True, exist_ok=True)
+    partial = out.with_suffix(".partial")
+    proc = subprocess.run([c.replace("{out}", str(partial)) for c in cmd],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise LoaderBuildError(f"compiling {LOADER_SOURCE.name} failed ({cc}, exit "
+                               f"{proc.returncode}): {proc.stderr.strip()[-800:]}")
+    os.replace(partial, out)
+    return out
+
+
 def _package_version() -> str:
     try:
         from importlib.metadata import version
@@ -70,9 +145,10 @@ def digest(spec: FmuSpec) -> str:
 
     h = hashlib.sha256()
     h.update(f"{spec}|pythonfmu {pythonfmu.__version__}".encode())
-    for f in _sources() + list(spec.resources):
+    for f in _sources() + list(spec.resources) + [LOADER_SOURCE]:
         h.update(f.name.encode())
         h.update(f.read_bytes())
+    h.update(runtime_config().encode())
     return h.hexdigest()
 
 
@@ -145,6 +221,9 @@ def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False
     dig = digest(spec)
     pkg = module_name(spec, dig)
     impl = getattr(importlib.import_module(f"fmus.slaves.{spec.module}"), spec.cls)
+    loader = loader_library().read_bytes()
+    binaries = f"binaries/{PLATFORM}/"
+    real_name = f"{binaries}{spec.model}.so"
     with tempfile.TemporaryDirectory(prefix=f"sftc_build_{spec.model}_") as tmp:
         tmp = Path(tmp)
         stage = tmp / "stage"
@@ -166,13 +245,22 @@ def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False
                 zout.writestr(zipfile.ZipInfo("modelDescription.xml", _ZIP_DATE), xml,
                               zipfile.ZIP_DEFLATED)
                 _write_documentation(zout, spec, impl, dig)
-                for info in sorted(zin.infolist(), key=lambda i: i.filename):
-                    if info.filename == "modelDescription.xml" or info.is_dir():
-                        continue
-                    data = zin.read(info.filename)
-                    zi = zipfile.ZipInfo(info.filename, _ZIP_DATE)
-                    zi.external_attr = info.external_attr
-                    zout.writestr(zi, data, zipfile.ZIP_DEFLATED)
+                names = {i.filename for i in zin.infolist()}
+                if real_name not in names:
+                    raise FileNotFoundError(f"pythonfmu built no {real_name}")
+                entries = {real_name: loader,
+                           f"{binaries}{spec.model}{REAL_LIBRARY_SUFFIX}": zin.read(real_name),
+                           f"{binaries}{RUNTIME_FILE}": runtime_config().encode()}
+                for info in zin.infolist():
+                    name = info.filename
+                    if (name == "modelDescription.xml" or info.is_dir()
+                            or name.startswith("binaries/")):
+                        continue  # other platforms' binaries: untested, not shipped
+                    entries[name] = zin.read(name)
+                for name in sorted(entries):
+                    zi = zipfile.ZipInfo(name, _ZIP_DATE)
+                    zi.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
+                    zout.writestr(zi, entries[name], zipfile.ZIP_DEFLATED)
     os.replace(partial, target)
     return target, True
 

@@ -61,7 +61,10 @@ _EXIT_HANDLERS: dict[str, object] = {}
 def _contain_pythonfmu_exit_bug(resources: str | None, model_identifier: str) -> None:
     if not sys.platform.startswith("linux") or not resources:
         return
-    lib = Path(resources).parent / "binaries" / "linux64" / f"{model_identifier}.so"
+    # pythonfmu's library, renamed beside our loader (binaries/linux64/<model>.so, see
+    # fmus/loader/sftc_loader.c and fmus/build.py)
+    lib = (Path(resources).parent / "binaries" / "linux64"
+           / f"{model_identifier}.pythonfmu.so")
     try:
         key = str(lib.resolve(strict=True))
     except OSError:

@@ -1,0 +1,761 @@
+/*
+ * semiactive-ftc FMU loader: the binaries/linux64/<modelIdentifier>.so of every FMU.
+ *
+ * pythonfmu's library (shipped beside this one as <modelIdentifier>.pythonfmu.so) needs
+ * the Python C API in the process but does not link libpython, so a host that knows
+ * nothing about Python fails to load it ("undefined symbol: _Py_NoneStruct"). This library
+ * exports the fmi2* functions and, at the first fmi2Instantiate:
+ *
+ *  1. uses the Python runtime already in the process if there is one: Py_IsInitialized
+ *     found in the global scope (a shared-libpython host, a statically linked interpreter
+ *     that exports the C API, a host started with LD_PRELOAD), or a libpython loaded
+ *     privately (RTLD_LOCAL) by the host, promoted to the global scope; never a second one;
+ *  2. otherwise loads the libpython recorded at build time (python-runtime.txt beside this
+ *     file) with RTLD_GLOBAL;
+ *  3. initializes that interpreter if nobody has (home and site-packages recorded at build
+ *     time unless PYTHONHOME is set; no signal handlers: the host owns them), checks that
+ *     numpy imports, and only then loads pythonfmu's library and forwards every call.
+ *
+ * Anything missing is one message through the FMI logger and on stderr, and
+ * fmi2Instantiate returns NULL: a non-fatal failure, never a crash.
+ *
+ * Status mapping (pythonfmu can return only OK, Discard or Fatal):
+ *  - a message the FMU logs with status fmi2Error and category "logStatusError" makes the
+ *    current call return fmi2Error (fmus/slaves/base.py uses it for calls that must fail:
+ *    unknown value reference, wrong state, wrong communication point, bad FMU state);
+ *  - fmi2Fatal from pythonfmu (a Python exception escaped a callback; pythonfmu's C++
+ *    state is intact) is returned as fmi2Error with a log line.
+ * pythonfmu only logs when debug logging is on, so it always gets loggingOn = true and
+ * this library filters: messages of status warning and above always reach the host,
+ * others only with the host's loggingOn (and categories, if it set any).
+ */
+#define _GNU_SOURCE
+#include <Python.h>
+
+#include <dlfcn.h>
+#include <errno.h>
+#include <limits.h>
+#include <link.h>
+#include <pthread.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+/* ---- the FMI 2.0 types this library needs (as the FMI 2.0 standard defines them) ---- */
+typedef void* fmi2Component;
+typedef void* fmi2ComponentEnvironment;
+typedef void* fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer;
+typedef int fmi2Boolean;
+#define fmi2True 1
+#define fmi2False 0
+typedef char fmi2Char;
+typedef const fmi2Char* fmi2String;
+typedef char fmi2Byte;
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
+typedef enum {
+    fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated
+} fmi2StatusKind;
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status,
+                                   fmi2String, fmi2String, ...);
+typedef void* (*fmi2CallbackAllocateMemory)(size_t, size_t);
+typedef void (*fmi2CallbackFreeMemory)(void*);
+typedef void (*fmi2StepFinished)(fmi2ComponentEnvironment, fmi2Status);
+typedef struct {
+    fmi2CallbackLogger logger;
+    fmi2CallbackAllocateMemory allocateMemory;
+    fmi2CallbackFreeMemory freeMemory;
+    fmi2StepFinished stepFinished;
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
+#define EXPORT __attribute__((visibility("default")))
+#define FAIL_CATEGORY "logStatusError"
+#define MSG_MAX 4096
+
+/* ---- the real (pythonfmu) library --------------------------------------------------- */
+typedef struct {
+    void* handle;
+    fmi2Component (*Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
+                                 const fmi2CallbackFunctions*, fmi2Boolean, fmi2Boolean);
+    void (*FreeInstance)(fmi2Component);
+    fmi2Status (*SetDebugLogging)(fmi2Component, fmi2Boolean, size_t, const fmi2String[]);
+    fmi2Status (*SetupExperiment)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean,
+                                  fmi2Real);
+    fmi2Status (*EnterInitializationMode)(fmi2Component);
+    fmi2Status (*ExitInitializationMode)(fmi2Component);
+    fmi2Status (*Terminate)(fmi2Component);
+    fmi2Status (*Reset)(fmi2Component);
+    fmi2Status (*GetReal)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
+    fmi2Status (*GetInteger)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Integer[]);
+    fmi2Status (*GetBoolean)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Boolean[]);
+    fmi2Status (*GetString)(fmi2Component, const fmi2ValueReference[], size_t, fmi2String[]);
+    fmi2Status (*SetReal)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
+    fmi2Status (*SetInteger)(fmi2Component, const fmi2ValueReference[], size_t,
+                             const fmi2Integer[]);
+    fmi2Status (*SetBoolean)(fmi2Component, const fmi2ValueReference[], size_t,
+                             const fmi2Boolean[]);
+    fmi2Status (*SetString)(fmi2Component, const fmi2ValueReference[], size_t,
+                            const fmi2String[]);
+    fmi2Status (*GetFMUstate)(fmi2Component, fmi2FMUstate*);
+    fmi2Status (*SetFMUstate)(fmi2Component, fmi2FMUstate);
+    fmi2Status (*FreeFMUstate)(fmi2Component, fmi2FMUstate*);
+    fmi2Status (*SerializedFMUstateSize)(fmi2Component, fmi2FMUstate, size_t*);
+    fmi2Status (*SerializeFMUstate)(fmi2Component, fmi2FMUstate, fmi2Byte[], size_t);
+    fmi2Status (*DeSerializeFMUstate)(fmi2Component, const fmi2Byte[], size_t, fmi2FMUstate*);
+    fmi2Status (*DoStep)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
+    fmi2Status (*GetStatus)(fmi2Component, const fmi2StatusKind, fmi2Status*);
+    fmi2Status (*GetRealStatus)(fmi2Component, const fmi2StatusKind, fmi2Real*);
+    fmi2Status (*GetIntegerStatus)(fmi2Component, const fmi2StatusKind, fmi2Integer*);
+    fmi2Status (*GetBooleanStatus)(fmi2Component, const fmi2StatusKind, fmi2Boolean*);
+    fmi2Status (*GetStringStatus)(fmi2Component, const fmi2StatusKind, fmi2String*);
+} RealApi;
+
+static RealApi real;
+static int loaded = 0; /* 1: ready, -1: failed (message in load_error) */
+static char load_error[MSG_MAX];
+static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
+
+/* ---- one instance ------------------------------------------------------------------- */
+typedef struct {
+    fmi2Component inner;
+    fmi2CallbackFunctions host;   /* the host's callbacks */
+    fmi2CallbackFunctions mine;   /* what pythonfmu gets (it keeps the pointer) */
+    char* name;
+    int logging_on;               /* the host's loggingOn */
+    size_t n_categories;
+    char** categories;
+    int failed;                   /* the FMU logged a FAIL_CATEGORY error in this call */
+} Instance;
+
+/* A message as a printf format without arguments: '%' doubled. */
+static void literal(char* out, size_t size, const char* msg) {
+    size_t j = 0;
+    for (size_t i = 0; msg && msg[i] && j + 2 < size; ++i) {
+        if (msg[i] == '%') out[j++] = '%';
+        out[j++] = msg[i];
+    }
+    out[j] = '\0';
+}
+
+static int category_enabled(const Instance* in, const char* category) {
+    if (!in->logging_on) return 0;
+    if (in->n_categories == 0) return 1;
+    for (size_t i = 0; i < in->n_categories; ++i)
+        if (category && strcmp(in->categories[i], category) == 0) return 1;
+    return 0;
+}
+
+static void to_host(const Instance* in, fmi2Status status, const char* category,
+                    const char* msg) {
+    if (in->host.logger == NULL) return;
+    if (status < fmi2Warning && !category_enabled(in, category)) return;
+    char buf[MSG_MAX];
+    literal(buf, sizeof buf, msg);
+    in->host.logger(in->host.componentEnvironment, in->name, status, category, buf);
+}
+
+/* The logger pythonfmu calls (componentEnvironment = our Instance). */
+static void inner_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                         fmi2String category, fmi2String message, ...) {
+    (void)name;
+    Instance* in = (Instance*)env;
+    if (in == NULL) return;
+    if (status >= fmi2Error && category && strcmp(category, FAIL_CATEGORY) == 0)
+        in->failed = 1;
+    /* never fmi2Fatal: finish() returns fmi2Error for what pythonfmu calls fatal */
+    to_host(in, status == fmi2Fatal ? fmi2Error : status, category, message);
+}
+
+static void say(const Instance* in, fmi2Status status, const char* category,
+                const char* fmt, ...) {
+    char buf[MSG_MAX];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    to_host(in, status, category, buf);
+}
+
+/* ---- finding and starting Python ---------------------------------------------------- */
+typedef struct {
+    char libpython[PATH_MAX];
+    char home[PATH_MAX];
+    char version[32];
+    char sitepackages[16][PATH_MAX];
+    int n_site;
+} RuntimeConfig;
+
+static char self_dir[PATH_MAX];
+static char self_stem[PATH_MAX];
+
+static int locate_self(void) {
+    Dl_info info;
+    if (!dladdr((void*)&locate_self, &info) || info.dli_fname == NULL) return -1;
+    char path[PATH_MAX];
+    if (realpath(info.dli_fname, path) == NULL) snprintf(path, sizeof path, "%s", info.dli_fname);
+    char* slash = strrchr(path, '/');
+    if (slash == NULL) return -1;
+    *slash = '\0';
+    snprintf(self_dir, sizeof self_dir, "%s", path);
+    snprintf(self_stem, sizeof self_stem, "%s", slash + 1);
+    char* dot = strstr(self_stem, ".so");
+    if (dot) *dot = '\0';
+    return 0;
+}
+
+static int read_config(RuntimeConfig* cfg, char* err, size_t errsize) {
+    memset(cfg, 0, sizeof *cfg);
+    char path[PATH_MAX + 32];
+    snprintf(path, sizeof path, "%s/python-runtime.txt", self_dir);
+    FILE* f = fopen(path, "r");
+    if (f == NULL) {
+        snprintf(err, errsize, "cannot read %s (%s): the FMU is incomplete; rebuild it with "
+                 "`semiactive-ftc build --force`", path, strerror(errno));
+        return -1;
+    }
+    char line[PATH_MAX + 64];
+    while (fgets(line, sizeof line, f)) {
+        line[strcspn(line, "\r\n")] = '\0';
+        char* eq = strchr(line, '=');
+        if (line[0] == '#' || eq == NULL) continue;
+        *eq = '\0';
+        const char* key = line;
+        const char* value = eq + 1;
+        if (strcmp(key, "libpython") == 0)
+            snprintf(cfg->libpython, sizeof cfg->libpython, "%s", value);
+        else if (strcmp(key, "home") == 0)
+            snprintf(cfg->home, sizeof cfg->home, "%s", value);
+        else if (strcmp(key, "version") == 0)
+            snprintf(cfg->version, sizeof cfg->version, "%s", value);
+        else if (strcmp(key, "sitepackages") == 0 && cfg->n_site < 16)
+            snprintf(cfg->sitepackages[cfg->n_site++], PATH_MAX, "%s", value);
+    }
+    fclose(f);
+    if (!cfg->home[0] || !cfg->version[0]) {
+        snprintf(err, errsize, "%s lacks home= or version=: rebuild the FMU with "
+                 "`semiactive-ftc build --force`", path);
+        return -1;
+    }
+    return 0;
+}
+
+static const char* loaded_libpython = NULL;
+static int find_libpython_cb(struct dl_phdr_info* info, size_t size, void* data) {
+    (void)size;
+    (void)data;
+    const char* base = info->dlpi_name ? strrchr(info->dlpi_name, '/') : NULL;
+    if (base && strncmp(base + 1, "libpython3", 10) == 0) {
+        loaded_libpython = info->dlpi_name;
+        return 1;
+    }
+    return 0;
+}
+
+static int same_file(const char* a, const char* b) {
+    struct stat sa, sb;
+    return a && b && stat(a, &sa) == 0 && stat(b, &sb) == 0 && sa.st_dev == sb.st_dev &&
+           sa.st_ino == sb.st_ino;
+}
+
+/* A Python bytes literal of s (every byte escaped), decoded as the file system does. */
+static void py_path_literal(char* out, size_t size, const char* s) {
+    size_t j = snprintf(out, size, "b'");
+    for (const unsigned char* p = (const unsigned char*)s; *p && j + 8 < size; ++p)
+        j += snprintf(out + j, size - j, "\\x%02x", *p);
+    snprintf(out + j, size - j, "'.decode('utf-8', 'surrogateescape')");
+}
+
+#define SYM(var, name)                                                              \
+    do {                                                                            \
+        *(void**)(&var) = dlsym(RTLD_DEFAULT, name);                                \
+        if (var == NULL) {                                                          \
+            snprintf(err, errsize, "the Python runtime in this process lacks %s", name); \
+            return -1;                                                              \
+        }                                                                           \
+    } while (0)
+
+static int start_python(char* err, size_t errsize) {
+    RuntimeConfig cfg;
+    int (*is_initialized)(void) = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    if (is_initialized == NULL) {
+        /* a libpython the host loaded privately: make it visible rather than load another */
+        loaded_libpython = NULL;
+        dl_iterate_phdr(find_libpython_cb, NULL);
+        if (loaded_libpython && dlopen(loaded_libpython, RTLD_NOW | RTLD_NOLOAD | RTLD_GLOBAL))
+            is_initialized = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    }
+    int have_config = 0;
+    if (is_initialized == NULL) {
+        if (read_config(&cfg, err, errsize) != 0) return -1;
+        have_config = 1;
+        if (!cfg.libpython[0]) {
+            snprintf(err, errsize, "this FMU was built with a Python %s that has no shared "
+                     "libpython (python-runtime.txt: libpython= is empty), so it can run only "
+                     "in a host that brings its own Python: rebuild the FMUs with a Python "
+                     "built with --enable-shared, or run the host with "
+                     "`eval \"$(semiactive-ftc host-env)\"`", cfg.version);
+            return -1;
+        }
+        if (access(cfg.libpython, R_OK) != 0) {
+            snprintf(err, errsize, "the Python runtime this FMU was built with is missing: "
+                     "%s (%s). Install Python %s with a shared libpython there and numpy in "
+                     "it, rebuild the FMUs with `semiactive-ftc build --force` in a Python "
+                     "3.11 with a shared libpython on this machine, or run the host with "
+                     "`eval \"$(semiactive-ftc host-env)\"`",
+                     cfg.libpython, strerror(errno), cfg.version);
+            return -1;
+        }
+        if (dlopen(cfg.libpython, RTLD_NOW | RTLD_GLOBAL) == NULL) {
+            snprintf(err, errsize, "cannot load the Python runtime %s: %s", cfg.libpython,
+                     dlerror());
+            return -1;
+        }
+        is_initialized = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+        if (is_initialized == NULL) {
+            snprintf(err, errsize, "%s does not export Py_IsInitialized", cfg.libpython);
+            return -1;
+        }
+    }
+
+    const char* (*get_version)(void);
+    PyGILState_STATE (*gil_ensure)(void);
+    void (*gil_release)(PyGILState_STATE);
+    int (*run_string)(const char*, PyCompilerFlags*);
+    PyObject* (*sys_get)(const char*);
+    const char* (*as_utf8)(PyObject*);
+    SYM(get_version, "Py_GetVersion");
+    SYM(gil_ensure, "PyGILState_Ensure");
+    SYM(gil_release, "PyGILState_Release");
+    SYM(run_string, "PyRun_SimpleStringFlags");
+    SYM(sys_get, "PySys_GetObject");
+    SYM(as_utf8, "PyUnicode_AsUTF8");
+
+    /* which site-packages to add: those recorded, only for the recorded runtime */
+    char code[16 * (PATH_MAX * 4 + 64) + 2048];
+    size_t n = 0;
+    n += snprintf(code + n, sizeof code - n, "import sys\n_sftc_dirs = []\n");
+
+    if (!is_initialized()) {
+        Dl_info info;
+        const char* runtime = NULL;
+        if (dladdr((void*)is_initialized, &info)) runtime = info.dli_fname;
+        if (!have_config && read_config(&cfg, err, errsize) == 0) have_config = 1;
+        int recorded = have_config && same_file(runtime, cfg.libpython);
+        char compiled[16];
+        snprintf(compiled, sizeof compiled, "%d.%d.", PY_MAJOR_VERSION, PY_MINOR_VERSION);
+        if (strncmp(get_version(), compiled, strlen(compiled)) != 0) {
+            /* not the version whose PyConfig this library was compiled against: leave the
+             * initialization to pythonfmu (what it did before this loader existed) */
+        } else {
+            void (*config_init)(PyConfig*);
+            PyStatus (*set_bytes)(PyConfig*, wchar_t**, const char*);
+            PyStatus (*init_from)(const PyConfig*);
+            int (*exception)(PyStatus);
+            void (*config_clear)(PyConfig*);
+            PyThreadState* (*save_thread)(void);
+            SYM(config_init, "PyConfig_InitPythonConfig");
+            SYM(set_bytes, "PyConfig_SetBytesString");
+            SYM(init_from, "Py_InitializeFromConfig");
+            SYM(exception, "PyStatus_Exception");
+            SYM(config_clear, "PyConfig_Clear");
+            SYM(save_thread, "PyEval_SaveThread");
+            PyConfig config;
+            config_init(&config);
+            config.install_signal_handlers = 0; /* the host owns SIGINT */
+            config.parse_argv = 0;
+            const char* user_home = getenv("PYTHONHOME");
+            const char* home = (user_home && *user_home) ? user_home
+                               : recorded ? cfg.home : NULL;
+            if (home) {
+                char probe[PATH_MAX + 64];
+                snprintf(probe, sizeof probe, "%s/lib/python%s/encodings/__init__.py", home,
+                         recorded ? cfg.version : "3.11");
+                if (access(probe, R_OK) != 0) {
+                    config_clear(&config);
+                    snprintf(err, errsize, "the standard library of Python %s is missing "
+                             "(%s not found; home %s%s): reinstall that Python or rebuild "
+                             "the FMUs with `semiactive-ftc build --force`",
+                             recorded ? cfg.version : "3.11", probe, home,
+                             home == user_home ? " from PYTHONHOME" : " recorded at build");
+                    return -1;
+                }
+                PyStatus st = set_bytes(&config, &config.home, home);
+                if (exception(st)) {
+                    config_clear(&config);
+                    snprintf(err, errsize, "cannot set Python home %s: %s", home,
+                             st.err_msg ? st.err_msg : "?");
+                    return -1;
+                }
+            }
+            PyStatus st = init_from(&config);
+            config_clear(&config);
+            if (exception(st)) {
+                snprintf(err, errsize, "cannot initialize Python (%s): %s",
+                         runtime ? runtime : "?", st.err_msg ? st.err_msg : "?");
+                return -1;
+            }
+            save_thread(); /* release the GIL: pythonfmu takes it per call */
+        }
+        if (recorded) {
+            char lit[PATH_MAX * 4 + 64];
+            for (int i = 0; i < cfg.n_site; ++i) {
+                py_path_literal(lit, sizeof lit, cfg.sitepackages[i]);
+                n += snprintf(code + n, sizeof code - n, "_sftc_dirs.append(%s)\n", lit);
+            }
+        }
+    }
+    if (!is_initialized()) return 0; /* pythonfmu initializes it (another Python version) */
+
+    n += snprintf(code + n, sizeof code - n,
+        "import site\n"
+        "for _d in _sftc_dirs:\n"
+        "    if _d not in sys.path:\n"
+        "        site.addsitedir(_d)\n"
+        "try:\n"
+        "    import numpy\n"
+        "    sys._sftc_loader_error = ''\n"
+        "except Exception as _e:\n"
+        "    sys._sftc_loader_error = (\n"
+        "        f'numpy cannot be imported in the Python that runs this FMU '\n"
+        "        f'({sys.version.split()[0]}, prefix {sys.prefix}): '\n"
+        "        f'{type(_e).__name__}: {_e}. Install it: '\n"
+        "        f'{sys.executable or \"python3\"} -m pip install numpy')\n"
+        "del _sftc_dirs\n");
+    PyGILState_STATE g = gil_ensure();
+    int rc = run_string(code, NULL);
+    PyObject* msg = sys_get("_sftc_loader_error");
+    const char* text = msg ? as_utf8(msg) : NULL;
+    if (rc != 0 || text == NULL) {
+        snprintf(err, errsize, "the loader's start-up code failed in Python %s",
+                 get_version());
+        gil_release(g);
+        return -1;
+    }
+    if (text[0]) {
+        snprintf(err, errsize, "%s", text);
+        gil_release(g);
+        return 1; /* retried at the next instantiation: numpy may be installed meanwhile */
+    }
+    gil_release(g);
+    return 0;
+}
+
+static int load_real(char* err, size_t errsize) {
+    char path[PATH_MAX * 2];
+    snprintf(path, sizeof path, "%s/%s.pythonfmu.so", self_dir, self_stem);
+    real.handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (real.handle == NULL) {
+        snprintf(err, errsize, "cannot load pythonfmu's library: %s", dlerror());
+        return -1;
+    }
+#define REAL(field)                                                                  \
+    do {                                                                             \
+        *(void**)(&real.field) = dlsym(real.handle, "fmi2" #field);                  \
+        if (real.field == NULL) {                                                    \
+            snprintf(err, errsize, "%s lacks fmi2" #field, path);                    \
+            return -1;                                                               \
+        }                                                                            \
+    } while (0)
+    REAL(Instantiate); REAL(FreeInstance); REAL(SetDebugLogging); REAL(SetupExperiment);
+    REAL(EnterInitializationMode); REAL(ExitInitializationMode); REAL(Terminate);
+    REAL(Reset); REAL(GetReal); REAL(GetInteger); REAL(GetBoolean); REAL(GetString);
+    REAL(SetReal); REAL(SetInteger); REAL(SetBoolean); REAL(SetString); REAL(GetFMUstate);
+    REAL(SetFMUstate); REAL(FreeFMUstate); REAL(SerializedFMUstateSize);
+    REAL(SerializeFMUstate); REAL(DeSerializeFMUstate); REAL(DoStep); REAL(GetStatus);
+    REAL(GetRealStatus); REAL(GetIntegerStatus); REAL(GetBooleanStatus);
+    REAL(GetStringStatus);
+#undef REAL
+    return 0;
+}
+
+/* 0 when the real library is ready; otherwise the reason is in load_error. */
+static int ensure_loaded(void) {
+    pthread_mutex_lock(&load_lock);
+    if (loaded == 0) {
+        int rc = locate_self();
+        if (rc != 0) {
+            snprintf(load_error, sizeof load_error, "cannot find the FMU's binaries folder");
+            loaded = -1;
+        } else {
+            rc = start_python(load_error, sizeof load_error);
+            if (rc == 0)
+                loaded = load_real(load_error, sizeof load_error) == 0 ? 1 : -1;
+            else if (rc < 0)
+                loaded = -1;
+            /* rc > 0: stays 0, retried next time */
+        }
+    }
+    int ok = loaded == 1;
+    pthread_mutex_unlock(&load_lock);
+    return ok ? 0 : -1;
+}
+
+/* ---- status mapping ---------------------------------------------------------------- */
+static fmi2Status finish(Instance* in, fmi2Status st, const char* function) {
+    if (st == fmi2Fatal) {
+        say(in, fmi2Error, FAIL_CATEGORY,
+            "%s: pythonfmu returned fmi2Fatal for a Python exception (logged above); the "
+            "instance is intact, returned as fmi2Error", function);
+        st = fmi2Error;
+    }
+    if (in->failed && st < fmi2Error) st = fmi2Error;
+    in->failed = 0;
+    return st;
+}
+
+#define BEGIN(c, fallback)                                  \
+    Instance* in = (Instance*)(c);                          \
+    if (in == NULL || in->inner == NULL) return fallback;   \
+    in->failed = 0
+
+/* ---- exported FMI functions -------------------------------------------------------- */
+EXPORT const char* fmi2GetTypesPlatform(void) { return "default"; }
+EXPORT const char* fmi2GetVersion(void) { return "2.0"; }
+
+static char* dup_str(const char* s) {
+    s = s ? s : "";
+    char* d = malloc(strlen(s) + 1);
+    if (d) strcpy(d, s);
+    return d;
+}
+
+static void free_instance(Instance* in) {
+    for (size_t i = 0; i < in->n_categories; ++i) free(in->categories[i]);
+    free(in->categories);
+    free(in->name);
+    free(in);
+}
+
+EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
+                                     fmi2String fmuGUID, fmi2String fmuResourceLocation,
+                                     const fmi2CallbackFunctions* functions,
+                                     fmi2Boolean visible, fmi2Boolean loggingOn) {
+    Instance* in = calloc(1, sizeof *in);
+    if (in == NULL) return NULL;
+    in->name = dup_str(instanceName);
+    if (functions) in->host = *functions;
+    in->logging_on = loggingOn;
+    in->mine.logger = inner_logger;
+    in->mine.allocateMemory = in->host.allocateMemory ? in->host.allocateMemory : calloc;
+    in->mine.freeMemory = in->host.freeMemory ? in->host.freeMemory : free;
+    in->mine.stepFinished = NULL;
+    in->mine.componentEnvironment = in;
+    if (fmuType != fmi2CoSimulation) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2Instantiate: this FMU supports "
+            "co-simulation only (fmuType = %d)", (int)fmuType);
+        free_instance(in);
+        return NULL;
+    }
+    if (ensure_loaded() != 0) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2Instantiate: %s", load_error);
+        fprintf(stderr, "%s: fmi2Instantiate failed: %s\n", in->name, load_error);
+        fflush(stderr);
+        free_instance(in);
+        return NULL;
+    }
+    in->inner = real.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation,
+                                 &in->mine, visible, fmi2True);
+    if (in->inner == NULL) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2Instantiate failed in pythonfmu (see the "
+            "messages above)");
+        free_instance(in);
+        return NULL;
+    }
+    in->failed = 0;
+    return in;
+}
+
+EXPORT void fmi2FreeInstance(fmi2Component c) {
+    Instance* in = (Instance*)c;
+    if (in == NULL) return;
+    if (in->inner) real.FreeInstance(in->inner);
+    free_instance(in);
+}
+
+EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn,
+                                      size_t nCategories, const fmi2String categories[]) {
+    BEGIN(c, fmi2Error);
+    for (size_t i = 0; i < in->n_categories; ++i) free(in->categories[i]);
+    free(in->categories);
+    in->categories = NULL;
+    in->n_categories = 0;
+    if (nCategories > 0 && categories) {
+        in->categories = calloc(nCategories, sizeof(char*));
+        if (in->categories == NULL) return fmi2Error;
+        for (size_t i = 0; i < nCategories; ++i) in->categories[i] = dup_str(categories[i]);
+        in->n_categories = nCategories;
+    }
+    in->logging_on = loggingOn;
+    return fmi2OK; /* pythonfmu keeps logging everything to us; we filter */
+}
+
+EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
+                                      fmi2Real tolerance, fmi2Real startTime,
+                                      fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    BEGIN(c, fmi2Error);
+    return finish(in, real.SetupExperiment(in->inner, toleranceDefined, tolerance, startTime,
+                                           stopTimeDefined, stopTime), "fmi2SetupExperiment");
+}
+
+#define FORWARD0(fn)                                                        \
+    EXPORT fmi2Status fmi2##fn(fmi2Component c) {                           \
+        BEGIN(c, fmi2Error);                                                \
+        return finish(in, real.fn(in->inner), "fmi2" #fn);                  \
+    }
+FORWARD0(EnterInitializationMode)
+FORWARD0(ExitInitializationMode)
+FORWARD0(Terminate)
+FORWARD0(Reset)
+
+#define FORWARD_VR(fn, type)                                                            \
+    EXPORT fmi2Status fmi2##fn(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, \
+                               type value[]) {                                          \
+        BEGIN(c, fmi2Error);                                                            \
+        if (nvr > 0 && (vr == NULL || value == NULL)) {                                 \
+            say(in, fmi2Error, FAIL_CATEGORY, "fmi2" #fn ": %zu values but a NULL array", \
+                nvr);                                                                   \
+            return fmi2Error;                                                           \
+        }                                                                               \
+        return finish(in, real.fn(in->inner, vr, nvr, value), "fmi2" #fn);             \
+    }
+FORWARD_VR(GetReal, fmi2Real)
+FORWARD_VR(GetInteger, fmi2Integer)
+FORWARD_VR(GetBoolean, fmi2Boolean)
+FORWARD_VR(GetString, fmi2String)
+FORWARD_VR(SetReal, const fmi2Real)
+FORWARD_VR(SetInteger, const fmi2Integer)
+FORWARD_VR(SetBoolean, const fmi2Boolean)
+FORWARD_VR(SetString, const fmi2String)
+
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* state) {
+    BEGIN(c, fmi2Error);
+    return finish(in, real.GetFMUstate(in->inner, state), "fmi2GetFMUstate");
+}
+EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    BEGIN(c, fmi2Error);
+    if (state == NULL) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2SetFMUstate: the state is NULL");
+        return fmi2Error;
+    }
+    return finish(in, real.SetFMUstate(in->inner, state), "fmi2SetFMUstate");
+}
+EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* state) {
+    BEGIN(c, fmi2Error);
+    if (state == NULL || *state == NULL) return fmi2OK;
+    fmi2Status st = finish(in, real.FreeFMUstate(in->inner, state), "fmi2FreeFMUstate");
+    *state = NULL;
+    return st;
+}
+EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state,
+                                             size_t* size) {
+    BEGIN(c, fmi2Error);
+    if (state == NULL || size == NULL) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2SerializedFMUstateSize: NULL argument");
+        return fmi2Error;
+    }
+    return finish(in, real.SerializedFMUstateSize(in->inner, state, size),
+                  "fmi2SerializedFMUstateSize");
+}
+EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state,
+                                        fmi2Byte bytes[], size_t size) {
+    BEGIN(c, fmi2Error);
+    size_t needed = 0;
+    if (state == NULL || bytes == NULL) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2SerializeFMUstate: NULL argument");
+        return fmi2Error;
+    }
+    fmi2Status st = real.SerializedFMUstateSize(in->inner, state, &needed);
+    if (st != fmi2OK) return finish(in, st, "fmi2SerializeFMUstate");
+    if (size < needed) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2SerializeFMUstate: buffer of %zu bytes, "
+            "the state needs %zu", size, needed);
+        return fmi2Error;
+    }
+    return finish(in, real.SerializeFMUstate(in->inner, state, bytes, size),
+                  "fmi2SerializeFMUstate");
+}
+EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[],
+                                          size_t size, fmi2FMUstate* state) {
+    BEGIN(c, fmi2Error);
+    if (bytes == NULL || state == NULL) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2DeSerializeFMUstate: NULL argument");
+        return fmi2Error;
+    }
+    fmi2Status st = finish(in, real.DeSerializeFMUstate(in->inner, bytes, size, state),
+                           "fmi2DeSerializeFMUstate");
+    if (st >= fmi2Error) *state = NULL;
+    return st;
+}
+
+EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c,
+                                               const fmi2ValueReference vUnknown[],
+                                               size_t nUnknown,
+                                               const fmi2ValueReference vKnown[],
+                                               size_t nKnown, const fmi2Real dvKnown[],
+                                               fmi2Real dvUnknown[]) {
+    (void)vUnknown; (void)nUnknown; (void)vKnown; (void)nKnown; (void)dvKnown; (void)dvUnknown;
+    BEGIN(c, fmi2Error);
+    say(in, fmi2Error, FAIL_CATEGORY, "fmi2GetDirectionalDerivative is not supported "
+        "(providesDirectionalDerivative is false)");
+    return fmi2Error;
+}
+EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                              size_t nvr, const fmi2Integer order[],
+                                              const fmi2Real value[]) {
+    (void)vr; (void)nvr; (void)order; (void)value;
+    BEGIN(c, fmi2Error);
+    say(in, fmi2Error, FAIL_CATEGORY, "fmi2SetRealInputDerivatives is not supported "
+        "(canInterpolateInputs is false)");
+    return fmi2Error;
+}
+EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                               size_t nvr, const fmi2Integer order[],
+                                               fmi2Real value[]) {
+    (void)vr; (void)nvr; (void)order; (void)value;
+    BEGIN(c, fmi2Error);
+    say(in, fmi2Error, FAIL_CATEGORY, "fmi2GetRealOutputDerivatives is not supported "
+        "(maxOutputDerivativeOrder is 0)");
+    return fmi2Error;
+}
+EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                             fmi2Real communicationStepSize,
+                             fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    BEGIN(c, fmi2Error);
+    return finish(in, real.DoStep(in->inner, currentCommunicationPoint, communicationStepSize,
+                                  noSetFMUStatePriorToCurrentPoint), "fmi2DoStep");
+}
+EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {
+    BEGIN(c, fmi2Error);
+    say(in, fmi2Error, FAIL_CATEGORY, "fmi2CancelStep: fmi2DoStep never returns fmi2Pending");
+    return fmi2Error;
+}
+EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status* value) {
+    BEGIN(c, fmi2Error);
+    return finish(in, real.GetStatus(in->inner, s, value), "fmi2GetStatus");
+}
+EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value) {
+    BEGIN(c, fmi2Error);
+    return finish(in, real.GetRealStatus(in->inner, s, value), "fmi2GetRealStatus");
+}
+EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s,
+                                       fmi2Integer* value) {
+    BEGIN(c, fmi2Error);
+    return real.GetIntegerStatus(in->inner, s, value);
+}
+EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s,
+                                       fmi2Boolean* value) {
+    BEGIN(c, fmi2Error);
+    return real.GetBooleanStatus(in->inner, s, value);
+}
+EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s,
+                                      fmi2String* value) {
+    BEGIN(c, fmi2Error);
+    return real.GetStringStatus(in->inner, s, value);
+}
