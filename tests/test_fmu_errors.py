@@ -10,6 +10,7 @@ from fmpy.fmi1 import FMICallException
 from tests.fmu_driver import Driver
 
 DISCARD = 2
+ERROR = 3
 
 BAD_PARAMETERS = [
     ("QuarterCar", {"ms": -315.0}, ["ms = -315.0", "> 0"]),
@@ -56,7 +57,7 @@ def test_bad_input_is_discarded_and_recoverable(fmu_dir, model, name, value, exp
             d.step(1e-3)
         assert e.value.status == DISCARD
         assert any(expected in m for _, _, m in d.log), d.log
-        d.t -= 1e-3  # the discarded step did not advance
+        # the discarded step did not advance: the driver's time did not either
         d.set(**{name: 0.0 if name != "alpha" else 1.0})
         d.step(1e-3)  # a valid input is accepted again
 
@@ -72,21 +73,21 @@ def test_bad_step_size_is_discarded(fmu_dir, h):
 
 def test_setting_an_output_is_an_error_not_a_crash(fmu_dir):
     with Driver(fmu_dir / "QuarterCar.fmu") as d:
-        d.fmu.setReal(d.vr(["zs"]), [1.0])
         with pytest.raises(FMICallException) as e:
-            d.step(1e-3)
-        assert e.value.status == DISCARD
+            d.fmu.setReal(d.vr(["zs"]), [1.0])
+        assert e.value.status == ERROR
         assert any("zs is an output and cannot be set" in m for _, _, m in d.log)
+        d.step(1e-3)  # the rejected call changed nothing
 
 
 def test_integer_access_with_a_wrong_reference_is_not_fatal(fmu_dir):
     with Driver(fmu_dir / "RoadProfile.fmu") as d:
         zr = d.vr(["zr"])[0]  # a Real
-        assert d.fmu.getInteger([zr]) == [0]  # no fmi2Fatal
         with pytest.raises(FMICallException) as e:
-            d.step(1e-3)
-        assert e.value.status == DISCARD
-        assert any("fmi2GetInteger" in m and "TypeError" in m for _, _, m in d.log)
+            d.fmu.getInteger([zr])
+        assert e.value.status == ERROR  # not fmi2Fatal
+        assert any("fmi2GetInteger" in m and "zr, not an Integer" in m for _, _, m in d.log)
+        d.step(1e-3)
 
 
 def test_nan_input_read_through_an_output_is_transient(fmu_dir):
@@ -96,7 +97,6 @@ def test_nan_input_read_through_an_output_is_transient(fmu_dir):
         assert math.isnan(d.get("F_req")[0])
         with pytest.raises(FMICallException):
             d.step(1e-3)
-        d.t -= 1e-3
         d.set(alpha_hat=0.5)
         assert math.isfinite(d.get("F_req")[0])
         d.step(1e-3)

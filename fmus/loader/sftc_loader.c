@@ -20,11 +20,18 @@
  * fmi2Instantiate returns NULL: a non-fatal failure, never a crash.
  *
  * Status mapping (pythonfmu can return only OK, Discard or Fatal):
- *  - a message the FMU logs with status fmi2Error and category "logStatusError" makes the
+ *  - a message the FMU logs with status fmi2Error and category "logFmiCallError" makes the
  *    current call return fmi2Error (fmus/slaves/base.py uses it for calls that must fail:
  *    unknown value reference, wrong state, wrong communication point, bad FMU state);
- *  - fmi2Fatal from pythonfmu (a Python exception escaped a callback; pythonfmu's C++
- *    state is intact) is returned as fmi2Error with a log line.
+ *  - fmi2Fatal from pythonfmu (a Python exception escaped a callback) is returned as
+ *    fmi2Error with a log line. pythonfmu has then released the instance's Python objects
+ *    (cleanPyObject in handle_py_exception) without forgetting them: any further call, and
+ *    its fmi2FreeInstance, would use freed memory. So the instance is marked lost: every
+ *    later call returns fmi2Error, and fmi2FreeInstance frees only this library's part
+ *    (pythonfmu's C++ object is leaked on purpose, rather than crash the host).
+ *  - fmi2DeSerializeFMUstate: the FMU's Python code never raises on malformed bytes but
+ *    returns a dict {"__malformed__": reason}; this library recognises it, logs the
+ *    reason, frees it and returns fmi2Error.
  * pythonfmu only logs when debug logging is on, so it always gets loggingOn = true and
  * this library filters: messages of status warning and above always reach the host,
  * others only with the host's loggingOn (and categories, if it set any).
@@ -76,7 +83,7 @@ typedef struct {
 } fmi2CallbackFunctions;
 
 #define EXPORT __attribute__((visibility("default")))
-#define FAIL_CATEGORY "logStatusError"
+#define FAIL_CATEGORY "logFmiCallError"
 #define MSG_MAX 4096
 
 /* ---- the real (pythonfmu) library --------------------------------------------------- */
@@ -132,6 +139,7 @@ typedef struct {
     size_t n_categories;
     char** categories;
     int failed;                   /* the FMU logged a FAIL_CATEGORY error in this call */
+    int lost;                     /* pythonfmu returned fmi2Fatal: its objects are gone */
 } Instance;
 
 /* A message as a printf format without arguments: '%' doubled. */
@@ -501,8 +509,10 @@ static int ensure_loaded(void) {
 static fmi2Status finish(Instance* in, fmi2Status st, const char* function) {
     if (st == fmi2Fatal) {
         say(in, fmi2Error, FAIL_CATEGORY,
-            "%s: pythonfmu returned fmi2Fatal for a Python exception (logged above); the "
-            "instance is intact, returned as fmi2Error", function);
+            "%s: a Python exception escaped the FMU (logged above) and pythonfmu released "
+            "this instance's Python objects: returned as fmi2Error; the instance can only "
+            "be freed now", function);
+        in->lost = 1;
         st = fmi2Error;
     }
     if (in->failed && st < fmi2Error) st = fmi2Error;
@@ -510,9 +520,14 @@ static fmi2Status finish(Instance* in, fmi2Status st, const char* function) {
     return st;
 }
 
-#define BEGIN(c, fallback)                                  \
-    Instance* in = (Instance*)(c);                          \
-    if (in == NULL || in->inner == NULL) return fallback;   \
+#define BEGIN(c, fallback)                                                          \
+    Instance* in = (Instance*)(c);                                                  \
+    if (in == NULL || in->inner == NULL) return fallback;                           \
+    if (in->lost) {                                                                 \
+        say(in, fmi2Error, FAIL_CATEGORY, "%s: this instance was lost to an earlier " \
+            "Python exception; free it and instantiate again", __func__);           \
+        return fallback;                                                            \
+    }                                                                               \
     in->failed = 0
 
 /* ---- exported FMI functions -------------------------------------------------------- */
@@ -575,7 +590,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
 EXPORT void fmi2FreeInstance(fmi2Component c) {
     Instance* in = (Instance*)c;
     if (in == NULL) return;
-    if (in->inner) real.FreeInstance(in->inner);
+    if (in->inner && !in->lost) real.FreeInstance(in->inner);
     free_instance(in);
 }
 
@@ -690,7 +705,30 @@ EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[
     }
     fmi2Status st = finish(in, real.DeSerializeFMUstate(in->inner, bytes, size, state),
                            "fmi2DeSerializeFMUstate");
-    if (st >= fmi2Error) *state = NULL;
+    if (st >= fmi2Error) {
+        *state = NULL;
+        return st;
+    }
+    /* {"__malformed__": reason} from the FMU's _fmu_state_from_bytes */
+    PyGILState_STATE (*gil_ensure)(void) = dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
+    void (*gil_release)(PyGILState_STATE) = dlsym(RTLD_DEFAULT, "PyGILState_Release");
+    PyObject* (*dict_get)(PyObject*, const char*) = dlsym(RTLD_DEFAULT, "PyDict_GetItemString");
+    const char* (*as_utf8)(PyObject*) = dlsym(RTLD_DEFAULT, "PyUnicode_AsUTF8");
+    if (!gil_ensure || !gil_release || !dict_get || !as_utf8 || *state == NULL) return st;
+    char reason[MSG_MAX] = "";
+    PyGILState_STATE g = gil_ensure();
+    PyObject* marker = dict_get((PyObject*)*state, "__malformed__");
+    if (marker) {
+        const char* text = as_utf8(marker);
+        snprintf(reason, sizeof reason, "%s", text ? text : "malformed FMU state");
+    }
+    gil_release(g);
+    if (reason[0]) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2DeSerializeFMUstate: %s", reason);
+        real.FreeFMUstate(in->inner, state);
+        *state = NULL;
+        return fmi2Error;
+    }
     return st;
 }
 

@@ -9,6 +9,12 @@ Error policy (DESIGN.md): nothing raises out of an FMI callback, since pythonfmu
 Python exception into fmi2Fatal. A bad parameter, input or step is reported through the
 FMI logger (status error, naming the variable, its value and the allowed range) and the
 next fmi2DoStep returns fmi2Discard, the only non-fatal error status pythonfmu offers.
+
+A call that is itself wrong (an unknown value reference, a call in the wrong state, a
+communication point that is not the FMU's time, a malformed FMU state) is logged with
+status error and the category :data:`CALL_ERROR`: the FMU's loader
+(``fmus/loader/sftc_loader.c``) then returns fmi2Error for that call, which pythonfmu alone
+cannot; it changes nothing in the instance.
 """
 
 from __future__ import annotations
@@ -47,6 +53,35 @@ class Var:
 _ENTRY_DICT_REFS: list[dict] = []
 
 DESIGN_RESOURCE = "artifact.json"  # synthesis output, bundled under resources/
+
+# Log category that makes the loader return fmi2Error for the current call.
+CALL_ERROR = "logFmiCallError"
+
+# fmi2DoStep's communication point must equal the FMU's own time to within this many
+# seconds times max(1, |t|) (libcosim's points, from integer nanoseconds, differ by an ulp).
+TIME_TOLERANCE = 1e-9
+
+_STATE_KEYS = frozenset({"variables", "time", "error", "core"})
+
+
+def _check_state(state: Any) -> None:
+    """Raise ValueError unless ``state`` has the shape :meth:`FtcSlave._get_fmu_state`
+    gives (checked before anything is restored)."""
+    if not isinstance(state, dict) or set(state) != _STATE_KEYS:
+        keys = sorted(state) if isinstance(state, dict) else type(state).__name__
+        raise ValueError(f"malformed FMU state: expected the keys {sorted(_STATE_KEYS)}, "
+                         f"got {keys}")
+    if not isinstance(state["variables"], dict) or not all(
+            isinstance(k, str) and isinstance(v, (bool, int, float))
+            for k, v in state["variables"].items()):
+        raise ValueError("malformed FMU state: 'variables' must map names to numbers")
+    t = state["time"]
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t):
+        raise ValueError(f"malformed FMU state: time {t!r} is not a finite number")
+    if state["error"] is not None and not isinstance(state["error"], str):
+        raise ValueError("malformed FMU state: 'error' must be a string or null")
+    if state["core"] is not None and not isinstance(state["core"], (dict, list)):
+        raise ValueError("malformed FMU state: 'core' must be an object, a list or null")
 
 # pythonfmu 0.7.0 (Linux) keeps its interpreter state in a static shared_ptr and resets it
 # again from an __attribute__((destructor)) that runs at exit *after* the static has been
@@ -105,6 +140,11 @@ class FtcSlave(Fmi2Slave):
     VALID_STEP: ClassVar[tuple[float, float] | None] = None
     author = "semiactive-ftc developers"
     license = "MIT"
+    log_categories: ClassVar[dict[str, str]] = {
+        **Fmi2Slave.log_categories,
+        CALL_ERROR: "Errors that make the current FMI call return fmi2Error (wrong value "
+                    "reference, state, communication point or FMU state).",
+    }
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -117,6 +157,7 @@ class FtcSlave(Fmi2Slave):
                 self.log(f"could not register the pythonfmu exit work-around: {e}",
                          Fmi2Status.warning)
         self.time = 0.0
+        self._phase = "instantiated"  # -> initialization -> stepping -> terminated
         self._error: str | None = None
         self._step_warned = False
         self._by_name = {v.name: v for v in self.VARIABLES}
@@ -142,16 +183,13 @@ class FtcSlave(Fmi2Slave):
                     setter=setter,
                 )
             )
-        # Fast Real access, indexed by value reference (pythonfmu numbers the variables
-        # 0, 1, ... in registration order): no dict lookup or isinstance per value.
-        size = max(self.vars, default=-1) + 1
-        getters: list = [None] * size
-        setters: list = [None] * size
-        for vr, var in self.vars.items():
-            if isinstance(var, Real):
-                getters[vr], setters[vr] = var.getter, var.setter
-        self._real_getters = tuple(getters)
-        self._real_setters = tuple(setters)
+        # Fast Real access by value reference: dicts of the declared Real variables only,
+        # so any other number (pythonfmu passes 4294967286 as -10) misses and takes the
+        # checked slow path; no isinstance per value.
+        self._real_getters = {vr: var.getter for vr, var in self.vars.items()
+                              if isinstance(var, Real)}
+        self._real_setters = {vr: var.setter for vr, var in self.vars.items()
+                              if isinstance(var, Real)}
         self._configure()
         if entry is not None:
             self._check_guid(getattr(entry, "_BUILD_GUID", None))
@@ -193,7 +231,7 @@ class FtcSlave(Fmi2Slave):
 
     def _make_output_setter(self, name: str):
         def setter(value: Any) -> None:
-            self._fail(f"{name} is an output and cannot be set (tried {value!r})")
+            self._reject(f"{name} is an output and cannot be set (tried {value!r})")
         return setter
 
     def get_real(self, vrs: list[int]) -> list[float]:
@@ -213,12 +251,22 @@ class FtcSlave(Fmi2Slave):
                 self._set_real_one(vr, value)
 
     def _real_var(self, vr: int, function: str):
-        var = self.vars.get(vr) if isinstance(vr, int) else None
+        var = self.vars.get(vr) if isinstance(vr, int) and vr >= 0 else None
         if var is None or not isinstance(var, Real):
-            what = "unknown" if var is None else f"{var.name}, not a Real"
-            self._fail(f"{function}: value reference {vr!r} is {what}")
+            self._reject(f"{function}: {self._describe_vr(vr, 'Real')}")
             return None
         return var
+
+    def _describe_vr(self, vr: Any, kind: str) -> str:
+        """Why ``vr`` is not a declared variable of type ``kind``; pythonfmu hands value
+        references over as C ints, so 4294967286 arrives as -10 and is named as sent."""
+        shown = vr & 0xFFFFFFFF if isinstance(vr, int) else vr
+        var = self.vars.get(vr) if isinstance(vr, int) and vr >= 0 else None
+        if var is None:
+            return (f"value reference {shown!r} is not declared (this FMU declares "
+                    f"0..{max(self.vars, default=-1)})")
+        article = "an" if kind[0] in "AEIOU" else "a"
+        return f"value reference {shown!r} is {var.name}, not {article} {kind}"
 
     def _get_real_one(self, vr: int) -> float:
         var = self._real_var(vr, "fmi2GetReal")
@@ -233,8 +281,15 @@ class FtcSlave(Fmi2Slave):
             return math.nan
 
     # Integer, Boolean and String access: pythonfmu's versions raise on an unknown value
-    # reference or a type mismatch, which would become fmi2Fatal.
-    def _safe(self, function: str, call, fallback):
+    # reference or a type mismatch (which would become fmi2Fatal) and index its dict with
+    # the wrapped-around number; every reference is checked first, so nothing is set
+    # unless all are valid.
+    def _safe(self, function: str, kind: type, vrs: list[int], call, fallback):
+        bad = [vr for vr in vrs if not (isinstance(vr, int) and vr >= 0
+                                        and isinstance(self.vars.get(vr), kind))]
+        if bad:
+            self._reject(f"{function}: {self._describe_vr(bad[0], kind.__name__)}")
+            return fallback
         try:
             return call()
         except Exception as e:
@@ -242,25 +297,30 @@ class FtcSlave(Fmi2Slave):
             return fallback
 
     def get_integer(self, vrs: list[int]) -> list[int]:
-        return self._safe("fmi2GetInteger", lambda: Fmi2Slave.get_integer(self, vrs),
-                          [0] * len(vrs))
+        return self._safe("fmi2GetInteger", Integer, vrs,
+                          lambda: Fmi2Slave.get_integer(self, vrs), [0] * len(vrs))
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
-        return self._safe("fmi2GetBoolean", lambda: Fmi2Slave.get_boolean(self, vrs),
-                          [False] * len(vrs))
+        return self._safe("fmi2GetBoolean", Boolean, vrs,
+                          lambda: Fmi2Slave.get_boolean(self, vrs), [False] * len(vrs))
 
     def get_string(self, vrs: list[int]) -> list[str]:
-        return self._safe("fmi2GetString", lambda: Fmi2Slave.get_string(self, vrs),
-                          [""] * len(vrs))
+        from pythonfmu import String
+        return self._safe("fmi2GetString", String, vrs,
+                          lambda: Fmi2Slave.get_string(self, vrs), [""] * len(vrs))
 
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
-        self._safe("fmi2SetInteger", lambda: Fmi2Slave.set_integer(self, vrs, values), None)
+        self._safe("fmi2SetInteger", Integer, vrs,
+                   lambda: Fmi2Slave.set_integer(self, vrs, values), None)
 
     def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
-        self._safe("fmi2SetBoolean", lambda: Fmi2Slave.set_boolean(self, vrs, values), None)
+        self._safe("fmi2SetBoolean", Boolean, vrs,
+                   lambda: Fmi2Slave.set_boolean(self, vrs, values), None)
 
     def set_string(self, vrs: list[int], values: list[str]) -> None:
-        self._safe("fmi2SetString", lambda: Fmi2Slave.set_string(self, vrs, values), None)
+        from pythonfmu import String
+        self._safe("fmi2SetString", String, vrs,
+                   lambda: Fmi2Slave.set_string(self, vrs, values), None)
 
     def _set_real_one(self, vr: int, value: float) -> None:
         var = self._real_var(vr, "fmi2SetReal")
@@ -293,6 +353,22 @@ class FtcSlave(Fmi2Slave):
         self._error = message
         self.log(message, Fmi2Status.error)
 
+    def _reject(self, message: str) -> None:
+        """Log an error that makes the current FMI call return fmi2Error (through the
+        loader, see :data:`CALL_ERROR`); the instance is left as it was."""
+        self.log(message, Fmi2Status.error, CALL_ERROR)
+
+    def _in_phase(self, function: str, *allowed: str) -> bool:
+        if self._phase in allowed:
+            return True
+        why = {"instantiated": "before fmi2EnterInitializationMode",
+               "initialization": "in initialization mode",
+               "stepping": "after initialization",
+               "terminated": "after fmi2Terminate"}[self._phase]
+        self._reject(f"{function} is not allowed {why} (call fmi2Reset to start again)"
+                     if self._phase == "terminated" else f"{function} is not allowed {why}")
+        return False
+
     def input_problems(self) -> list[str]:
         """Non-finite or out-of-range inputs, one message per variable."""
         out = []
@@ -311,9 +387,25 @@ class FtcSlave(Fmi2Slave):
     # -- FMI callbacks --------------------------------------------------------------------
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> None:
+        if not self._in_phase("fmi2SetupExperiment", "instantiated"):
+            return
+        if not math.isfinite(start_time):
+            self._reject(f"fmi2SetupExperiment: startTime = {start_time!r} s must be finite")
+            return
         self.time = float(start_time)
 
+    def enter_initialization_mode(self) -> None:
+        if self._in_phase("fmi2EnterInitializationMode", "instantiated"):
+            self._phase = "initialization"
+
+    def terminate(self) -> None:
+        if self._in_phase("fmi2Terminate", "stepping", "initialization"):
+            self._phase = "terminated"
+
     def exit_initialization_mode(self) -> None:
+        if not self._in_phase("fmi2ExitInitializationMode", "initialization"):
+            return
+        self._phase = "stepping"
         try:
             self._configure()
         except ValueError as e:
@@ -323,6 +415,16 @@ class FtcSlave(Fmi2Slave):
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
+            if not self._in_phase("fmi2DoStep", "stepping"):
+                return False
+            if not (math.isfinite(current_time)
+                    and abs(current_time - self.time)
+                    <= TIME_TOLERANCE * max(1.0, abs(self.time))):
+                self._reject(f"fmi2DoStep: the communication point {current_time!r} s is not "
+                             f"this FMU's time {self.time!r} s (allowed difference "
+                             f"{TIME_TOLERANCE:g} s x max(1, |t|)): steps must follow each "
+                             "other; use fmi2SetFMUstate to go back")
+                return False
             if self._error is not None:
                 self.log(f"cannot step at t = {current_time:g} s: {self._error}",
                          Fmi2Status.error)
@@ -367,18 +469,44 @@ class FtcSlave(Fmi2Slave):
         }
         return state  # copies: the core returns fresh lists, the variables are scalars
 
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
+        """fmi2DeSerializeFMUstate. It must never raise: a Python exception here makes
+        pythonfmu release the instance's Python objects (a lost instance). Anything but a
+        state of our shape becomes ``{"__malformed__": reason}``, which the loader turns
+        into fmi2Error (and :meth:`_set_fmu_state` rejects)."""
+        try:
+            parsed = json.loads(bytes(state).decode("utf-8"))
+            _check_state(parsed)
+            return parsed
+        except Exception as e:
+            return {"__malformed__": f"malformed FMU state ({len(state)} bytes), not one "
+                                     f"serialized by this FMU: {e}"}
+
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
         try:
+            if isinstance(state, dict) and "__malformed__" in state:
+                raise ValueError(state["__malformed__"])
+            _check_state(state)
+            unknown = sorted(set(state["variables"]) - set(self._by_name))
+            if unknown:
+                raise ValueError(f"the state has unknown variables {unknown}: it belongs "
+                                 "to another FMU")
+        except ValueError as e:
+            self._reject(f"fmi2SetFMUstate: {e}")
+            return
+        try:
             for name, value in state["variables"].items():
-                if name not in self._by_name:
-                    raise KeyError(f"unknown variable {name!r}")
                 setattr(self, name, value)
             self.time = float(state["time"])
             self._error = state["error"]
             if state["core"] is not None:
                 self.core.set_state(state["core"])
         except Exception as e:  # never let an exception become fmi2Fatal
+            # partly restored: a persistent error, and this call fails
             self._fail(f"cannot restore FMU state: {type(e).__name__}: {e}")
+            self._reject("fmi2SetFMUstate failed: the instance must be reset or given a "
+                         "valid state")
 
     def parameter(self, name: str) -> float:
         """Current value of a declared parameter, as float."""
