@@ -3,11 +3,18 @@
 # and exactly what .ci/run runs. Extra arguments go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-# ecospy (interop tests) links against Intel TBB 12, which pip cannot install.
-if ! ldconfig -p | grep -q 'libtbb\.so\.12'; then
+# Debian run-time libraries pip cannot install: Intel TBB 12 (ecospy) and libxml2 +
+# libminizip1 (the reference simulator fmusim of tests/test_fmi_checkers.py); gcc builds
+# the FMUs' loader (fmus/loader/).
+missing=()
+ldconfig -p | grep -q 'libtbb\.so\.12' || missing+=(libtbb12)
+ldconfig -p | grep -q 'libxml2\.so\.2' || missing+=(libxml2)
+ldconfig -p | grep -q 'libminizip\.so\.1' || missing+=(libminizip1)
+command -v gcc >/dev/null || missing+=(gcc)
+if [ ${#missing[@]} -gt 0 ]; then
     SUDO=""
     [ "$(id -u)" = 0 ] || SUDO="sudo"
-    $SUDO apt-get update -qq && $SUDO apt-get install -y -qq libtbb12
+    $SUDO apt-get update -qq && $SUDO apt-get install -y -qq "${missing[@]}"
 fi
 python3 -m venv .venv
 .venv/bin/pip install -q -e '.[test,interop]'

@@ -92,6 +92,34 @@ def host_env_lines(shell: bool = True) -> str:
     return "\n".join(f"{k}={v}" for k, v in env.items())
 
 
+# -- third-party tools on this machine -----------------------------------------------------
+
+ROOT = Path(__file__).resolve().parents[2]
+# where the project's shared tools live: beside the checkout (CI's clone gets a copy of
+# shared/ beside it) or at the workplace's fixed place
+SHARED_TOOLS = (ROOT.parent / "shared" / "tools", Path("/work/shared/tools"))
+
+
+def shared_tool(env_var: str, relative: str) -> tuple[Path | None, str]:
+    """A third-party tool: ``$env_var`` if set, else ``<shared>/tools/<relative>``; returns
+    (path or None, where it was looked for) for a skip reason."""
+    if os.environ.get(env_var):
+        p = Path(os.environ[env_var])
+        return (p if p.exists() else None), f"${env_var} = {p}"
+    for base in SHARED_TOOLS:
+        if (base / relative).exists():
+            return base / relative, str(base / relative)
+    return None, (f"${env_var} (unset) or " + " or ".join(str(b / relative)
+                                                       for b in SHARED_TOOLS))
+
+
+def clean_env(**extra: str) -> dict[str, str]:
+    """The environment of a user who set nothing up: ``env -i PATH=/usr/bin:/bin HOME``."""
+    env = {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/root")}
+    env.update(extra)
+    return env
+
+
 # -- Ecos binaries -------------------------------------------------------------------------
 
 
