@@ -112,15 +112,15 @@ def test_libcosim_is_our_jacobi_with_its_time_arithmetic(ssps, monkeypatch):
     _check(ref, res, BUMP, dict.fromkeys(BUMP, 0.0))
 
 
-def test_bump_system_matches_in_the_ecos_cli_with_host_env(ssps, ours):
+def test_bump_system_matches_in_the_ecos_cli_in_a_clean_environment(ssps, ours):
+    """env -i PATH=/usr/bin:/bin HOME=...: the FMUs' loader brings the recorded Python."""
     _require("ecospy")
     res = interop.run_isolated("ecos-cli", _bump(ssps), BUMP)
     _check(ours["bump"], res, BUMP, dict.fromkeys(BUMP, 2e-6))
 
 
-def test_ecos_cli_without_libpython_preloaded_fails_cleanly(ssps):
-    """The C++ host cannot run pythonfmu FMUs without host_env (it segfaults): the
-    failure is reported, not fatal."""
+def test_ecos_cli_with_host_env_still_works(ssps, ours):
+    """A host that chooses its own Python (host-env: LD_PRELOAD, PYTHONHOME, PYTHONPATH)."""
     _require("ecospy")
-    with pytest.raises(interop.InteropError, match="ecos"):
-        interop.run_ecos_cli(ssps["passive_c0"], PLANT, stop=0.01, env={}, timeout=120)
+    res = interop.run_ecos_cli(ssps["passive_c0"], PLANT, env=interop.host_env(), timeout=300)
+    _check(ours["passive_c0"], res, PLANT, dict.fromkeys(PLANT, 2e-6))

@@ -294,8 +294,10 @@ def ecos_cli_command(ssp: Path, stop: float, step: float, start: float = 0.0,
 def run_ecos_cli(ssp: Path, signals: list[str], stop: float | None = None,
                  step: float | None = None, env: dict[str, str] | None = None,
                  timeout: float = 900.0) -> Result:
-    """The ``ecos`` C++ command-line host, with :func:`host_env` (libpython preloaded);
-    ``env`` replaces it (``{}``: none of LD_PRELOAD / PYTHONHOME / PYTHONPATH).
+    """The ``ecos`` C++ command-line host in a clean environment (:func:`clean_env`: the
+    FMUs' loader finds their Python itself); ``env`` instead runs it in this process's
+    environment without LD_PRELOAD / PYTHONHOME / PYTHONPATH, plus ``env`` (e.g.
+    :func:`host_env`, for a host that chooses its Python).
 
     It writes ``<ssp stem>.csv`` in its working folder with ``std::to_string`` (6
     decimals), so its values are quantised to 1e-6. It steps while ``t + h <= stop`` with
@@ -320,9 +322,12 @@ def run_ecos_cli(ssp: Path, signals: list[str], stop: float | None = None,
         cfg.write_text('<?xml version="1.0" encoding="UTF-8"?>\n<ecos:CsvConfig '
                        'xmlns:ecos="http://github.com/Ecos-platform/ecos">'
                        f"<ecos:components>{comps}</ecos:components></ecos:CsvConfig>\n")
-        full_env = {k: v for k, v in os.environ.items()
-                    if k not in ("LD_PRELOAD", "PYTHONHOME", "PYTHONPATH")}
-        full_env.update(host_env() if env is None else env)
+        if env is None:
+            full_env = clean_env()
+        else:
+            full_env = {k: v for k, v in os.environ.items()
+                        if k not in ("LD_PRELOAD", "PYTHONHOME", "PYTHONPATH")}
+            full_env.update(env)
         wall0 = _time.perf_counter()
         proc = subprocess.run(ecos_cli_command(ssp, stop + 0.5 * step, step, start, cfg),
                               cwd=work,
