@@ -10,7 +10,7 @@ from pathlib import Path
 from analysis import metrics
 
 from ..engine import results
-from ..engine.cosim import ALGORITHMS, simulate
+from ..engine.cosim import SCHEMES, simulate
 from ..engine.slave import MasterError, SlavePool, Terminated, stderr_sink
 from ..scenarios import SCENARIOS, STEP, STOP_TIME
 from .fmu_files import ensure_fmus
@@ -373,8 +373,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stop", type=float, default=None, help=f"stop time in s (default "
                    f"{STOP_TIME:g}; the rough scenario: 600)")
     p.add_argument("--fmus", default=None, help=FMUS_HELP)
-    p.add_argument("--algorithm", choices=[*ALGORITHMS, "adaptive"], default="gauss-seidel",
-                   help="coupling scheme: fixed-step Gauss-Seidel or Jacobi, or a variable "
+    p.add_argument("--algorithm", choices=[*SCHEMES, "adaptive"], default="gauss-seidel",
+                   help="coupling scheme: fixed-step Gauss-Seidel, Jacobi or OMSimulator's "
+                   "(Jacobi stepping, propagation in dependency order), or a variable "
                    "step with error control and rollback (Gauss-Seidel; default %(default)s)")
     p.add_argument("--order", choices=["declared", "derived"], default="declared",
                    help="stepping order: the scenario's, or derived from the connections "
@@ -419,10 +420,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: the file's, else 1 ms)")
     p.add_argument("--stop", type=float, default=None, help="stop time in s (default: "
                    "the file's)")
-    p.add_argument("--algorithm", choices=ALGORITHMS, default="gauss-seidel",
-                   help="coupling scheme: Gauss-Seidel in the document's component order, or "
-                   "Jacobi (every FMU steps with the inputs of the step's start; default "
-                   "%(default)s)")
+    p.add_argument("--algorithm", choices=SCHEMES, default="gauss-seidel",
+                   help="coupling scheme: Gauss-Seidel in the document's component order, "
+                   "Jacobi (every FMU steps with the inputs of the step's start), or "
+                   "omsimulator (Jacobi stepping, propagation in dependency order, as "
+                   "OMSimulator; default %(default)s)")
     p.add_argument("--out", default=None, help="result CSV (default SYSTEM.csv beside the "
                    "input; metadata in NAME.json; a failed run goes to NAME.incomplete.csv)")
     p.add_argument("--output-interval", type=float, default=None, metavar="DT",

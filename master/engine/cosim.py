@@ -8,6 +8,12 @@ Algorithm (per communication step [t, t + h]):
   again from the *current* outputs of its sources (already at t + h for sources stepped
   before it in this step, still at t for the others), then steps.
 * ``jacobi``: every instance steps with the inputs propagated at t.
+* ``omsimulator``: OMSimulator's fixed-step scheme: every instance steps with the inputs
+  propagated at t (as Jacobi), but the propagation runs in dependency order (a destination
+  after every source whose connected output has direct feed-through), so such an output is
+  read again after its own inputs were set (the controller's F_req from the plant's new
+  state), where Jacobi, in stepping order, transfers the value computed from the previous
+  inputs.
 
 Exchange (the lean loop, :class:`_Network`): value references and ctypes buffers are built
 once and ``fmi2GetReal`` / ``fmi2SetReal`` called directly. Each instance is read in one
@@ -41,6 +47,8 @@ from .slave import STATUS, LogSink, MasterError, Slave, SlavePool, Terminated, s
 from .system import Connection, System
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
+# every fixed-step scheme of simulate(); ALGORITHMS are those the adaptive master wraps
+SCHEMES = (*ALGORITHMS, "omsimulator")
 
 Progress = Callable[[float, float], None]
 
@@ -251,6 +259,7 @@ class _Network:
                 offset += len(inputs.vrs)
             self.plan.append((port, inputs))
         self.inputs = [i for _, i in self.plan if i is not None]
+        self.propagation = self.inputs  # the order of propagate(); see dependency_order()
         self.input_names = [n for i in self.inputs for n in i.names] + [d[3] for d in driven]
         by_port = {p.name: i for p, i in self.plan if i is not None}
         self.driven = []
@@ -276,7 +285,7 @@ class _Network:
             port.set(vr, 1, ptr)
             if inputs is not None:  # a link into the same input must be written again
                 inputs.invalidate()
-        for i in self.inputs:
+        for i in self.propagation:
             i.update()
 
     def settle(self, t: float, iterations: int, tol: float) -> float:
@@ -308,6 +317,29 @@ class _Network:
                 "; a fixed-step master would run it with inputs that disagree with their "
                 "sources. Break the loop (an FMU without direct feed-through in it) or let "
                 "the master iterate it at every communication point (--iterate-loops N)")
+
+    def dependency_order(self) -> list[_Inputs]:
+        """The destinations in dependency order (OMSimulator's propagation): one comes
+        after every source whose connected outputs have direct feed-through (they must see
+        their own new inputs first); ties keep the stepping order. A cycle of such
+        connections is an algebraic loop, which this master does not iterate."""
+        names = [port.name for port, _ in self.plan]
+        after: dict[str, set[str]] = {n: set() for n in names}
+        for i in self.inputs:
+            for src, _links, _seen, direct in i.sources:
+                if direct and src.name != i.dst.name:
+                    after[i.dst.name].add(src.name)
+        order: list[str] = []
+        while len(order) < len(names):
+            ready = [n for n in names if n not in order and after[n] <= set(order)]
+            if not ready:
+                loop = sorted(n for n in names if n not in order)
+                raise MasterError(f"algebraic loop through direct feed-through among "
+                                  f"{loop}: the omsimulator scheme needs an acyclic "
+                                  "propagation order")
+            order.append(ready[0])
+        by_dst = {i.dst.name: i for i in self.inputs}
+        return [by_dst[n] for n in order if n in by_dst]
 
     def touch(self) -> None:
         """Every instance changed (FMU states restored): read everything again."""
@@ -480,8 +512,8 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
     chunk by chunk (the returned result holds only the rows not streamed yet). A step
     outside the range an FMU declares validated (:func:`check_steps`) is a warning in
     the log and the metadata, an error with ``strict``."""
-    if algorithm not in ALGORITHMS:
-        raise MasterError(f"algorithm {algorithm!r} is not known; choose one of {ALGORITHMS}")
+    if algorithm not in SCHEMES:
+        raise MasterError(f"algorithm {algorithm!r} is not known; choose one of {SCHEMES}")
     if not (math.isfinite(step) and step > 0.0):
         raise MasterError(f"communication step {step!r} s is not allowed: must be finite, > 0")
     if not (math.isfinite(stop_time) and stop_time > start_time):
@@ -521,6 +553,8 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
         net.refuse_loops(loop_iterations > 0)
         check_steps(slaves, step, step, sink, meta, strict)
         recorder = net.recorder
+        if algorithm == "omsimulator":
+            net.propagation = net.dependency_order()
         initialize(system, slaves, start_time, stop_time)
         plan = net.plan
         propagate = net.propagate
@@ -534,7 +568,7 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
 
         propagate(t)
         record(t)
-        jacobi = algorithm == "jacobi"
+        jacobi = algorithm in ("jacobi", "omsimulator")
         for k in range(n_steps):
             for port, inputs in plan:
                 # Gauss-Seidel: sources stepped earlier in this step are at t + h

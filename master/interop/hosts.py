@@ -37,7 +37,7 @@ import numpy as np
 from ..engine.results import Result, read_csv, write
 from ..engine.system import Connection
 
-TOOLS = ("ours", "libcosim", "ecospy", "ecos-cli")
+TOOLS = ("ours", "libcosim", "ecospy", "ecos-cli", "omsimulator-cli", "omsimulator-python")
 PARAMETER_SET = "initialValues"  # master.interop.ssp.PARAMETER_SET; Ecos applies sets by name only
 
 
@@ -365,8 +365,137 @@ def _read_ecos_csv(path: Path) -> tuple[np.ndarray, list[str]]:
     return table, names
 
 
+# -- OMSimulator (CLI and Python package), built for this machine in shared/tools ----------
+
+
+def omsimulator_home() -> Path:
+    """OMSimulator's install folder (``bin/OMSimulator``, ``lib/x86_64-linux-gnu``):
+    ``$SFTC_OMSIMULATOR``, else ``shared/tools/omsimulator``."""
+    home, where = shared_tool("SFTC_OMSIMULATOR", "omsimulator")
+    if home is None or not (home / "bin" / "OMSimulator").is_file():
+        raise InteropError(f"OMSimulator not found ({where})")
+    return home
+
+
+def _oms_fail(tool: str, proc: subprocess.CompletedProcess) -> InteropError:
+    tail = (proc.stderr or proc.stdout).strip().splitlines()[-5:]
+    return InteropError(f"{tool} exited with status {proc.returncode}: " + " | ".join(tail))
+
+
+def _complete_rows(tool: str, data: np.ndarray, n: int, log: str) -> None:
+    """OMSimulator reports success (status ok, exit 0) after an FMU discarded a step: it
+    just stops. A short result is that failure; the FMU's own message is in its log."""
+    if data.shape[0] != n + 1:
+        last = float(data[-1, 0]) if data.size else float("nan")
+        errors = [ln.strip() for ln in log.splitlines() if "error" in ln.lower()][:3]
+        raise InteropError(f"{tool} stopped after {data.shape[0]} of {n + 1} points (last "
+                           f"t = {last:g} s) although it reported success: "
+                           + (" | ".join(errors) or "no error in its log"))
+
+
+def run_omsimulator_cli(ssp: Path, signals: list[str], stop: float | None = None,
+                        step: float | None = None, timeout: float = 900.0) -> Result:
+    """The ``OMSimulator`` C++ command line in a clean environment. It ignores the
+    archive's stop time (default 1 s), so ``--stopTime`` is always given, ``--stepSize``
+    too; ``--stripRoot=true`` gives the plain ``instance.variable`` names (without it: a doubled
+    system prefix, ``bump_ftc.bump_ftc.plant.zs``). CSV values carry 12 digits."""
+    home = omsimulator_home()
+    start, stop, step = _default_experiment(Path(ssp), stop, step)
+    n = _steps(start, stop, step)
+    ssp = Path(ssp).resolve()
+    with tempfile.TemporaryDirectory(prefix="oms_cli_") as tmp:
+        cmd = [str(home / "bin" / "OMSimulator"), str(ssp), f"--startTime={start!r}",
+               f"--stopTime={stop!r}", f"--stepSize={step!r}", "--stripRoot=true",
+               "--resultFile=result.csv", f"--tempDir={tmp}"]
+        wall0 = _time.perf_counter()
+        proc = subprocess.run(cmd, cwd=tmp, env=clean_env(), capture_output=True, text=True,
+                              timeout=timeout, stdin=subprocess.DEVNULL)
+        wall = _time.perf_counter() - wall0
+        if proc.returncode != 0:
+            raise _oms_fail("OMSimulator", proc)
+        out = Path(tmp) / "result.csv"
+        if not out.is_file():
+            raise InteropError(f"OMSimulator wrote no result: {proc.stdout[-500:]}")
+        table, names = _read_ecos_csv(out)
+    table = table.reshape(-1, len(names))
+    # After a change of some output it writes a point twice: right after the steps, then
+    # after the propagation; the second row is the consistent one (what others record).
+    keep = np.r_[table[1:, 0] != table[:-1, 0], True]
+    table = table[keep]
+    _complete_rows("OMSimulator", table, n, proc.stdout + proc.stderr)
+    missing = [s for s in signals if s not in names]
+    if missing:
+        raise InteropError(f"OMSimulator's result has no {missing}; columns: {names}")
+    data = np.column_stack([table[:, 0]] + [table[:, names.index(s)] for s in signals])
+    meta = {"tool": "omsimulator-cli", "step": step, "stop_time": stop, "start_time": start,
+            "complete": True, "wall_time": wall, "algorithm": "omsimulator (ma)",
+            "command": cmd}
+    return Result.from_table(list(signals), data, meta)
+
+
+# Runs in OMSimulator's Python package (a subprocess of the calling Python, no host-env):
+# the archive's own parameter bindings, stepUntil every communication point, getValue.
+_OMS_PY_DRIVER = r"""
+import json, sys
+from OMSimulator import SSP, CRef
+ssp_path, out, start, stop, step, n = sys.argv[1:7]
+signals = sys.argv[7:]
+start, stop, step, n = float(start), float(stop), float(step), int(n)
+model = SSP(ssp_path).instantiate()
+root = next(k for k, v in model.mappedCrefs.items() if v == "model.root")
+model.setStopTime(stop)
+model.initialize()
+crefs = [CRef(root, *s.split(".", 1)) for s in signals]
+rows = [[model.getTime()] + [model.getValue(c) for c in crefs]]
+for k in range(1, n + 1):
+    # its time is accumulated by addition: aiming at t_k itself, an ulp below it, would
+    # take one step more
+    model.stepUntil(start + (k - 0.5) * step)
+    rows.append([model.getTime()] + [model.getValue(c) for c in crefs])
+model.terminate()
+model.delete()
+json.dump(rows, open(out, "w"))
+"""
+
+
+def run_omsimulator_python(ssp: Path, signals: list[str], stop: float | None = None,
+                           step: float | None = None, timeout: float = 900.0) -> Result:
+    """OMSimulator's Python package, imported by this Python (a Python host: the FMUs use
+    its interpreter) in a subprocess whose environment is clean except for the package's
+    own PYTHONPATH and LD_LIBRARY_PATH. The package ignores the archive's step annotation
+    (its default step is 1 ms); every point is reached with ``stepUntil``."""
+    home = omsimulator_home()
+    start, stop, step = _default_experiment(Path(ssp), stop, step)
+    n = _steps(start, stop, step)
+    lib = home / "lib" / "x86_64-linux-gnu"
+    with tempfile.TemporaryDirectory(prefix="oms_py_") as tmp:
+        out = Path(tmp) / "rows.json"
+        cmd = [sys.executable, "-c", _OMS_PY_DRIVER, str(Path(ssp).resolve()), str(out),
+               repr(start), repr(stop), repr(step), str(n), *signals]
+        wall0 = _time.perf_counter()
+        proc = subprocess.run(cmd, cwd=tmp, env=clean_env(PYTHONPATH=str(lib),
+                                                          LD_LIBRARY_PATH=str(lib)),
+                              capture_output=True, text=True, timeout=timeout,
+                              stdin=subprocess.DEVNULL)
+        wall = _time.perf_counter() - wall0
+        if proc.returncode != 0 or not out.is_file():
+            raise _oms_fail("OMSimulator (Python)", proc)
+        data = np.array(json.loads(out.read_text()), dtype=float)
+    times = start + step * np.arange(n + 1)
+    if np.max(np.abs(data[:, 0] - times)) > 1e-9 * max(1.0, abs(stop)):
+        raise InteropError(f"OMSimulator (Python) did not reach every communication point "
+                           f"(worst: t = {data[np.argmax(np.abs(data[:, 0] - times)), 0]!r} "
+                           f"for {times[np.argmax(np.abs(data[:, 0] - times))]!r})")
+    data[:, 0] = times
+    meta = {"tool": "omsimulator-python", "step": step, "stop_time": stop,
+            "start_time": start, "complete": True, "wall_time": wall,
+            "algorithm": "omsimulator (ma)"}
+    return Result.from_table(list(signals), data, meta)
+
+
 RUNNERS = {"ours": run_ours, "libcosim": run_libcosim, "ecospy": run_ecospy,
-           "ecos-cli": run_ecos_cli}
+           "ecos-cli": run_ecos_cli, "omsimulator-cli": run_omsimulator_cli,
+           "omsimulator-python": run_omsimulator_python}
 
 
 def run(tool: str, ssp: Path, signals: list[str], stop: float | None = None,
