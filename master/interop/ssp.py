@@ -4,7 +4,10 @@ read an ``.ssd`` / ``.ssp`` back (standard library XML only).
 Written archive (``SystemStructure.ssd`` + ``resources/*.fmu``):
 
 * one ``ssd:Component`` per instance, in stepping order, ``source="resources/X.fmu"``,
-  with every parameter, input and output of the FMU as an ``ssd:Connector``;
+  with every parameter, connected input and output of the FMU as an ``ssd:Connector``
+  (an unconnected input keeps its start value and is not listed: fmpy 0.3.32's
+  ``simulate_ssp`` would invent a connection for it, reusing the previous one's source,
+  and write 0.0 into it at every step);
 * start values as a parameter binding, each in an ``ssv:ParameterSet`` named
   :data:`PARAMETER_SET` (inline ``ssd:ParameterValues``, or one ``resources/NAME.ssv`` file
   per instance with ``bindings="ssv"``). libcosim applies the first set of every component
@@ -123,6 +126,7 @@ def system_to_ssd(system: System, step: float, stop: float, start: float = 0.0,
                   description="semiactive-ftc co-simulation system")
     elements = _sub(sys_el, "ssd:Elements")
     extra: dict[str, bytes] = {}
+    connected = {c.dst for c in system.connections}
     for inst in system.instances:
         md = read_model_description(str(inst.fmu), validate=False)
         comp = _sub(elements, "ssd:Component", name=inst.name, type=FMU_MIME,
@@ -133,6 +137,9 @@ def system_to_ssd(system: System, step: float, stop: float, start: float = 0.0,
             if v.causality not in ("parameter", "input", "output"):
                 continue
             if v.type not in ("Real", "Integer", "Boolean", "String"):
+                continue
+            if v.causality == "input" and f"{inst.name}.{v.name}" not in connected:
+                types[v.name] = v.type  # may still get a start value
                 continue
             c = _sub(conns, "ssd:Connector", name=v.name, kind=v.causality)
             if v.description:
@@ -486,3 +493,24 @@ def simulate_file(path: Path, step: float | None = None, stop: float | None = No
                         **kwargs)
     finally:
         shutil.rmtree(work, ignore_errors=True)
+
+
+def fmpy_parameter_set(path: Path):
+    """The archive's start values as the one ``fmpy.ssp.ssd.ParameterSet`` that fmpy
+    0.3.32's ``simulate_ssp(..., parameter_set=...)`` applies (it applies none by default,
+    and only names prefixed with the component: ``plant.alpha``). Booleans become 1.0 /
+    0.0, since it sets a Boolean to ``value != 0.0`` (the text "false" would be True)."""
+    from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
+
+    ssd = read_ssd(str(path))
+    out = ParameterSet(name=PARAMETER_SET)
+    for comp in ssd.system.elements:
+        for binding in comp.parameterBindings:
+            for pset in binding.parameterValues:
+                for p in pset.parameters:
+                    q = Parameter(name=f"{comp.name}.{p.name}")
+                    q.type = p.type
+                    q.value = ((1.0 if str(p.value).lower() in ("true", "1") else 0.0)
+                               if p.type == "Boolean" else p.value)
+                    out.parameters.append(q)
+    return out
