@@ -88,6 +88,7 @@ def runtime_config() -> str:
     lines = ["# Python runtime recorded by `semiactive-ftc build` for hosts without Python",
              f"libpython={libpython_path()}",
              f"home={sys.base_prefix}",
+             f"executable={sys.executable}",
              f"version={sys.version_info.major}.{sys.version_info.minor}"]
     lines += [f"sitepackages={p}" for p in site.getsitepackages() if Path(p).is_dir()]
     return "\n".join(lines) + "\n"

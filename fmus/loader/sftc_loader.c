@@ -196,6 +196,7 @@ typedef struct {
     char libpython[PATH_MAX];
     char home[PATH_MAX];
     char version[32];
+    char executable[PATH_MAX];    /* the Python that built the FMU (for messages) */
     char sitepackages[16][PATH_MAX];
     int n_site;
 } RuntimeConfig;
@@ -240,6 +241,8 @@ static int read_config(RuntimeConfig* cfg, char* err, size_t errsize) {
             snprintf(cfg->libpython, sizeof cfg->libpython, "%s", value);
         else if (strcmp(key, "home") == 0)
             snprintf(cfg->home, sizeof cfg->home, "%s", value);
+        else if (strcmp(key, "executable") == 0)
+            snprintf(cfg->executable, sizeof cfg->executable, "%s", value);
         else if (strcmp(key, "version") == 0)
             snprintf(cfg->version, sizeof cfg->version, "%s", value);
         else if (strcmp(key, "sitepackages") == 0 && cfg->n_site < 16)
@@ -348,7 +351,8 @@ static int start_python(char* err, size_t errsize) {
     /* which site-packages to add: those recorded, only for the recorded runtime */
     char code[16 * (PATH_MAX * 4 + 64) + 2048];
     size_t n = 0;
-    n += snprintf(code + n, sizeof code - n, "import sys\n_sftc_dirs = []\n");
+    n += snprintf(code + n, sizeof code - n,
+                  "import sys\n_sftc_dirs = []\n_sftc_python = sys.executable or 'python3'\n");
 
     if (!is_initialized()) {
         Dl_info info;
@@ -381,6 +385,12 @@ static int start_python(char* err, size_t errsize) {
             const char* user_home = getenv("PYTHONHOME");
             const char* home = (user_home && *user_home) ? user_home
                                : recorded ? cfg.home : NULL;
+            if (recorded && home == cfg.home) {
+                /* exactly the recorded site-packages (added below), not the base
+                 * installation's nor the user's */
+                config.site_import = 0;
+                config.user_site_directory = 0;
+            }
             if (home) {
                 char probe[PATH_MAX + 64];
                 snprintf(probe, sizeof probe, "%s/lib/python%s/encodings/__init__.py", home,
@@ -413,6 +423,10 @@ static int start_python(char* err, size_t errsize) {
         }
         if (recorded) {
             char lit[PATH_MAX * 4 + 64];
+            if (cfg.executable[0]) {
+                py_path_literal(lit, sizeof lit, cfg.executable);
+                n += snprintf(code + n, sizeof code - n, "_sftc_python = %s\n", lit);
+            }
             for (int i = 0; i < cfg.n_site; ++i) {
                 py_path_literal(lit, sizeof lit, cfg.sitepackages[i]);
                 n += snprintf(code + n, sizeof code - n, "_sftc_dirs.append(%s)\n", lit);
@@ -430,12 +444,13 @@ static int start_python(char* err, size_t errsize) {
         "    import numpy\n"
         "    sys._sftc_loader_error = ''\n"
         "except Exception as _e:\n"
+        "    _where = (f'the site-packages recorded at build, {_sftc_dirs}' if _sftc_dirs\n"
+        "              else f'this Python, {sys.prefix}')\n"
         "    sys._sftc_loader_error = (\n"
-        "        f'numpy cannot be imported in the Python that runs this FMU '\n"
-        "        f'({sys.version.split()[0]}, prefix {sys.prefix}): '\n"
-        "        f'{type(_e).__name__}: {_e}. Install it: '\n"
-        "        f'{sys.executable or \"python3\"} -m pip install numpy')\n"
-        "del _sftc_dirs\n");
+        "        f'numpy cannot be imported in the Python {sys.version.split()[0]} that '\n"
+        "        f'runs this FMU ({type(_e).__name__}: {_e}): install it into {_where}: '\n"
+        "        f'{_sftc_python} -m pip install numpy')\n"
+        "del _sftc_dirs, _sftc_python\n");
     PyGILState_STATE g = gil_ensure();
     int rc = run_string(code, NULL);
     PyObject* msg = sys_get("_sftc_loader_error");
