@@ -11,6 +11,11 @@ ldconfig -p | grep -q 'libtbb\.so\.12' || missing+=(libtbb12)
 ldconfig -p | grep -q 'libxml2\.so\.2' || missing+=(libxml2)
 ldconfig -p | grep -q 'libminizip\.so\.1' || missing+=(libminizip1)
 command -v gcc >/dev/null || missing+=(gcc)
+# Debian's own python3.11 (libpython linked into the executable) is one of the Python
+# hosts tests/test_loader.py runs the FMUs in, from a venv made from it.
+if [ -x /usr/bin/python3.11 ] && ! /usr/bin/python3.11 -c "import ensurepip" 2>/dev/null; then
+    missing+=(python3.11-venv)
+fi
 if [ ${#missing[@]} -gt 0 ]; then
     SUDO=""
     [ "$(id -u)" = 0 ] || SUDO="sudo"
@@ -18,6 +23,12 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 python3 -m venv .venv
 .venv/bin/pip install -q -e '.[test,interop]'
+if [ -x /usr/bin/python3.11 ]; then
+    /usr/bin/python3.11 -m venv .venv-system
+    .venv-system/bin/pip install -q \
+        "$(.venv/bin/python -c 'import fmpy; print("fmpy==" + fmpy.__version__)')" \
+        "$(.venv/bin/python -c 'import numpy; print("numpy==" + numpy.__version__)')"
+fi
 # ecospy's wheel ships its ecos/proxyfmu binaries without the run bit.
 .venv/bin/python -c "from master.interop.hosts import ensure_executable; ensure_executable()"
 exec .venv/bin/python -m pytest "$@"
