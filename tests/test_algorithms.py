@@ -230,9 +230,11 @@ def test_estimator_state_is_plain_data_and_restores_exactly() -> None:
 
 
 def test_fast_real_access_never_raises_out_of_a_callback(fmu_dir: Path) -> None:
-    """get_real / set_real with a bad value reference: logged error, NaN, next step fails
-    (fmi2Discard through pythonfmu), never an exception (which would be fmi2Fatal)."""
+    """get_real / set_real with a bad value reference: NaN, a log line whose category makes
+    the loader return fmi2Error for that call, nothing changed; never an exception (which
+    would be fmi2Fatal)."""
     from fmus.build import ARTIFACT
+    from fmus.slaves.base import CALL_ERROR
     from fmus.slaves.quarter_car import QuarterCarSlave
 
     s = QuarterCarSlave(instance_name="q", resources=str(ARTIFACT.parent))
@@ -244,10 +246,14 @@ def test_fast_real_access_never_raises_out_of_a_callback(fmu_dir: Path) -> None:
     assert s.get_real([vr["zr"], vr["F_tire"]]) == [0.01, 210000.0 * (0.0 - 0.01)]
     out = s.get_real([vr["zs"], 999])
     assert out[0] == 0.0 and math.isnan(out[1])
-    assert s.do_step(0.0, 1e-3) is False
+    assert [m.category for m in s.log_queue] == [CALL_ERROR]
+    assert "value reference 999 is not declared" in s.log_queue[0].msg
+    assert s.do_step(0.0, 1e-3) is True  # the rejected call changed nothing
     s2 = QuarterCarSlave(instance_name="q2", resources=str(ARTIFACT.parent))
-    s2.set_real([999], [1.0])
-    assert s2._error is not None and "value reference 999" in s2._error
+    s2.set_real([999, -10], [1.0, 0.5])  # -10: pythonfmu's view of 4294967286
+    assert s2._error is None and s2.alpha == 1.0
+    msgs = " ".join(m.msg for m in s2.log_queue)
+    assert "value reference 999 " in msgs and "value reference 4294967286 " in msgs
 
 
 def _cli(*args):
