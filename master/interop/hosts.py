@@ -76,7 +76,8 @@ def python_path() -> list[str]:
 def host_env() -> dict[str, str]:
     """``semiactive-ftc host-env``: LD_PRELOAD, PYTHONHOME and PYTHONPATH with which a
     C/C++ FMI host (ecos, cosim, OMSimulator, ...) runs our pythonfmu FMUs in this
-    installation's Python."""
+    installation's Python. Optional: the FMUs' loader finds the Python recorded at build
+    time by itself; this is for a host that wants to choose the Python."""
     return {
         "LD_PRELOAD": str(libpython()),
         "PYTHONHOME": sys.base_prefix,
