@@ -34,14 +34,17 @@ PAPER = ("M. Q. Nguyen, O. Sename, L. Dugard, \"An LPV Fault Tolerant control fo
 PAPER_URL = "https://doi.org/10.1016/j.ifacol.2015.09.502"
 
 HOST_REQUIREMENTS = (
-    "This FMU is a pythonfmu 0.7.0 co-simulation FMU (needsExecutionTool = true): its binary "
-    "runs the model's Python code in the host's Python interpreter. The host must provide "
-    "CPython 3.11 (the version these FMUs are built and tested with) as a shared libpython, "
-    "with numpy installed; every other piece of code is bundled under resources/. A Python "
-    "host (fmpy, libcosimpy, ecospy) needs nothing else. A C/C++ host "
-    "(libcosim's cosim, the ecos CLI, OMSimulator, ...) must run with LD_PRELOAD set to that "
-    "Python's libpython3.11.so.1.0, PYTHONHOME to its prefix and PYTHONPATH to a "
-    "site-packages holding numpy (`semiactive-ftc host-env` prints the three).")
+    "This FMU is a pythonfmu 0.7.0 co-simulation FMU (needsExecutionTool = true) for Linux "
+    "x86_64 (binaries/linux64 only): it runs the model's Python code in a CPython 3.11 "
+    "interpreter inside the host process, with numpy; every other piece of code is bundled "
+    "under resources/. Its binary is a loader that uses the host's own Python if the host "
+    "has one (fmpy, libcosimpy, ecospy, OMSimulator's Python package: that Python needs "
+    "numpy) and otherwise loads the Python recorded when the FMU was built "
+    "(binaries/linux64/python-runtime.txt: its shared libpython, home and site-packages), "
+    "so C/C++ hosts (fmuCheck, fmusim, the ecos CLI, OMSimulator, ...) need no set-up on the "
+    "machine that built it. Where that Python or numpy is missing, fmi2Instantiate fails "
+    "with a message saying what is missing. `semiactive-ftc host-env` prints LD_PRELOAD, "
+    "PYTHONHOME and PYTHONPATH for a host that wants to choose its Python instead.")
 
 
 @dataclass(frozen=True)

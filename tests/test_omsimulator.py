@@ -72,7 +72,7 @@ def test_dependency_order_of_the_bump(bump, fmu_dir):
     system = ssp.scenario_system("bump", "ftc", fmu_dir)
     slaves = {i.name: Slave(i.name, i.fmu, lambda *a: None) for i in system.instances}
     try:
-        net = _Network(system, slaves, 2)
+        net = _Network(system, slaves)
         order = [i.dst.name for i in net.dependency_order()]
     finally:
         for s in slaves.values():
