@@ -49,6 +49,7 @@ class FmuSpec:
 
 
 ARTIFACT = ROOT / "synthesis" / "artifact.json"  # bundled as resources/artifact.json
+LICENSE = ROOT / "LICENSE"  # bundled as documentation/licenses/license.txt
 
 SPECS: tuple[FmuSpec, ...] = (
     FmuSpec("QuarterCar", "quarter_car", "QuarterCarSlave"),
@@ -146,7 +147,7 @@ def digest(spec: FmuSpec) -> str:
 
     h = hashlib.sha256()
     h.update(f"{spec}|pythonfmu {pythonfmu.__version__}".encode())
-    for f in _sources() + list(spec.resources) + [LOADER_SOURCE]:
+    for f in _sources() + list(spec.resources) + [LOADER_SOURCE, LICENSE]:
         h.update(f.name.encode())
         h.update(f.read_bytes())
     h.update(runtime_config().encode())
@@ -206,6 +207,8 @@ def _write_documentation(zout: zipfile.ZipFile, spec: FmuSpec, impl: type, dig: 
             spec.model, impl, spec.resources, version=_package_version(),
             guid=model_description.guid_for(spec.model, dig)):
         zout.writestr(zipfile.ZipInfo(name, _ZIP_DATE), data, zipfile.ZIP_DEFLATED)
+    zout.writestr(zipfile.ZipInfo("documentation/licenses/license.txt", _ZIP_DATE),
+                  LICENSE.read_bytes(), zipfile.ZIP_DEFLATED)  # FMI 2.0.4, section 2.3
 
 
 def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False

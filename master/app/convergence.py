@@ -77,7 +77,7 @@ def study(fmu_dir: Path, alpha: float = 0.5, mode: str = "ftc", steps=STEPS,
 
 def write(report: dict, out: Path) -> list[Path]:
     """convergence.json, convergence.md and a log-log plot of the errors."""
-    from .plots import plt
+    from .plots import plt, save
 
     out = Path(out)
     tag = f"{report['mode']}_alpha{report['alpha']:g}"
@@ -103,18 +103,24 @@ def write(report: dict, out: Path) -> list[Path]:
             f"| {r['rel_err_peak_zs']:.2%} | {r['rel_err_peak_zdef']:.2%} "
             f"| {r['rel_err_alpha_hat_final']:.2%} |")
     atomic_write(paths[1], "\n".join(lines) + "\n")
-    fig, ax = plt.subplots(figsize=(5.5, 4))
+    fig, (ax_m, ax_a) = plt.subplots(1, 2, figsize=(9.5, 4))
     h = np.array([r["step"] for r in report["rows"]])
-    for key, _ in SIGNALS:
-        ax.loglog(h * 1e3, [r[f"max_err_{key}"] for r in report["rows"]], "o-",
-                  label=f"max |{key} - ref|")
-    ax.loglog(h * 1e3, report["rows"][0]["max_err_zs"] * h / h[0], "k:", label="order 1")
-    ax.set_xlabel("communication step (ms)")
-    ax.set_ylabel("error")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="small")
-    ax.set_title(f"Convergence, {report['mode']}, alpha = {report['alpha']:g}")
+    ms = h * 1e3
+    for ax, keys, ylabel in ((ax_m, ("zs", "zdef"), "largest error (m)"),
+                             (ax_a, ("alpha_hat",), "largest error of alpha_hat (1)")):
+        for key in keys:
+            err = [r[f"max_err_{key}"] for r in report["rows"]]
+            ax.loglog(ms, err, "o-", label=f"max |{key} - reference|")
+        first = report["rows"][0][f"max_err_{keys[0]}"]
+        ax.loglog(ms, first * h / h[0], "k:", label="slope 1 (first order)")
+        ax.set_xticks(ms, [f"{x:g}" for x in ms])
+        ax.minorticks_off()
+        ax.set_xlabel("communication step (ms)")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, which="major", alpha=0.3)
+        ax.legend(fontsize="small")
+    fig.suptitle(f"Co-simulation vs the monolithic loop at {report['reference_step'] * 1e3:g} "
+                 f"ms: {report['mode']}, alpha = {report['alpha']:g}")
     fig.tight_layout()
-    fig.savefig(paths[2], dpi=110)
-    plt.close(fig)
+    save(fig, paths[2])
     return paths

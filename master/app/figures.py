@@ -27,30 +27,32 @@ def _plot(runs, signals, path, title):
 def _alpha_figure(done, out: Path) -> Path:
     import numpy as np
 
-    from .plots import plt
+    from .plots import legend_below, plt, save
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.4), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.0), sharey=True)
     for ax, suffix in zip(axes, ("", "_healthy")):
+        # nominal wide and pale under a narrow FTC line: both stay visible where they agree
         for label, res, name in _pick(done, [f"nominal{suffix}", f"ftc{suffix}"]):
-            ax.plot(res["time"], res["estimator.alpha_hat"], label=f"alpha_hat, {label}",
-                    **_STYLE[name.removesuffix(suffix) if suffix else name])
+            style = dict(_STYLE[name.removesuffix(suffix) if suffix else name])
+            if name.startswith("nominal"):
+                style.update(lw=3.0, alpha=0.45)
+            ax.plot(res["time"], res["estimator.alpha_hat"],
+                    label=label.split(",")[0] + " (alpha_hat)", **style)
         runs = _pick(done, [f"ftc{suffix}"])
         if runs:
             alpha = [r.alpha for r, _ in done if r.name == f"ftc{suffix}"][0]
             t = runs[0][1]["time"]
-            ax.plot(t, np.full_like(t, alpha), "k--", lw=1, label=f"alpha = {alpha:g}")
-            ax.axhspan(alpha - 0.05, alpha + 0.05, color="0.9", zorder=0)
+            ax.plot(t, np.full_like(t, alpha), "k--", lw=1, label="true alpha")
+            ax.axhspan(alpha - 0.05, alpha + 0.05, color="0.88", zorder=0,
+                       label="settled: within 0.05 of the true alpha")
         ax.set_xlabel("time (s)")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small", loc="center right")
-    axes[0].set_ylabel("damper efficiency (1)")
-    axes[0].set_title("50 % oil leak (Fig. 5)")
-    axes[1].set_title("healthy damper")
-    fig.tight_layout()
-    path = out / "fig5_alpha_hat.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    axes[0].set_ylabel("damper efficiency alpha (1)")
+    axes[0].set_title("50 % oil leak, alpha = 0.5 (Fig. 5)")
+    axes[1].set_title("healthy damper, alpha = 1")
+    fig.suptitle("Estimated damper efficiency alpha_hat over the 3 cm bump at 30 km/h")
+    legend_below(fig, axes, ncol=2)
+    return save(fig, out / "fig5_alpha_hat.png")
 
 
 def scenario_figures(scenario: str, done: list[tuple[Run, Result]], out: Path) -> list[Path]:
@@ -75,10 +77,11 @@ def scenario_figures(scenario: str, done: list[tuple[Run, Result]], out: Path) -
             _plot(main, [("controller.rho", "rho (1)"), ("controller.eps", "eps (N)")],
                   out / "scheduling.png", "Scheduling parameter and distance to the domain"),
             _plot(main, [("controller.F_req", "F_req requested (N)"),
-                         ("plant.F_sa", "F_sa delivered (N)"), ("plant.zs_ddot", "zs_ddot (m/s2)")],
+                         ("plant.F_sa", "F_sa delivered (N)"),
+                         ("plant.zs_ddot", "zs_ddot (m/s²)")],
                   out / "forces.png", "Requested and delivered damper force, alpha = 0.5"),
             _plot(healthy, [("plant.zs", "zs (m)"), ("plant.zdef", "zdef (m)"),
-                            ("plant.zs_ddot", "zs_ddot (m/s2)")],
+                            ("plant.zs_ddot", "zs_ddot (m/s²)")],
                   out / "healthy.png", "Healthy damper (alpha = 1)"),
         ]
     if scenario == "rough":

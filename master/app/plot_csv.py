@@ -9,9 +9,7 @@ name is declared with, when every FMU that declares that name agrees on it.
 from __future__ import annotations
 
 import fnmatch
-import os
 import sys
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -86,32 +84,12 @@ def _ylabel(unit: str) -> str:
     return "dimensionless" if unit == "1" else unit
 
 
-def _atomic_savefig(fig, out: Path) -> None:
-    """Save through a temporary file in the same folder, then rename: a crash leaves no
-    half-written PNG, and a symlink at ``out`` is replaced, never written through."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".png", dir=out.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png", dpi=110)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; a figure is for everyone
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def plot(csvs: Sequence[Path], out: Path | None = None, variables: Sequence[str] | None = None,
          fmu_dir: Path | None = None) -> Path:
     """Plot ``variables`` (default: see :func:`select`) of the result CSVs ``csvs`` against
     time, overlaid, one subplot per unit; write ``out`` (default: the first CSV with
     ``.png``) and return its path."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import plt, save
 
     if not csvs:
         raise ValueError("no result CSV given")
@@ -152,8 +130,4 @@ def plot(csvs: Sequence[Path], out: Path | None = None, variables: Sequence[str]
                  + ("".join(f"\n{n}" for n in notes) if notes else ""), fontsize="medium")
     fig.tight_layout()
     out = Path(out) if out is not None else paths[0].with_suffix(".png")
-    try:
-        _atomic_savefig(fig, out)
-    finally:
-        plt.close(fig)
-    return out
+    return save(fig, out)

@@ -1,7 +1,15 @@
-"""Figures of the scenarios (matplotlib, Agg backend: no display needed)."""
+"""Figures of the scenarios (matplotlib, Agg backend: no display needed).
+
+Units in axis labels are written one way everywhere: ``name (unit)`` with SI symbols,
+``(1)`` for a dimensionless quantity. Every PNG is written atomically (:func:`save`): a
+temporary file in the same folder, then a rename, so an interrupted run never leaves a
+truncated figure and a symlink at the target is replaced, never written through.
+"""
 
 from __future__ import annotations
 
+import os
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -10,13 +18,48 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from ..engine.results import Result  # noqa: E402
+from ..engine.results import FILE_MODE, Result  # noqa: E402
+
+
+def save(fig, path: Path, dpi: int = 110) -> Path:
+    """Save ``fig`` as PNG at ``path`` atomically (mode: the usual one of a new file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
+    try:
+        os.fchmod(fd, FILE_MODE)
+        with os.fdopen(fd, "wb") as f:
+            fig.savefig(f, dpi=dpi, format="png")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+    return path
+
+
+def legend_below(fig, axes, ncol: int | None = None) -> None:
+    """One legend for the figure, under the axes, so that it covers no curve."""
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    if handles:
+        fig.legend(handles, labels, loc="lower center", fontsize="small", frameon=False,
+                   ncol=ncol or min(len(labels), 3))
+        rows = -(-len(labels) // (ncol or min(len(labels), 3)))
+        fig.tight_layout(rect=(0, 0.035 + 0.045 * rows, 1, 1))
+    else:
+        fig.tight_layout()
 
 
 def plot_signals(runs: Sequence[tuple[str, Result]], signals: Sequence[tuple[str, str]],
                  path: Path, title: str, styles: dict[str, dict] | None = None) -> Path:
     """One subplot per (column, y label), one line per (label, result); saved as PNG."""
-    fig, axes = plt.subplots(len(signals), 1, figsize=(8, 2.3 * len(signals) + 0.6),
+    fig, axes = plt.subplots(len(signals), 1, figsize=(8, 2.3 * len(signals) + 1.0),
                              sharex=True, squeeze=False)
     for ax, (column, ylabel) in zip(axes[:, 0], signals):
         for label, res in runs:
@@ -25,12 +68,7 @@ def plot_signals(runs: Sequence[tuple[str, Result]], signals: Sequence[tuple[str
                         **(styles or {}).get(label, {"lw": 1.2}))
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
-    axes[0, 0].legend(loc="upper right", fontsize="small")
     axes[-1, 0].set_xlabel("time (s)")
     fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    legend_below(fig, axes[:, 0])
+    return save(fig, path)
