@@ -12,7 +12,7 @@ from analysis import metrics
 from ..engine import results
 from ..engine.cosim import SCHEMES, simulate
 from ..engine.slave import MasterError, SlavePool, Terminated, stderr_sink
-from ..scenarios import SCENARIOS, STEP, STOP_TIME
+from ..scenarios import SCENARIOS, STEP, STOP_TIME, overrides
 from .fmu_files import ensure_fmus
 from .progress import run_progress, steps
 
@@ -152,6 +152,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else default_out(args)
     fmu_dir = ensure_fmus(args.fmus, quiet=args.quiet)
     runs = SCENARIOS[args.scenario](fmu_dir)
+    overrides.apply_to_runs(runs, args.set)
     atol = _atol(args.atol)
     if isinstance(atol, dict):
         known = set().union(*(_inputs(r.system) for r in runs))
@@ -243,7 +244,8 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from ..interop import ssp
 
     out = Path(args.out) if args.out else None
-    print(ssp.export(args.scenario, args.mode, out, ensure_fmus(args.fmus)))
+    print(ssp.export(args.scenario, args.mode, out, ensure_fmus(args.fmus),
+                     overrides=args.set))
     return 0
 
 
@@ -350,6 +352,9 @@ def build_parser() -> argparse.ArgumentParser:
     FMUS_HELP = (f"folder of the FMUs to run (default {DEFAULT_OUT}, built where stale; any "
                  "other folder is used as it is, nothing is built into it)")
 
+    SET_HELP = ("start value of a parameter or unconnected input of any instance, "
+                "INSTANCE.VARIABLE=VALUE, parsed with its declared type and checked against "
+                "its range (repeatable; e.g. --set road.speed=50 --set fault.alpha0=0.7)")
     parser = argparse.ArgumentParser(
         prog="semiactive-ftc",
         description="LPV fault-tolerant semi-active suspension as FMI 2.0 co-simulation FMUs")
@@ -392,6 +397,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "adaptive statistics on screen (they are in each run's JSON)")
     p.add_argument("--iterate-loops", type=int, default=0, metavar="N", help=ITERATE_HELP)
     p.add_argument("--strict", action="store_true", help=STRICT_HELP)
+    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.VAR=VALUE",
+                   help=SET_HELP)
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("order", help="the Gauss-Seidel stepping order derived for each "
@@ -412,6 +419,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="output .ssp (default "
                    "results/ssp/SCENARIO[_MODE].ssp)")
     p.add_argument("--fmus", default=None, help=FMUS_HELP)
+    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.VAR=VALUE",
+                   help=SET_HELP + "; written as the archive's start values")
     p.set_defaults(func=_cmd_export_ssp)
 
     p = sub.add_parser("simulate", help="run any SSP system with the fmpy master")

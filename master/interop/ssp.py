@@ -237,16 +237,23 @@ SCENARIOS = ("bump", "passive", "passive_c0")
 
 def export(scenario: str, mode: str = "ftc", out: Path | None = None,
            fmu_dir: Path | None = None, *, alpha: float = 0.5, step: float | None = None,
-           stop: float | None = None, bindings: str = "inline") -> Path:
+           stop: float | None = None, bindings: str = "inline",
+           overrides: list[str] | dict | None = None) -> Path:
     """``semiactive-ftc export-ssp``: write the scenario's ``.ssp`` from the FMUs in
     ``fmu_dir`` (default: the build folder; the command line builds them first), by
-    default ``results/ssp/SCENARIO[_MODE].ssp`` under the current folder."""
+    default ``results/ssp/SCENARIO[_MODE].ssp`` under the current folder. ``overrides``:
+    ``--set`` assignments (``INSTANCE.VAR=VALUE``, checked as for ``run``) in the start
+    values."""
     from fmus.build import DEFAULT_OUT
 
     from ..scenarios import STEP, STOP_TIME
 
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
     system = scenario_system(scenario, mode, fmu_dir, alpha)
+    if overrides:
+        from ..scenarios import overrides as ov
+
+        ov.apply(system, ov.resolve(overrides, [system]))
     if out is None:
         out = Path("results", "ssp", f"{scenario}_{mode}.ssp" if scenario == "bump"
                    else f"{scenario}.ssp")

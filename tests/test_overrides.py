@@ -1,0 +1,123 @@
+"""``--set INSTANCE.VAR=VALUE`` on run and export-ssp (master/scenarios/overrides.py)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from master.app.cli import main
+from master.engine.results import read_csv
+from master.interop import ssp
+from master.scenarios import bump_runs, overrides, passive_runs
+
+
+def _errors(capsys, *argv) -> str:
+    """Run the CLI in-process; it must fail with exactly one line on stderr."""
+    code = main(list(argv))
+    err = capsys.readouterr().err.strip()
+    assert code != 0
+    assert len(err.splitlines()) == 1, err
+    return err
+
+
+@pytest.mark.parametrize("assignment, words", [
+    ("road.sped=3", ["road.sped", "no parameter or input 'sped'", "speed"]),
+    ("rod.speed=3", ["no instance 'rod'", "road"]),
+    ("road.speed=fast", ["not a Real", "road.speed is a Real (km/h) in [1e-06, inf)"]),
+    ("road.speed=0_5", ["not a Real"]),
+    ("road.speed=true", ["not a Real"]),
+    ("road.speed=nan", ["not a Real"]),
+    ("road.speed=inf", ["not a Real"]),
+    ("road.speed=-5", ["out of range", "[1e-06, inf)"]),
+    ("fault.alpha0=1.5", ["out of range", "fault.alpha0 is a Real (dimensionless) in [0, 1]"]),
+    ("fault.shape=2.0", ["not an Integer", "fault.shape is an Integer in [1, 4]"]),
+    ("fault.shape=5", ["out of range", "[1, 4]"]),
+    ("road.seed=2147483648", ["out of range", "road.seed is an Integer in [0, 2147483647]"]),
+    ("controller.fault_tolerant=1", ["not a Boolean", "true or false"]),
+    ("plant.zs=0.1", ["an output of QuarterCar", "takes no start value"]),
+    ("plant.alpha=0.5", ["connected to fault.alpha"]),
+    ("road.speed", ["expected INSTANCE.VARIABLE=VALUE"]),
+    ("speed=3", ["expected INSTANCE.VARIABLE=VALUE"]),
+])
+def test_run_refuses_bad_names_and_values_in_one_line(capsys, tmp_path, fmu_dir, assignment,
+                                                      words):
+    err = _errors(capsys, "run", "bump", "--fmus", str(fmu_dir), "--out", str(tmp_path),
+                  "--quiet", "--set", assignment)
+    for w in words:
+        assert w in err, err
+    assert not list(tmp_path.iterdir()), "nothing may run before the check"
+
+
+def test_export_ssp_refuses_bad_names_and_values_in_one_line(capsys, tmp_path, fmu_dir):
+    out = tmp_path / "x.ssp"
+    err = _errors(capsys, "export-ssp", "bump", "--fmus", str(fmu_dir), "--out", str(out),
+                  "--set", "estimator.gama=1")
+    assert "estimator has no parameter or input 'gama'" in err and "gamma" in err
+    err = _errors(capsys, "export-ssp", "passive", "--fmus", str(fmu_dir), "--out", str(out),
+                  "--set", "road.road_class=9")
+    assert "road.road_class is an Integer in [1, 8]" in err
+    assert not out.exists()
+
+
+def test_typed_values_from_a_spec_are_strict(fmu_dir):
+    systems = [r.system for r in bump_runs(fmu_dir)]
+    ok = overrides.resolve({"road.speed": 50, "road.seed": 7, "controller.fault_tolerant":
+                            False, "road.bump_height": 0.06}, systems)
+    assert ok == {"road.speed": 50.0, "road.seed": 7, "controller.fault_tolerant": False,
+                  "road.bump_height": 0.06}
+    assert isinstance(ok["road.speed"], float)
+    for ref, value, why in [("road.speed", True, "not a Real"),
+                            ("road.speed", "50", "a string"),
+                            ("controller.fault_tolerant", "true", "a string"),
+                            ("road.seed", 7.0, "not an Integer"),
+                            ("road.seed", True, "not an Integer"),
+                            ("controller.fault_tolerant", 1, "not a Boolean"),
+                            ("road.speed", [50], "not a Real")]:
+        with pytest.raises(overrides.OverrideError, match=why):
+            overrides.resolve({ref: value}, systems)
+
+
+def test_run_set_changes_the_run(tmp_path, fmu_dir):
+    """passive c_min is linear (F = alpha c_min zdef_dot): twice the bump height gives
+    exactly twice the peaks; the fault level set replaces both runs' alpha."""
+    for name, extra in (("a", []), ("b", ["--set", "road.bump_height=0.06"]),
+                        ("c", ["--set", "fault.alpha0=0.8"])):
+        assert main(["run", "passive", "--fmus", str(fmu_dir), "--out", str(tmp_path / name),
+                     "--quiet", "--stop", "3", *extra]) == 0
+    a = json.loads((tmp_path / "a" / "metrics.json").read_text())
+    b = json.loads((tmp_path / "b" / "metrics.json").read_text())
+    for run in ("passive_cmin", "passive_cmin_healthy"):
+        for key in ("peak_zs", "peak_zus", "peak_zdef", "rms_zs_ddot"):
+            assert b[run][key] == pytest.approx(2 * a[run][key], rel=1e-9)
+        alpha = read_csv(tmp_path / "c" / f"{run}.csv")["fault.alpha"]
+        assert (alpha == 0.8).all()
+
+
+def test_run_set_applies_to_every_run_that_has_the_instance(fmu_dir):
+    runs = bump_runs(fmu_dir)
+    got = overrides.apply_to_runs(runs, ["controller.mu=80", "road.speed=45"])
+    assert got == {"controller.mu": 80.0, "road.speed": 45.0}
+    for r in runs:
+        assert r.system.instance("road").start_values["speed"] == 45.0
+        ctrl = [i for i in r.system.instances if i.name == "controller"]
+        lpv = ctrl and ctrl[0].fmu.name == "LpvFtcController.fmu"
+        assert (ctrl[0].start_values.get("mu") == 80.0) if lpv else \
+            (not ctrl or "mu" not in ctrl[0].start_values)
+    with pytest.raises(overrides.OverrideError, match="no instance 'controller'"):
+        overrides.apply_to_runs(passive_runs(fmu_dir), ["controller.c=3000"])
+
+
+def test_export_ssp_writes_the_set_values(tmp_path, fmu_dir):
+    out = tmp_path / "bump.ssp"
+    r = subprocess.run([sys.executable, "-m", "master", "export-ssp", "bump", "--fmus",
+                        str(fmu_dir), "--out", str(out), "--set", "road.speed=72.5",
+                        "--set", "fault.shape=2", "--set", "controller.fault_tolerant=false"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    system, _ = ssp.read(out, tmp_path / "unpacked")
+    assert system.instance("road").start_values["speed"] == 72.5
+    assert system.instance("fault").start_values["shape"] == 2
+    assert system.instance("controller").start_values["fault_tolerant"] is False
