@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 ALPHA_BAND = 0.05  # alpha_hat is "settled" once it stays within this of the true alpha
+ALARM = 0.9  # alpha_hat below this: a fault is detected (a false alarm while healthy)
+HEALTHY = 1.0 - 1e-9  # alpha(t) at least this: the damper is healthy
 
 
 def time_mean(t, x) -> float:
@@ -38,6 +40,34 @@ def settle_time(t: np.ndarray, estimate: np.ndarray, truth: float,
     return float(t[outside[-1] + 1])
 
 
+def tracking_metrics(t, alpha_hat, alpha) -> dict[str, float | None]:
+    """How alpha_hat follows the true alpha(t) (both sampled at the times ``t``).
+
+    * ``alpha_hat_mae``: mean |alpha_hat - alpha| over the second half of the run (the
+      window [t0 + (t1 - t0) / 2, t1]: after the transients of a bump at the start);
+    * ``alpha_hat_detect_time``: from the fault's onset (the first time alpha < ALARM) to
+      the first time alpha_hat < ALARM after it [s]; None if there is no fault or it is
+      never detected;
+    * ``alpha_hat_false_alarm``: share of the healthy time (alpha = 1) with
+      alpha_hat < ALARM; None if the damper is never healthy.
+    """
+    t, ah, a = (np.asarray(x, dtype=float) for x in (t, alpha_hat, alpha))
+    late = t >= t[0] + 0.5 * (t[-1] - t[0])
+    m: dict[str, float | None] = {"alpha_hat_mae": float(np.mean(np.abs(ah - a)[late])),
+                                  "alpha_hat_detect_time": None,
+                                  "alpha_hat_false_alarm": None}
+    faulty = np.flatnonzero(a < ALARM)
+    if faulty.size:
+        onset = faulty[0]
+        hits = np.flatnonzero(ah[onset:] < ALARM)
+        if hits.size:
+            m["alpha_hat_detect_time"] = float(t[onset + hits[0]] - t[onset])
+    healthy = a >= HEALTHY
+    if healthy.any():
+        m["alpha_hat_false_alarm"] = float(np.mean(ah[healthy] < ALARM))
+    return m
+
+
 def signal_metrics(t, zs, zus, zdef, zs_ddot, F_tire, alpha_hat=None,
                    alpha: float | None = None) -> dict[str, float | None]:
     """Peaks and time-weighted RMS values over the whole run; estimator metrics if it was in
@@ -60,10 +90,19 @@ def signal_metrics(t, zs, zus, zdef, zs_ddot, F_tire, alpha_hat=None,
 
 def run_metrics(result, alpha: float | None = None) -> dict[str, float | None]:
     """:func:`signal_metrics` of a co-simulation result (``result.data``: a structured array
-    with ``time`` and ``plant.*`` fields, as :class:`master.engine.results.Result` holds)."""
+    with ``time`` and ``plant.*`` fields, as :class:`master.engine.results.Result` holds).
+
+    Where the true fault ``fault.alpha`` is recorded it is the truth: its value if it is
+    constant (else ``alpha``) for the settle time, and its trace for
+    :func:`tracking_metrics`, added when the estimator was in the loop."""
     d = result.data
     names = d.dtype.names
-    return signal_metrics(d["time"], d["plant.zs"], d["plant.zus"], d["plant.zdef"],
-                          d["plant.zs_ddot"], d["plant.F_tire"],
-                          d["estimator.alpha_hat"] if "estimator.alpha_hat" in names else None,
-                          alpha)
+    alpha_hat = d["estimator.alpha_hat"] if "estimator.alpha_hat" in names else None
+    trace = d["fault.alpha"] if "fault.alpha" in names else None
+    if trace is not None and trace.size and np.all(trace == trace[0]):
+        alpha = float(trace[0])
+    m = signal_metrics(d["time"], d["plant.zs"], d["plant.zus"], d["plant.zdef"],
+                       d["plant.zs_ddot"], d["plant.F_tire"], alpha_hat, alpha)
+    if alpha_hat is not None and trace is not None:
+        m.update(tracking_metrics(d["time"], alpha_hat, trace))
+    return m
