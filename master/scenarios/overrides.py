@@ -128,9 +128,9 @@ def resolve(assignments: Mapping[str, str | Value] | Iterable[str],
     """Check every assignment against the systems and return ``ref -> typed value``.
 
     ``assignments``: ``"INSTANCE.VAR=VALUE"`` strings (the command line, parsed) or a
-    mapping ``ref -> typed value`` (a sweep spec). A reference must name a parameter or an unconnected
-    input of an instance of at least one of ``systems``; its value must suit the variable
-    of every such instance.
+    mapping ``ref -> typed value`` (a sweep spec). A reference must name a parameter or an
+    unconnected input of an instance of at least one of ``systems``; its value must suit
+    the variable of every such instance.
     """
     text = not isinstance(assignments, Mapping)
     if text:
