@@ -1,0 +1,95 @@
+"""The runs of a sweep: every point in every one of its modes, start values checked.
+
+A run is keyed on what determines its result: the configuration, mode, stop time, step,
+every start value set (typed as the FMUs declare them) and the digest of the FMU files,
+so a rerun with the same ``--out`` skips the runs already done.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..engine.slave import MasterError
+from ..scenarios import overrides
+from ..scenarios.modes import mode_system
+from .shipping import FmuBundle
+from .spec import Point, Spec, SpecError
+
+
+@dataclass(frozen=True)
+class Task:
+    """One run: what a worker needs to build and simulate it (FMUs apart)."""
+
+    key: str
+    point: int
+    mode: str
+    config: str
+    stop: float
+    step: float
+    params: tuple  # (("instance.variable", value), ...) sorted, typed
+    digest: str  # of the FMU files (FmuBundle.digest)
+    traces: bool = False  # return the recorded signals as well
+
+    def params_json(self) -> str:
+        return json.dumps(dict(self.params), sort_keys=True)
+
+
+def run_key(config: str, mode: str, stop: float, step: float, params: tuple,
+            digest: str) -> str:
+    text = json.dumps([config, mode, repr(float(stop)), repr(float(step)),
+                       [[k, repr(v)] for k, v in params], digest])
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def plan(spec: Spec, pts: list[Point], fmu_dir: Path, *, traces: bool = False
+         ) -> tuple[list[Task], FmuBundle]:
+    """The runs of ``pts`` and the FMU files they use, read into a bundle. Every point's
+    start values are checked against the systems of its modes (:func:`overrides.resolve`):
+    the first bad one stops the sweep before anything runs, one line naming the point."""
+    systems: dict[tuple[str, str], object] = {}
+    files: set[Path] = set()
+    resolved: dict[str, dict] = {}
+    entries = []
+    for p in pts:
+        try:
+            for mode in p.modes:
+                if (p.config, mode) not in systems:
+                    s = mode_system(mode, fmu_dir, p.config)
+                    systems[p.config, mode] = s
+                    files |= {Path(i.fmu) for i in s.instances}
+            ident = repr((p.config, p.modes, sorted(p.params.items(), key=str)))
+            if ident not in resolved:
+                resolved[ident] = overrides.resolve(
+                    p.params, [systems[p.config, m] for m in p.modes])
+        except MasterError as e:
+            raise SpecError(f"{spec.path}: point {p.describe() or p.index} "
+                            f"(block {p.block}): {e}") from None
+        entries.append((p, resolved[ident]))
+    missing = [f for f in files if not f.is_file()]
+    if missing:
+        raise SpecError(f"FMU file(s) missing: {', '.join(map(str, sorted(missing)))}")
+    bundle = FmuBundle.read(sorted(files))
+    digest = bundle.digest
+    tasks = []
+    for p, values in entries:
+        for mode in p.modes:
+            params = tuple(sorted(_relevant(values, systems[p.config, mode]).items()))
+            key = run_key(p.config, mode, p.stop, spec.step, params, digest)
+            tasks.append(Task(key, p.index, mode, p.config, p.stop, spec.step, params,
+                              digest, traces))
+    return tasks, bundle
+
+
+def _relevant(values: dict, system) -> dict:
+    """The start values that apply to ``system`` (others belong to other modes' instances:
+    e.g. estimator settings in a passive run), so equal runs get equal keys."""
+    names = {i.name: i for i in system.instances}
+    out = {}
+    for ref, v in values.items():
+        inst, _, var = ref.partition(".")
+        if inst in names and var in overrides.declared(names[inst].fmu):
+            out[ref] = v
+    return out

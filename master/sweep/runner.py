@@ -1,0 +1,100 @@
+"""``semiactive-ftc sweep``: spec -> runs -> Dask -> ``runs.parquet`` -> summary.
+
+A rerun into the same folder reuses every successful run of the table whose key (point
+parameters, mode, FMU digest) is planned again, and runs the rest (failed runs too); rows
+of other runs with the same FMUs stay in the table (``--only`` subsets add up), rows of
+other FMU builds are dropped. The table is written again at least every
+:data:`CHECKPOINT` seconds while the sweep runs, so an interrupted sweep loses little.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..engine import results as results_io
+from . import report, table
+from .execution import execute
+from .plan import plan
+from .spec import SpecError, load, parse_only, points
+
+CHECKPOINT = 15.0  # [s]
+
+
+@dataclass
+class Outcome:
+    runs: int  # rows of this sweep (its points times their modes)
+    executed: int  # distinct runs executed now
+    reused: int  # rows whose result came from the existing table
+    failed: int  # rows of this sweep whose status is not ok
+    dropped: int  # rows of other FMU builds removed from the table
+    wall: float  # [s] of the whole command
+    table: Path
+    summary: Path
+
+
+def run_sweep(spec_path: Path, out: Path, fmu_dir: Path, *, workers: int | None = None,
+              scheduler: str | None = None, only: list[str] = (), traces: bool = False,
+              progress: bool | None = None,
+              log: Callable[[str], None] = lambda s: print(s, file=sys.stderr)) -> Outcome:
+    t0 = time.perf_counter()
+    spec = load(spec_path)
+    pts = points(spec, parse_only(list(only), spec))
+    if not pts:
+        raise SpecError(f"{spec_path}: no point to run" + (" with --only" if only else ""))
+    tasks, bundle = plan(spec, pts, fmu_dir, traces=traces)
+    by_index = {p.index: p for p in pts}
+    out = Path(out)
+    path = out / table.TABLE
+    old, old_metrics = table.read(path)
+    same = [r for r in old if r.get("fmu_digest") == bundle.digest]
+    planned = {t.key for t in tasks}
+    kept = [r for r in same if r.get("key") not in planned]
+    results: dict[str, dict] = {}
+    for r in same:
+        if r.get("key") in planned and r.get("status") == "ok":
+            results[r["key"]] = {"metrics": {m: r.get(m) for m in old_metrics if m in r},
+                                 "wall_time": r.get("wall_time"), "status": "ok"}
+    todo = {}
+    for t in tasks:
+        if t.key not in results:
+            todo.setdefault(t.key, t)
+    reused = sum(t.key in results for t in tasks)
+    log(f"sweep {spec.name}: {len(pts)} points, {len(tasks)} runs"
+        + (f"; {reused} already in {path}" if reused else "")
+        + (f"; {len(old) - len(same)} rows of other FMU builds dropped"
+           if len(old) > len(same) else ""))
+
+    def rows() -> tuple[list[dict], list[str]]:
+        ordered = [results[t.key] for t in tasks if t.key in results]
+        names = table.metric_names(ordered, old_metrics)
+        return kept + [table.row(spec, by_index[t.point], t, results[t.key])
+                       for t in tasks if t.key in results], names
+
+    last = [time.perf_counter()]
+
+    def on_result(res: dict) -> None:
+        trace = res.pop("trace", None)
+        if trace is not None:
+            results_io.write(trace, out / "traces" / f"{res['key']}.csv")
+        results[res["key"]] = res
+        if time.perf_counter() - last[0] > CHECKPOINT:
+            now_rows, now_names = rows()
+            table.write(path, now_rows, spec, now_names)
+            last[0] = time.perf_counter()
+
+    try:
+        if todo:
+            execute(list(todo.values()), bundle, on_result, workers=workers,
+                    scheduler=scheduler, progress=progress, describe=log)
+    finally:
+        all_rows, names = rows()
+        if all_rows or path.is_file():
+            table.write(path, all_rows, spec, names)
+    summary = report.write(out, spec, all_rows, names, wall=time.perf_counter() - t0)
+    failed = sum(1 for t in tasks if results.get(t.key, {}).get("status") != "ok")
+    return Outcome(len(tasks), len(todo), reused, failed, len(old) - len(same),
+                   time.perf_counter() - t0, path, summary)
