@@ -216,3 +216,13 @@ def test_shipped_specs_load(fmu_dir):
     iso = [p for p in pts if str(p.labels["road"]).startswith("ISO")]
     assert len(bumps) == 2 * 5 * 4 and all(p.stop == 6.0 for p in bumps)
     assert len(iso) == 4 * 3 * 2 * 5 and all(p.stop == 20.0 for p in iso)
+
+
+def test_rough_base_scenario_starts_from_its_road_and_fault(tmp_path, fmu_dir):
+    spec = load(_spec(tmp_path, '[sweep]\nscenario = "rough"\nmodes = ["ftc"]\n'))
+    (p,) = points(spec)
+    assert p.stop == 600.0
+    assert p.params["road.profile"] == 2 and p.params["road.road_class"] == 4
+    assert p.params["fault.shape"] == 4 and p.params["fault.alpha1"] == 0.3
+    tasks, _ = plan_mod.plan(spec, [p], fmu_dir)
+    assert dict(tasks[0].params)["fault.period"] == 120.0

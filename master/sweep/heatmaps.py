@@ -32,8 +32,11 @@ def _panel(ax, title: str, grid, spec: Spec, relative: bool) -> None:
     for i in range(m.shape[0]):
         for j in range(m.shape[1]):
             if math.isfinite(m[i, j]):
+                r, g, b, _ = im.cmap(im.norm(m[i, j]))
+                dark = 0.299 * r + 0.587 * g + 0.114 * b < 0.5
                 ax.text(j, i, f"{m[i, j]:+.1f}" if relative else f"{m[i, j]:.3g}",
-                        ha="center", va="center", fontsize=7)
+                        ha="center", va="center", fontsize=7,
+                        color="white" if dark else "black")
     ax.set_xticks(range(len(grid.xs)), [str(v) for v in grid.xs], fontsize=7)
     ax.set_yticks(range(len(grid.ys)), [str(v) for v in grid.ys], fontsize=7)
     ax.set_xlabel(str(spec.report.x), fontsize=8)

@@ -111,7 +111,10 @@ def write(path: Path, rows: list[dict], spec: Spec, metrics: list[str]) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
     try:
+        os.chmod(tmp, 0o666 & ~umask)  # as a plain file would be, not mkstemp's 0600
         pq.write_table(to_arrow(rows, spec, metrics), tmp)
         os.replace(tmp, path)
     except BaseException:
