@@ -68,8 +68,12 @@ def _client(workers: int | None, scheduler: str | None):
     n = workers or default_workers()
     if n < 1:
         raise MasterError(f"--workers {n}: must be >= 1")
+    # No dashboard; the scheduler's small HTTP server (health, metrics) on a free port of
+    # the loopback interface rather than 8787, which another cluster may hold.
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           host="127.0.0.1", dashboard_address=None,
+                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                           silence_logs=logging.ERROR)
     client = cluster.get_client()
     client.register_plugin(IgnoreSigint())
     return client, cluster

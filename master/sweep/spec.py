@@ -342,14 +342,16 @@ def parse_only(texts: list[str], spec: Spec) -> dict[str, list]:
             raise SpecError(f"--only {text!r}: expected AXIS=LEVEL[,LEVEL...] with AXIS one "
                             f"of {', '.join(spec.axes)}")
         axis = spec.axes[name]
+        known = list(dict.fromkeys([*axis.levels, *(v for b in spec.blocks
+                                                    for v in b.select[name])]))
         chosen = []
         for item in rest.split(","):
             item = item.strip()
-            match = [lv for lv in axis.levels if str(lv) == item or
+            match = [lv for lv in known if str(lv) == item or
                      (axis.numeric and _as_float(item) == lv)]
             if not match:
                 raise SpecError(f"--only {text!r}: {item!r} is not a level of axis {name}; "
-                                f"levels: {', '.join(map(str, axis.levels))}")
+                                f"levels: {', '.join(map(str, known))}")
             chosen += match
         out[name] = chosen
     return out
