@@ -43,17 +43,17 @@ def settle_time(t: np.ndarray, estimate: np.ndarray, truth: float,
 def tracking_metrics(t, alpha_hat, alpha) -> dict[str, float | None]:
     """How alpha_hat follows the true alpha(t) (both sampled at the times ``t``).
 
-    * ``alpha_hat_mae``: mean |alpha_hat - alpha| over the second half of the run (the
-      window [t0 + (t1 - t0) / 2, t1]: after the transients of a bump at the start);
+    * ``alpha_hat_mae``: time mean of |alpha_hat - alpha| over the second half of the run
+      (the window [t0 + (t1 - t0) / 2, t1]: after the transients of a bump at the start);
     * ``alpha_hat_detect_time``: from the fault's onset (the first time alpha < ALARM) to
       the first time alpha_hat < ALARM after it [s]; None if there is no fault or it is
       never detected;
     * ``alpha_hat_false_alarm``: share of the healthy time (alpha = 1) with
-      alpha_hat < ALARM; None if the damper is never healthy.
+      alpha_hat < ALARM (time-weighted); None if the damper is never healthy.
     """
     t, ah, a = (np.asarray(x, dtype=float) for x in (t, alpha_hat, alpha))
     late = t >= t[0] + 0.5 * (t[-1] - t[0])
-    m: dict[str, float | None] = {"alpha_hat_mae": float(np.mean(np.abs(ah - a)[late])),
+    m: dict[str, float | None] = {"alpha_hat_mae": time_mean(t[late], np.abs(ah - a)[late]),
                                   "alpha_hat_detect_time": None,
                                   "alpha_hat_false_alarm": None}
     faulty = np.flatnonzero(a < ALARM)
@@ -62,9 +62,11 @@ def tracking_metrics(t, alpha_hat, alpha) -> dict[str, float | None]:
         hits = np.flatnonzero(ah[onset:] < ALARM)
         if hits.size:
             m["alpha_hat_detect_time"] = float(t[onset + hits[0]] - t[onset])
-    healthy = a >= HEALTHY
-    if healthy.any():
-        m["alpha_hat_false_alarm"] = float(np.mean(ah[healthy] < ALARM))
+    healthy = (a >= HEALTHY).astype(float)
+    if healthy.any():  # time-weighted, like every metric (any grid)
+        alarm = healthy * (ah < ALARM)
+        m["alpha_hat_false_alarm"] = (float(time_mean(t, alarm) / time_mean(t, healthy))
+                                      if time_mean(t, healthy) > 0 else float(alarm.max()))
     return m
 
 

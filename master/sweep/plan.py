@@ -1,8 +1,9 @@
 """The runs of a sweep: every point in every one of its modes, start values checked.
 
 A run is keyed on what determines its result: the configuration, mode, stop time, step,
-every start value set (typed as the FMUs declare them) and the digest of the FMU files,
-so a rerun with the same ``--out`` skips the runs already done.
+every start value set (typed as the FMUs declare them), the digest of the FMU files and
+that of the metrics' definitions (``analysis/metrics.py``: a table never mixes two), so a
+rerun with the same ``--out`` skips the runs already done.
 """
 
 from __future__ import annotations
@@ -32,15 +33,23 @@ class Task:
     params: tuple  # (("instance.variable", value), ...) sorted, typed
     digest: str  # of the FMU files (FmuBundle.digest)
     traces: bool = False  # return the recorded signals as well
+    metrics: str = ""  # metrics_digest() of the client: a worker with others refuses
 
     def params_json(self) -> str:
         return json.dumps(dict(self.params), sort_keys=True)
 
 
+def metrics_digest() -> str:
+    """Digest of the metrics' definitions (the source of ``analysis/metrics.py``)."""
+    from analysis import metrics
+
+    return hashlib.sha256(Path(metrics.__file__).read_bytes()).hexdigest()[:16]
+
+
 def run_key(config: str, mode: str, stop: float, step: float, params: tuple,
-            digest: str) -> str:
+            digest: str, metrics: str = "") -> str:
     text = json.dumps([config, mode, repr(float(stop)), repr(float(step)),
-                       [[k, repr(v)] for k, v in params], digest])
+                       [[k, repr(v)] for k, v in params], digest, metrics])
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -72,14 +81,14 @@ def plan(spec: Spec, pts: list[Point], fmu_dir: Path, *, traces: bool = False
     if missing:
         raise SpecError(f"FMU file(s) missing: {', '.join(map(str, sorted(missing)))}")
     bundle = FmuBundle.read(sorted(files))
-    digest = bundle.digest
+    digest, code = bundle.digest, metrics_digest()
     tasks = []
     for p, values in entries:
         for mode in p.modes:
             params = tuple(sorted(_relevant(values, systems[p.config, mode]).items()))
-            key = run_key(p.config, mode, p.stop, spec.step, params, digest)
+            key = run_key(p.config, mode, p.stop, spec.step, params, digest, code)
             tasks.append(Task(key, p.index, mode, p.config, p.stop, spec.step, params,
-                              digest, traces))
+                              digest, traces, code))
     return tasks, bundle
 
 

@@ -1,10 +1,11 @@
 """``semiactive-ftc sweep``: spec -> runs -> Dask -> ``runs.parquet`` -> summary.
 
 A rerun into the same folder reuses every successful run of the table whose key (point
-parameters, mode, FMU digest) is planned again, and runs the rest (failed runs too); rows
-of other runs with the same FMUs stay in the table (``--only`` subsets add up), rows of
-other FMU builds are dropped. The table is written again at least every
-:data:`CHECKPOINT` seconds while the sweep runs, so an interrupted sweep loses little.
+parameters, mode, FMU and metrics digests) is planned again, and runs the rest (failed
+runs too); rows of other runs with the same FMUs and metrics stay in the table (``--only``
+subsets add up), rows of other FMU builds or metrics definitions are dropped. The table
+is written again at least every :data:`CHECKPOINT` seconds while the sweep runs, so an
+interrupted sweep loses little.
 """
 
 from __future__ import annotations
@@ -50,7 +51,9 @@ def run_sweep(spec_path: Path, out: Path, fmu_dir: Path, *, workers: int | None 
     out = Path(out)
     path = out / table.TABLE
     old, old_metrics = table.read(path)
-    same = [r for r in old if r.get("fmu_digest") == bundle.digest]
+    code = tasks[0].metrics
+    same = [r for r in old if r.get("fmu_digest") == bundle.digest
+            and r.get("metrics_digest") == code]
     planned = {t.key for t in tasks}
     kept = [r for r in same if r.get("key") not in planned]
     results: dict[str, dict] = {}
@@ -65,7 +68,7 @@ def run_sweep(spec_path: Path, out: Path, fmu_dir: Path, *, workers: int | None 
     reused = sum(t.key in results for t in tasks)
     log(f"sweep {spec.name}: {len(pts)} points, {len(tasks)} runs"
         + (f"; {reused} already in {path}" if reused else "")
-        + (f"; {len(old) - len(same)} rows of other FMU builds dropped"
+        + (f"; {len(old) - len(same)} rows of other FMU builds or metrics dropped"
            if len(old) > len(same) else ""))
 
     def rows() -> tuple[list[dict], list[str]]:

@@ -20,7 +20,7 @@ from ..engine.slave import MasterError, SlavePool
 from ..scenarios import overrides
 from ..scenarios.modes import mode_system
 from . import shipping
-from .plan import Task
+from .plan import Task, metrics_digest
 
 _LOCK = threading.Lock()
 _POOL: SlavePool | None = None
@@ -59,6 +59,10 @@ def run_task(task: Task) -> dict:
         out: dict = {"key": task.key, "metrics": {}, "status": "ok"}
         sink = _FirstError()
         try:
+            if task.metrics and task.metrics != metrics_digest():
+                raise MasterError(f"this worker's analysis/metrics.py ({metrics_digest()}) "
+                                  f"is not the client's ({task.metrics}): install the same "
+                                  "semiactive-ftc on the workers")
             system = mode_system(task.mode, shipping.fmu_folder(task.digest), task.config)
             overrides.apply(system, dict(task.params))
             res = simulate(system, task.stop, task.step, sink=sink, pool=_pool())
