@@ -113,35 +113,47 @@ def _md_grid(title: str, grid: Grid, spec: Spec, digits: str) -> list[str]:
     return lines + [""]
 
 
+def _by_point(rows: list[dict]) -> dict[int, dict[str, dict]]:
+    out: dict[int, dict[str, dict]] = {}
+    for r in rows:
+        if r.get("status") == "ok":
+            out.setdefault(r["point"], {})[r["mode"]] = r
+    return out
+
+
+def _faulty(r: dict, below: float = 1.0) -> bool:
+    return alpha_min(json.loads(r["params"]), r["stop"]) < below
+
+
+def changes(rows: list[dict], mode: str, ref: str, metric: str, faulty: bool) -> list[float]:
+    """Per point, the % change of ``metric`` of ``mode`` against ``ref``, over the faulty
+    (alpha < 1 at some time) or the healthy points."""
+    out = []
+    for modes in _by_point(rows).values():
+        if mode in modes and ref in modes and _faulty(modes[mode]) == faulty:
+            c = _percent(modes[mode].get(metric), modes[ref].get(metric))
+            if c is not None:
+                out.append(c)
+    return out
+
+
 def headline(rows: list[dict], spec: Spec) -> list[str]:
     """The summary's first lines: FTC against nominal and passive c0 on the first report
     metric, split by faulty / healthy points, and the estimator's tracking."""
     metric = spec.report.metrics[0]
     out = []
-    by_point: dict[int, dict[str, dict]] = {}
-    for r in rows:
-        if r.get("status") == "ok":
-            by_point.setdefault(r["point"], {})[r["mode"]] = r
     for mode, ref in COMPARISONS:
         for faulty in (True, False):
-            changes = []
-            for modes in by_point.values():
-                if mode in modes and ref in modes:
-                    a = modes[mode]
-                    if (alpha_min(json.loads(a["params"]), a["stop"]) < 1.0) == faulty:
-                        c = _percent(a.get(metric), modes[ref].get(metric))
-                        if c is not None:
-                            changes.append(c)
-            if changes:
-                better = sum(c < 0 for c in changes)
+            c = changes(rows, mode, ref, metric, faulty)
+            if c:
                 out.append(f"- {mode} vs {ref}, {metric}, {'faulty' if faulty else 'healthy'} "
-                           f"points: median {statistics.median(changes):+.1f} % (min "
-                           f"{min(changes):+.1f}, max {max(changes):+.1f}); {mode} better on "
-                           f"{better} of {len(changes)}")
+                           f"points: median {statistics.median(c):+.1f} % (min {min(c):+.1f}, "
+                           f"max {max(c):+.1f}); {mode} better on {sum(x < 0 for x in c)} "
+                           f"of {len(c)}")
     ftc = [r for r in rows if r.get("status") == "ok" and r.get("mode") == "ftc"]
     mae = [r["alpha_hat_mae"] for r in ftc if r.get("alpha_hat_mae") is not None]
     if mae:
-        faulty = [r for r in ftc if alpha_min(json.loads(r["params"]), r["stop"]) < 0.9]
+        faulty = [r for r in ftc if _faulty(r, 0.9)]
         detected = [r for r in faulty if r.get("alpha_hat_detect_time") is not None]
         alarms = [r["alpha_hat_false_alarm"] for r in ftc
                   if r.get("alpha_hat_false_alarm") is not None]
@@ -156,6 +168,27 @@ def headline(rows: list[dict], spec: Spec) -> list[str]:
                      f"{100 * statistics.median(alarms):.1f} %, max {100 * max(alarms):.1f} %")
         out.append(line)
     return out
+
+
+def group_table(grouped: dict[tuple, list[dict]], spec: Spec) -> list[str]:
+    """One line per group: median % changes of the report metrics, FTC against nominal
+    and passive c0 on the faulty points, and the FTC runs' median tracking error."""
+    cols = [(mode, ref, m) for mode, ref in COMPARISONS for m in spec.report.metrics]
+    head = ["group"] + [f"{mode} vs {ref}: {m}" for mode, ref, m in cols] + [
+        "alpha_hat MAE (ftc)"]
+    lines = ["Median relative change (%) over the faulty points of each group, and the "
+             "median alpha_hat tracking error of its FTC runs:", "",
+             "| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+    for key, rs in grouped.items():
+        cells = []
+        for mode, ref, m in cols:
+            c = changes(rs, mode, ref, m, True)
+            cells.append(f"{statistics.median(c):+.1f}" if c else "-")
+        mae = [r["alpha_hat_mae"] for r in rs if r.get("status") == "ok"
+               and r.get("mode") == "ftc" and r.get("alpha_hat_mae") is not None]
+        cells.append(f"{statistics.median(mae):.3f}" if mae else "-")
+        lines.append(f"| {_label(key, spec)} | " + " | ".join(cells) + " |")
+    return lines + [""]
 
 
 def _label(key: tuple, spec: Spec) -> str:
@@ -179,8 +212,11 @@ def write(out: Path, spec: Spec, rows: list[dict], metrics: list[str], wall: flo
              "the axes not shown; negative: FTC is better. alpha_hat MAE: mean |alpha_hat "
              "- alpha| over the second half of each run.", "", "## Headline", "",
              *(headline(mine, spec) or ["- no comparable runs"]), ""]
+    grouped = groups(mine, spec)
+    if len(grouped) > 1:
+        lines += group_table(grouped, spec)
     figures = []
-    for key, rs in groups(mine, spec).items():
+    for key, rs in grouped.items():
         label = _label(key, spec)
         lines += [f"## {label}", ""]
         panels = []
