@@ -198,10 +198,11 @@ def test_fmus_reach_a_worker_as_bytes(tmp_path, fmu_dir):
     assert folder.is_relative_to(tmp_path / "worker")
     for f in files:
         assert (folder / f.name).read_bytes() == f.read_bytes()
-    plugin.teardown(FakeWorker())
-    assert not folder.exists()
+    mtimes = [(folder / f.name).stat().st_mtime_ns for f in files]
+    plugin.setup(FakeWorker())  # the next sweep of the same FMUs: the same files, untouched
+    assert [(folder / f.name).stat().st_mtime_ns for f in files] == mtimes
     with pytest.raises(Exception, match="not shipped to this worker"):
-        shipping.fmu_folder(bundle.digest)
+        shipping.fmu_folder("0" * 64)
 
 
 def test_shipped_specs_load(fmu_dir):

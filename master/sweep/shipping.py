@@ -5,9 +5,9 @@ seven FMUs) and registers it with the scheduler as a Dask worker plugin
 (:class:`FmuShipping`). The scheduler hands the plugin to every worker that is connected
 or connects later (a worker restarted by its nanny after a crash too); its ``setup``
 writes the files into that worker's local directory, in a folder named after the bundle's
-digest. A task carries only the digest, and the worker runs the FMUs from its own copy, so
-the cluster needs no shared disk. The workers do need this package (the master, fmpy,
-numpy) installed: they import the task function from it.
+digest (kept for the worker's life). A task carries only the digest, and the worker runs
+the FMUs from its own copy, so the cluster needs no shared disk. The workers do need this
+package (the master, fmpy, numpy) installed: they import the task function from it.
 """
 
 from __future__ import annotations
@@ -72,10 +72,9 @@ class FmuShipping(WorkerPlugin):
         root = Path(worker.local_directory) / "semiactive-ftc-fmus"
         _FOLDERS[self.bundle.digest] = self.bundle.materialize(root)
 
-    def teardown(self, worker) -> None:
-        folder = _FOLDERS.pop(self.bundle.digest, None)
-        if folder is not None:
-            shutil.rmtree(folder, ignore_errors=True)
+    # No teardown: the files stay for the worker's life (Dask removes its local directory
+    # when it stops), so a later sweep of the same FMUs finds the same files and reuses
+    # the instances pooled on them instead of loading another copy of each library.
 
 
 def plugin_name(digest: str) -> str:
