@@ -1,23 +1,23 @@
 """Benchmark of the sweep engine (issue 10): runs per second on 1 and 2 local workers, and
 the engine's overhead per run over a bare run of the same point.
 
-    .venv/bin/python benchmarks/bench_sweep.py [--runs 8] [--stop 6] [--out FILE.md]
+    .venv/bin/python benchmarks/bench_sweep.py [--runs 12] [--stop 6] [--out FILE.md]
 
-The runs: the 6 s bump in FTC mode at ``--runs`` points (alpha0 0.50, 0.51, ...; the same
+The runs: the 6 s bump in FTC mode at ``--runs`` points (alpha0 0.300, 0.301, ...; the same
 cost per run). Measured:
 
 * ``bare``: the same systems run one after the other in this process with
   ``master.engine.cosim.simulate`` and ``analysis.metrics.run_metrics`` on one SlavePool,
   as ``semiactive-ftc run`` runs its runs (the first run, which instantiates, excluded);
-* ``sweep, W workers``: ``master.sweep.execution.execute`` of N and then 2N such runs on
-  an embedded LocalCluster of W workers (cluster start, FMU shipping, Dask scheduling,
-  the worker's pool and metrics included). The marginal cost per run is
-  (t(2N) - t(N)) / N, which removes what a sweep pays once (starting the cluster and the
-  workers, importing, instantiating the FMUs); that once-per-sweep cost is
-  t(N) - N * marginal.
+* ``sweep, W workers``: ``master.sweep.execution.execute`` of N such runs on an embedded
+  LocalCluster of W workers (FMU shipping, Dask scheduling, the worker's pool and metrics
+  included), each completion time-stamped. Steady throughput = (N - W) / (t_N - t_W),
+  t_k the k-th completion: from the moment every worker has finished its first run (paid
+  once per sweep: starting the cluster and the workers, importing, instantiating the
+  FMUs) to the last; the once-per-sweep cost is reported apart (t_W).
 
-Runs per second = 1 / marginal cost. Overhead per run = marginal cost on 1 worker / bare
-cost - 1. The machine's load average is printed with every measurement: the targets
+Runs per second = the steady throughput. Overhead per run = (1 / throughput on 1 worker)
+/ bare cost - 1. The machine's load average is printed with every measurement: the targets
 (2 workers >= 1.8x one worker, overhead <= 10 %) assume 2 idle cores. Not a test.
 """
 
@@ -47,7 +47,7 @@ def _tasks(n: int, offset: int, stop: float, fmu_dir: Path):
     bundle = FmuBundle.read(files)
     tasks = []
     for k in range(offset, offset + n):
-        params = (("fault.alpha0", round(0.5 + 0.01 * k, 4)),)
+        params = (("fault.alpha0", round(0.3 + 0.001 * k, 4)),)
         key = run_key("paper", "ftc", stop, 1e-3, params, bundle.digest)
         tasks.append(Task(key, k, "ftc", "paper", stop, 1e-3, params, bundle.digest))
     return tasks, bundle
@@ -73,24 +73,29 @@ def bare(n: int, stop: float, fmu_dir: Path) -> list[float]:
     return walls
 
 
-def sweep(n: int, offset: int, stop: float, workers: int, fmu_dir: Path) -> float:
-    """Wall time of executing n runs on a fresh local cluster, startup included."""
+def sweep(n: int, offset: int, stop: float, workers: int, fmu_dir: Path) -> list[float]:
+    """Completion times [s] of n runs on a fresh local cluster, from the call."""
     from master.sweep.execution import execute
 
     tasks, bundle = _tasks(n, offset, stop, fmu_dir)
+    done: list[float] = []
     failed = []
     t0 = time.perf_counter()
-    execute(tasks, bundle, lambda r: failed.append(r) if r["status"] != "ok" else None,
-            workers=workers, progress=False)
-    wall = time.perf_counter() - t0
+
+    def on_result(r: dict) -> None:
+        done.append(time.perf_counter() - t0)
+        if r["status"] != "ok":
+            failed.append(r)
+
+    execute(tasks, bundle, on_result, workers=workers, progress=False)
     if failed:
         raise SystemExit(f"a benchmark run failed: {failed[0]['status']}")
-    return wall
+    return done
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=8, help="N (default %(default)s)")
+    ap.add_argument("--runs", type=int, default=12, help="N (default %(default)s)")
     ap.add_argument("--stop", type=float, default=6.0, help="run length in s")
     ap.add_argument("--out", default=None, help="also write the table to this file")
     args = ap.parse_args()
@@ -98,7 +103,7 @@ def main() -> None:
 
     build_all(DEFAULT_OUT)
     n, stop = args.runs, args.stop
-    lines = [f"Sweep engine, {n} and {2 * n} runs of the {stop:g} s bump in FTC mode; "
+    lines = [f"Sweep engine, {n} runs of the {stop:g} s bump in FTC mode; "
              f"nproc {os.cpu_count()}, {platform.processor() or platform.machine()}, "
              f"Python {platform.python_version()}", ""]
     print(lines[0], file=sys.stderr)
@@ -107,19 +112,18 @@ def main() -> None:
     bare_run = statistics.median(walls[1:])
     lines.append(f"- bare run (in-process, pooled, median of {n}): {bare_run:.3f} s "
                  f"({_load()})")
-    marginal = {}
+    per_run = {}
     for w in (1, 2):
         print(f"sweep, {w} worker(s) ... ({_load()})", file=sys.stderr)
-        t1 = sweep(n, 100, stop, w, DEFAULT_OUT)
-        t2 = sweep(2 * n, 200, stop, w, DEFAULT_OUT)
-        marginal[w] = (t2 - t1) / n
-        once = t1 - n * marginal[w]
-        lines.append(f"- sweep, {w} worker{'s' * (w > 1)}: t({n}) = {t1:.2f} s, "
-                     f"t({2 * n}) = {t2:.2f} s; marginal {marginal[w]:.3f} s per run = "
-                     f"{1 / marginal[w]:.2f} runs/s; once per sweep {once:.2f} s "
-                     f"({_load()})")
-    speedup = marginal[1] / marginal[2]
-    overhead = marginal[1] / bare_run - 1.0
+        done = sweep(n, 100 * w, stop, w, DEFAULT_OUT)
+        rate = (n - w) / (done[-1] - done[w - 1])
+        per_run[w] = 1.0 / rate
+        lines.append(f"- sweep, {w} worker{'s' * (w > 1)}: {n} runs in {done[-1]:.2f} s; "
+                     f"steady {rate:.2f} runs/s ({per_run[w]:.3f} s per run); first "
+                     f"{w} run{'s' * (w > 1)} done after {done[w - 1]:.2f} s (cluster start, "
+                     f"imports, instantiation) ({_load()})")
+    speedup = per_run[1] / per_run[2]
+    overhead = per_run[1] / bare_run - 1.0
     lines += ["", f"- 2 workers / 1 worker: {speedup:.2f}x runs/s (target >= 1.8: "
               f"{'met' if speedup >= 1.8 else 'not met'})",
               f"- overhead per run, sweep on 1 worker over a bare run: {100 * overhead:+.1f} % "
