@@ -9,6 +9,8 @@ cost per run). Measured:
 * ``bare``: the same systems run one after the other in this process with
   ``master.engine.cosim.simulate`` and ``analysis.metrics.run_metrics`` on one SlavePool,
   as ``semiactive-ftc run`` runs its runs (the first run, which instantiates, excluded);
+  each bare run is followed by the same point through the sweep's run function in a
+  thread (what a Dask worker executes, without Dask), so the two see the same load;
 * ``sweep, W workers``: ``master.sweep.execution.execute`` of N such runs on an embedded
   LocalCluster of W workers (FMU shipping, Dask scheduling, the worker's pool and metrics
   included), each completion time-stamped. Steady throughput = (N - W) / (t_N - t_W),
@@ -53,16 +55,23 @@ def _tasks(n: int, offset: int, stop: float, fmu_dir: Path):
     return tasks, bundle
 
 
-def bare(n: int, stop: float, fmu_dir: Path) -> list[float]:
-    """Wall time of each run, in this process, on one pool (the first run included)."""
+def bare(n: int, stop: float, fmu_dir: Path) -> tuple[list[float], list[float]]:
+    """Wall times of n + 1 bare runs in this process on one pool, each followed by the same
+    point through the sweep's run function (``master.sweep.worker.run_task``, in a thread
+    as on a Dask worker): interleaved, so both see the same load."""
+    import threading
+
     from analysis import metrics
     from master.engine.cosim import simulate
     from master.engine.slave import SlavePool
     from master.scenarios import overrides
     from master.scenarios.modes import mode_system
+    from master.sweep import shipping
+    from master.sweep.worker import run_task
 
-    tasks, _ = _tasks(n + 1, 0, stop, fmu_dir)
-    walls = []
+    tasks, bundle = _tasks(n + 1, 0, stop, fmu_dir)
+    shipping.register_local(bundle.digest, fmu_dir)
+    walls, in_task = [], []
     with SlavePool() as pool:
         for t in tasks:
             t0 = time.perf_counter()
@@ -70,7 +79,12 @@ def bare(n: int, stop: float, fmu_dir: Path) -> list[float]:
             res = simulate(system, stop, 1e-3, pool=pool, sink=lambda *a: None)
             metrics.run_metrics(res)
             walls.append(time.perf_counter() - t0)
-    return walls
+            th = threading.Thread(target=run_task, args=(t,))
+            t0 = time.perf_counter()
+            th.start()
+            th.join()
+            in_task.append(time.perf_counter() - t0)
+    return walls, in_task
 
 
 def sweep(n: int, offset: int, stop: float, workers: int, fmu_dir: Path) -> list[float]:
@@ -108,10 +122,12 @@ def main() -> None:
              f"Python {platform.python_version()}", ""]
     print(lines[0], file=sys.stderr)
     print(f"bare ... ({_load()})", file=sys.stderr)
-    walls = bare(n, stop, DEFAULT_OUT)
+    walls, in_task = bare(n, stop, DEFAULT_OUT)
     bare_run = statistics.median(walls[1:])
-    lines.append(f"- bare run (in-process, pooled, median of {n}): {bare_run:.3f} s "
-                 f"({_load()})")
+    task_run = statistics.median(in_task[1:])
+    lines.append(f"- bare run (in-process, pooled, median of {n}): {bare_run:.3f} s; the "
+                 f"sweep's run function on the same points, interleaved, in a thread: "
+                 f"{task_run:.3f} s ({100 * (task_run / bare_run - 1):+.1f} %) ({_load()})")
     per_run = {}
     for w in (1, 2):
         print(f"sweep, {w} worker(s) ... ({_load()})", file=sys.stderr)
