@@ -32,8 +32,9 @@ def test_quarter_car_dependencies_are_true(fmu_dir):
     assert deps["zs"] == [] and deps["zdef_dot"] == []
     assert deps["F_sa"] == ["F_req", "alpha"]
     assert deps["zs_ddot"] == ["F_req", "alpha"]
-    assert deps["F_tire"] == ["zr"]
-    assert deps["zus_ddot"] == ["F_req", "alpha", "zr"]
+    # the road extrapolated over the step (QuarterCar.road_now) until the next road input
+    assert deps["F_tire"] == ["zr", "zr_dot"]
+    assert deps["zus_ddot"] == ["F_req", "alpha", "zr", "zr_dot"]
 
 
 def test_unique_module_names_and_staleness(fmu_dir):

@@ -62,7 +62,8 @@ def test_declared_feedthrough_of_the_plant(fmu_dir: Path) -> None:
     table, inputs = order_mod._feedthrough(fmu_dir / "QuarterCar.fmu")
     assert inputs == {"zr", "zr_dot", "F_req", "alpha"}
     assert table["F_req"] == {"zs_ddot", "zus_ddot", "F_sa"}
-    assert table["zr_dot"] == set()
+    # zr_dot: the plant's road extrapolation until the next road input (QuarterCar.road_now)
+    assert table["zr_dot"] == {"zus_ddot", "F_tire"}
 
 
 def test_self_loop_of_one_instance_is_an_algebraic_loop(monkeypatch) -> None:

@@ -9,6 +9,11 @@ Integration: classic RK4 on sub-steps no longer than ``max_substep``. Over one
 communication step the road is reconstructed as zr(t) = zr + zr_dot (t - t_k) (a
 first-order hold when the road rate is known, a zero-order hold when zr_dot = 0);
 F_req and alpha are held.
+
+Between a step and the next setting of the road input, the plant's road is its own
+extrapolation zr + zr_dot (t - t_k) (``road_age`` = t - t_k, reset to 0 when a new road
+value arrives): what a sensor reads in that interval (the tyre force, the wheel
+acceleration) is the physical value at the end of the step, not the one of the stale input.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ class QuarterCar:
         self.p = p
         self.max_substep = float(max_substep)
         self.x = tuple(float(v) for v in x0)
+        self.road_age = 0.0  # [s] age of the held road input (see the module docstring)
 
     # -- physics --------------------------------------------------------------------
     def damper_force(self, zdef_dot: float, F_req: float, alpha: float) -> float:
@@ -53,6 +59,10 @@ class QuarterCar:
             vus,
             (F_spring + F_sa - F_tire) / p.mus,
         )
+
+    def road_now(self, zr: float, zr_dot: float) -> float:
+        """The road height now: the held input extrapolated over its age."""
+        return zr + zr_dot * self.road_age if self.road_age else zr
 
     def accelerations(self, zr: float, F_req: float, alpha: float) -> tuple[float, float]:
         """(zs_ddot, zus_ddot) at the current state with the given inputs."""
@@ -123,12 +133,17 @@ class QuarterCar:
             zus = zus + sixth * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
             vus = vus + sixth * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
         self.x = (zs, vs, zus, vus)
+        self.road_age = h
 
     def get_state(self) -> dict:
-        return {"x": list(self.x)}
+        return {"x": list(self.x), "road_age": self.road_age}
 
     def set_state(self, d: dict) -> None:
         x = tuple(float(v) for v in d["x"])
         if len(x) != 4:
             raise ValueError(f"plant state must have 4 entries, got {len(x)}")
+        age = float(d.get("road_age", 0.0))
+        if not (math.isfinite(age) and age >= 0.0):
+            raise ValueError(f"plant state road_age = {age!r} must be finite and >= 0")
         self.x = x
+        self.road_age = age

@@ -34,12 +34,14 @@ VARIABLES = (
     Var("zs_ddot", "output", "m/s2", "Sprung mass acceleration (comfort)",
         depends=_FORCE_INPUTS),
     Var("zus_ddot", "output", "m/s2", "Unsprung mass acceleration",
-        depends=_FORCE_INPUTS + ("zr",)),
+        depends=_FORCE_INPUTS + ("zr", "zr_dot")),
     Var("zdef", "output", "m", "Suspension deflection zs - zus"),
     Var("zdef_dot", "output", "m/s", "Suspension deflection rate zs_dot - zus_dot"),
     Var("F_sa", "output", "N", "Force the damper actually delivers: alpha * "
         "proj_D(F_req)", depends=_FORCE_INPUTS),
-    Var("F_tire", "output", "N", "Dynamic tyre force kt (zus - zr)", depends=("zr",)),
+    Var("F_tire", "output", "N", "Dynamic tyre force kt (zus - zr); between a step and "
+        "the next road input, zr is the plant's extrapolation zr + zr_dot (t - t_k)",
+        depends=("zr", "zr_dot")),
 )
 
 
@@ -56,6 +58,17 @@ class QuarterCarSlave(FtcSlave):
             kt=self.parameter("kt"), c_min=self.parameter("c_min"),
             c_max=self.parameter("c_max"))
         self.core = quarter_car.QuarterCar(p, max_substep=self.parameter("max_substep"))
+
+    def _make_setter(self, name: str):
+        if name not in ("zr", "zr_dot"):
+            return super()._make_setter(name)
+
+        def setter(value) -> None:  # a new road sample: the plant's road is the input again
+            setattr(self, name, value)
+            core = getattr(self, "core", None)
+            if core is not None:
+                core.road_age = 0.0
+        return setter
 
     def _advance(self, t: float, h: float) -> None:
         self.core.step(h, self.zr, self.zr_dot, self.F_req, self.alpha)
@@ -77,9 +90,10 @@ class QuarterCarSlave(FtcSlave):
         if name == "F_sa":
             return self.core.damper_force(vs - vus, self.F_req, self.alpha)
         if name == "F_tire":
-            return self.core.p.kt * (zus - self.zr)
+            return self.core.p.kt * (zus - self.core.road_now(self.zr, self.zr_dot))
         if name == "zs_ddot":
             return self.core.accelerations(self.zr, self.F_req, self.alpha)[0]
         if name == "zus_ddot":
-            return self.core.accelerations(self.zr, self.F_req, self.alpha)[1]
+            zr = self.core.road_now(self.zr, self.zr_dot)
+            return self.core.accelerations(zr, self.F_req, self.alpha)[1]
         raise KeyError(name)
