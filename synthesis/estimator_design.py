@@ -1,4 +1,5 @@
-"""Design of the estimator actually used (fmus/core/fafe.py): tuning and its checks.
+"""Design of the estimators: the paper mode (fmus/core/fafe.py) and the sensors mode
+(fmus/core/fafe_sensors.py): tuning and checks.
 
 The gains are those of a Kalman filter (Riccati design, the dual of an LMI/pole placement)
 of the LTV model [s; alpha] of fafe.py. Here: default noise levels, and the checks that
@@ -13,7 +14,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
+from fmus.core.deflection_rate import DeflectionRateFilter, filtered_rate_error
 from fmus.core.fafe import FafeEstimator
+from fmus.core.lowpass import butterworth2
 from fmus.core.model import QuarterCarParameters
 
 TUNING = {
@@ -28,6 +31,55 @@ TUNING = {
     "t_hold": 0.2,  # [s] the unknown-road flag holds this long after the last detection
     "q_jerk": 1e4,  # road jerk intensity of the smooth-road model [m^2/s^5]
 }
+
+
+# Sensors mode (fmus/core/fafe_sensors.py). Noise levels: those of the Sensors FMU's
+# defaults (fmus/core/sensors.py), per sample at 1 kHz; the rest set the gating, memory and
+# prior of the damper-efficiency estimator (fmus/core/damper_efficiency.py).
+SENSOR_TUNING = {
+    "alpha0": 1.0,  # prior: healthy damper
+    "r_zdef_m": 1e-4,  # [m] height-sensor noise
+    "r_zs_ddot_m": 0.05,  # [m/s^2] body accelerometer noise
+    "r_zus_ddot_m": 0.5,  # [m/s^2] wheel accelerometer noise
+    "q_acc_bias": 1e-4,  # [m^2/s^5] random walk of the relative-acceleration bias
+    "tau_washout": 2.0,  # [s] zs_dot_hat, zs_hat forget below 1 / tau
+    "f_regression": 4.0,  # [Hz] low-pass of the body balance (damper motion passes)
+    "zdef_gate": 3e-4,  # [m] zdef RMS over T_gate above which alpha is learned
+    "zdef_gate_mass": 2e-3,  # [m] ... above which the sprung mass is learned too
+    "T_gate": 0.1,  # [s] window of the excitation measure
+    "T_alpha": 0.3,  # [s] forgetting time of alpha (tracks a step in < 1 s)
+    "T_mass": 10.0,  # [s] forgetting time of the sprung mass
+    "T_offset": 2.0,  # [s] forgetting time of the acceleration offset
+    "sigma_alpha0": 0.5,  # prior std of alpha
+    "sigma_alpha_max": 0.5,  # bound on the std of alpha (bounded forgetting)
+    "sigma_alpha_target": 0.02,  # alpha forgets only while more precise than this
+    "sigma_mass0": 0.25,  # prior relative std of the sprung mass
+    "sigma_mass_target": 0.02,  # the mass forgets only while more precise than this
+    "sigma_offset0": 0.1,  # [m/s^2] prior std of the offset
+}
+VALIDATED_STEPS = {"paper": (5e-4, 1e-3), "sensors": (5e-4, 2e-3)}  # [s]
+
+
+def sensors_design() -> dict:
+    """artifact["observer"]["sensors"]: tuning, validated step range and the rate filter's
+    figures at the validated steps (bandwidth, error std, in-band fraction rho_v)."""
+    t = SENSOR_TUNING
+    f = DeflectionRateFilter(t["r_zdef_m"], float(np.hypot(t["r_zs_ddot_m"],
+                                                           t["r_zus_ddot_m"])),
+                             t["q_acc_bias"])
+    rows = []
+    for h in (5e-4, 1e-3, 2e-3):
+        var, var_f = filtered_rate_error(f, h, butterworth2(t["f_regression"], h))
+        rows.append({"h": h, "rate_error_std": float(np.sqrt(var)), "rho_v": var_f / var})
+    return {
+        "method": "kinematic Kalman filter of zdef_dot from the two accelerometers; gated, "
+                  "bounded-forgetting, bias-compensated least squares of the low-passed "
+                  "body balance ms zs'' = -ks zdef - alpha proj_D(F_req) for "
+                  "[ks/ms, alpha/ms, offset]",
+        "tuning": dict(t),
+        "validated_step_range": list(VALIDATED_STEPS["sensors"]),
+        "checks": {"rate_filter_bandwidth_rad_s": f.bandwidth, "rate_filter": rows},
+    }
 
 
 def design(p: QuarterCarParameters, Fc_typical: float = 500.0) -> dict:
@@ -63,6 +115,8 @@ def design(p: QuarterCarParameters, Fc_typical: float = 500.0) -> dict:
                   "detector flags the unknown road, alpha comes from a smooth-road filter "
                   "(zr_dot integrated random walk); outside, from the flat-road filter",
         "tuning": dict(TUNING),
+        "validated_step_range": list(VALIDATED_STEPS["paper"]),
+        "sensors": sensors_design(),
         "A0": est.A0.tolist(),
         "bF": est.bF.tolist(),
         "br": est.br.tolist(),
