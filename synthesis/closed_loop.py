@@ -1,10 +1,22 @@
 """Monolithic closed-loop simulation (no FMUs): road + plant + estimator + controller cores.
 
-Same sampled-data structure as a Gauss-Seidel co-simulation in the order plant ->
-estimator -> controller at step h: over [t_k, t_k+1] the plant is stepped with the held
-F_req(t_k); the estimator is then stepped with the plant's new outputs y(t_k+1) and the held
-F_req(t_k); the controller with x(t_k+1) and alpha_hat(t_k+1); its output F_req(t_k+1) is
-held over the next step. Passive runs request F_req = c zdef_dot.
+Same sampled-data structure as a Gauss-Seidel co-simulation at step h of the scenario
+systems (master/scenarios/systems.py), two configurations:
+
+* ``paper`` (order plant -> estimator -> controller -> road, fault): over [t_k, t_k+1] the
+  plant is stepped with the held F_req(t_k); the estimator (paper mode) is then stepped with
+  the plant's new outputs y(t_k+1) = (zdef, zdef_dot) and the held F_req(t_k); the
+  controller with the true x(t_k+1) and alpha_hat(t_k+1); its output F_req(t_k+1) is held
+  over the next step.
+* ``realistic`` (order plant -> sensors -> estimator -> controller -> road, fault): after
+  the plant step the Sensors core draws the noise sample of t_k+1 and measures the plant's
+  zdef, zs_ddot, zus_ddot at t_k+1 (accelerations with the inputs the plant still holds:
+  F_req(t_k), alpha(t_k), zr(t_k)); the estimator (sensors mode) steps with those samples
+  and F_req(t_k); the controller with the estimator's state estimate and alpha_hat only.
+
+Passive runs request F_req = c zdef_dot (a passive damper senses nothing: the true rate).
+Road, fault and sensors are given as the start values of the RoadProfile, FaultProfile and
+Sensors FMUs (the same dicts configure the co-simulation systems).
 """
 
 from __future__ import annotations
@@ -13,26 +25,100 @@ import math
 
 import numpy as np
 
+from fmus.core import fault as fault_profiles
 from fmus.core.fafe import FafeEstimator
+from fmus.core.fafe_sensors import SensorFafeEstimator
 from fmus.core.lpv_controller import DEFAULT_MU, LpvController
 from fmus.core.model import TABLE1, QuarterCarParameters
 from fmus.core.quarter_car import QuarterCar
-from fmus.core.road import bump
+from fmus.core.road import PAPER_BUMP_LENGTH, PAPER_SPEED, Iso8608Road, bump, bump_duration
+from fmus.core.sensors import CHANNELS, DEFAULT_SIGMA, Sensors
+
+CONFIGS = ("paper", "realistic")
+ESTIMATOR_MODES = {"paper": 1, "sensors": 2}  # FafeEstimator parameter ``mode``
+
+# RoadProfile / FaultProfile / Sensors FMU defaults (fmus/slaves/*.py)
+_ROAD_DEFAULTS = {"profile": 1, "road_class": 4, "seed": 1, "bump_height": 0.03,
+                  "bump_start": 1.0, "bump_length": PAPER_BUMP_LENGTH, "speed": PAPER_SPEED}
+_FAULT_DEFAULTS = {"shape": fault_profiles.CONSTANT, "alpha0": 1.0, "alpha1": 0.5, "t0": 0.0,
+                   "t1": 1.0, "period": 120.0}
+
+
+def road_function(road: dict):
+    """zr(t), zr_dot(t) of a RoadProfile configuration (its FMU start values)."""
+    unknown = sorted(set(road) - set(_ROAD_DEFAULTS))
+    if unknown:
+        raise ValueError(f"unknown road parameter(s) {unknown}; allowed: {list(_ROAD_DEFAULTS)}")
+    r = {**_ROAD_DEFAULTS, **road}
+    if int(r["profile"]) == 2:
+        return Iso8608Road("ABCDEFGH"[int(r["road_class"]) - 1], float(r["speed"]),
+                           int(r["seed"]))
+    height, start = float(r["bump_height"]), float(r["bump_start"])
+    duration = bump_duration(float(r["bump_length"]), float(r["speed"]))
+    return lambda t: bump(t, height, start, duration)
+
+
+def fault_function(fault: dict):
+    """alpha(t) of a FaultProfile configuration (its FMU start values)."""
+    unknown = sorted(set(fault) - set(_FAULT_DEFAULTS))
+    if unknown:
+        raise ValueError(f"unknown fault parameter(s) {unknown}; allowed: "
+                         f"{list(_FAULT_DEFAULTS)}")
+    f = {**_FAULT_DEFAULTS, **fault}
+    args = (int(f["shape"]), float(f["alpha0"]), float(f["alpha1"]), float(f["t0"]),
+            float(f["t1"]), float(f["period"]))
+    problems = fault_profiles.profile_problems(*args)
+    if problems:
+        raise ValueError("; ".join(problems))
+    return lambda t: fault_profiles.alpha_at(t, *args)
+
+
+def sensors_core(sensors: dict | None) -> Sensors:
+    """The Sensors core of a Sensors FMU configuration (sigma_*, bias_*, q_*, seed)."""
+    s = dict(sensors or {})
+    allowed = ([f"{k}_{c}" for k in ("sigma", "bias", "q") for c in CHANNELS] + ["seed"])
+    unknown = sorted(set(s) - set(allowed))
+    if unknown:
+        raise ValueError(f"unknown sensor parameter(s) {unknown}; allowed: {allowed}")
+    return Sensors(sigma=tuple(float(s.get(f"sigma_{c}", DEFAULT_SIGMA[c])) for c in CHANNELS),
+                   bias=tuple(float(s.get(f"bias_{c}", 0.0)) for c in CHANNELS),
+                   quantum=tuple(float(s.get(f"q_{c}", 0.0)) for c in CHANNELS),
+                   seed=int(s.get("seed", 1)))
 
 
 def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float = 1e-3,
              t_end: float = 6.0, passive_c: float | None = None, mu: float = DEFAULT_MU,
              p: QuarterCarParameters = TABLE1, height: float = 0.03, start: float = 1.0,
-             duration: float = 0.5, estimator_tuning: dict | None = None) -> dict:
-    """Bump scenario; returns time series (numpy arrays). mode: 'ftc' | 'nominal' | 'passive'."""
-    plant = QuarterCar(p)
-    est = FafeEstimator(artifact["observer"], p, **(estimator_tuning or {}))
+             duration: float = 0.5, estimator_tuning: dict | None = None,
+             config: str = "paper", road: dict | None = None, fault: dict | None = None,
+             sensors: dict | None = None, plant_p: QuarterCarParameters | None = None) -> dict:
+    """One closed-loop run; returns time series (numpy arrays).
+
+    mode: 'ftc' | 'nominal' | 'passive' (with ``passive_c``). ``config``: 'paper' (paper
+    estimator on the noise-free zdef, zdef_dot; controller on the true state) or
+    'realistic' (Sensors core; sensors-mode estimator; controller on its outputs only).
+    Road: the paper's bump (``height``, ``start``, ``duration``) unless ``road`` gives
+    RoadProfile start values; fault: constant ``alpha`` unless ``fault`` gives FaultProfile
+    start values; ``sensors``: Sensors start values (realistic). ``p``: the parameters the
+    estimator and controller are designed with; ``plant_p``: the plant's (default ``p``;
+    e.g. a loaded car)."""
+    if config not in CONFIGS:
+        raise ValueError(f"config = {config!r} is not allowed: choose one of {CONFIGS}")
+    road_at = road_function(road) if road is not None else (
+        lambda t: bump(t, height, start, duration))
+    alpha_at = fault_function(fault) if fault is not None else (lambda t: alpha)
+    plant = QuarterCar(p if plant_p is None else plant_p)
     ctrl = LpvController(artifact["controller"], p, mu=mu, rho_min=0.01, rho_max=1.0,
                          fault_tolerant=(mode == "ftc"))
     n = int(round(t_end / h))
+    if config == "realistic":
+        return _realistic(artifact, plant, ctrl, road_at, alpha_at, n, h, passive_c, p,
+                          estimator_tuning, sensors)
+    est = FafeEstimator(artifact["observer"], p, **(estimator_tuning or {}))
+    kt = plant.p.kt
     keys = ("t", "zs", "zs_dot", "zus", "zus_dot", "zdef", "zs_ddot", "zus_ddot", "zr", "F_req",
             "F_sa",
-            "u", "rho", "eps", "alpha_hat", "f_hat", "F_tire")
+            "u", "rho", "eps", "alpha_hat", "f_hat", "F_tire", "alpha")
     out = {k: np.empty(n + 1) for k in keys}
 
     def ctrl_out(x, ah):
@@ -46,20 +132,21 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
     F_req, u, rho, eps = ctrl_out(x, ah)
     for k in range(n + 1):
         t = k * h
-        zr, zr_dot = bump(t, height, start, duration)
+        zr, zr_dot = road_at(t)
+        a_true = alpha_at(t)
         zdef, zdd = x[0] - x[2], x[1] - x[3]
         f_hat, ah = est.outputs(zdef, zdd, F_req)[:2]
-        acc = plant.accelerations(zr, F_req, alpha)
+        acc = plant.accelerations(zr, F_req, a_true)
         for key, v in (("t", t), ("zs", x[0]), ("zs_dot", x[1]), ("zus", x[2]),
                        ("zus_dot", x[3]), ("zdef", zdef), ("zs_ddot", acc[0]),
                        ("zus_ddot", acc[1]), ("zr", zr),
-                       ("F_req", F_req), ("F_sa", plant.damper_force(zdd, F_req, alpha)),
+                       ("F_req", F_req), ("F_sa", plant.damper_force(zdd, F_req, a_true)),
                        ("u", u), ("rho", rho), ("eps", eps), ("alpha_hat", ah),
-                       ("f_hat", f_hat), ("F_tire", p.kt * (x[2] - zr))):
+                       ("f_hat", f_hat), ("F_tire", kt * (x[2] - zr)), ("alpha", a_true)):
             out[key][k] = v
         if k == n:
             break
-        plant.step(h, zr, zr_dot, F_req, alpha)
+        plant.step(h, zr, zr_dot, F_req, a_true)
         x = plant.x
         zdef, zdd = x[0] - x[2], x[1] - x[3]
         est.step(h, zdef, zdd, F_req)
@@ -67,6 +154,68 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
         if passive_c is None:
             ctrl.step(h, x, zdd, ah)
         F_req, u, rho, eps = ctrl_out(x, ah)
+    return out
+
+
+REALISTIC_KEYS = ("t", "zs", "zs_dot", "zus", "zus_dot", "zdef", "zdef_dot", "zs_ddot",
+                  "zus_ddot", "zr", "F_req", "F_sa", "u", "rho", "eps", "alpha_hat", "f_hat",
+                  "F_tire", "alpha", "zs_hat", "zs_dot_hat", "zus_hat", "zus_dot_hat",
+                  "zdef_hat", "zdef_dot_hat", "zt_hat", "ms_hat", "learning")
+
+
+def _realistic(artifact, plant, ctrl, road_at, alpha_at, n, h, passive_c, p, tuning,
+               sensors) -> dict:
+    """The realistic configuration: plant -> sensors -> estimator -> controller."""
+    sens = sensors_core(sensors)
+    est = SensorFafeEstimator(artifact["observer"]["sensors"], p, **(tuning or {}))
+    kt = plant.p.kt
+    out = {k: np.empty(n + 1) for k in REALISTIC_KEYS}
+
+    def ctrl_io(o):
+        """Controller inputs from the estimator outputs o (OUTPUTS of fafe_sensors)."""
+        return (o[2], o[3], o[4], o[5]), o[7], o[1]
+
+    def ctrl_out(xh, vh, ah, x):
+        if passive_c is not None:
+            return passive_c * (x[1] - x[3]), 0.0, float("nan"), float("nan")
+        return ctrl.outputs(xh, vh, ah)
+
+    x = plant.x
+    F_req = 0.0
+    o = est.outputs(F_req)
+    F_req, u, rho, eps = ctrl_out(*ctrl_io(o), x)
+    for k in range(n + 1):
+        t = k * h
+        zr, zr_dot = road_at(t)
+        a_true = alpha_at(t)
+        o = est.outputs(F_req)
+        zdd = x[1] - x[3]
+        acc = plant.accelerations(zr, F_req, a_true)
+        row = out
+        for key, v in (("t", t), ("zs", x[0]), ("zs_dot", x[1]), ("zus", x[2]),
+                       ("zus_dot", x[3]), ("zdef", x[0] - x[2]), ("zdef_dot", zdd),
+                       ("zs_ddot", acc[0]), ("zus_ddot", acc[1]), ("zr", zr),
+                       ("F_req", F_req), ("F_sa", plant.damper_force(zdd, F_req, a_true)),
+                       ("u", u), ("rho", rho), ("eps", eps), ("alpha_hat", o[1]),
+                       ("f_hat", o[0]), ("F_tire", kt * (x[2] - zr)), ("alpha", a_true),
+                       ("zs_hat", o[2]), ("zs_dot_hat", o[3]), ("zus_hat", o[4]),
+                       ("zus_dot_hat", o[5]), ("zdef_hat", o[6]), ("zdef_dot_hat", o[7]),
+                       ("zt_hat", o[8]), ("ms_hat", o[9]), ("learning", o[10])):
+            row[key][k] = v
+        if k == n:
+            break
+        plant.step(h, zr, zr_dot, F_req, a_true)
+        x = plant.x
+        # the sensors read the plant at t + h with the inputs it still holds (the road
+        # extrapolated over the step, QuarterCar.road_now)
+        acc = plant.accelerations(plant.road_now(zr, zr_dot), F_req, a_true)
+        sens.step(h)
+        y = sens.measure((x[0] - x[2], acc[0], acc[1]))
+        est.step(h, y[0], y[1], y[2], F_req)
+        xh, vh, ah = ctrl_io(est.outputs(F_req))
+        if passive_c is None:
+            ctrl.step(h, xh, vh, ah)
+        F_req, u, rho, eps = ctrl_out(xh, vh, ah, x)
     return out
 
 

@@ -245,7 +245,7 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else None
     print(ssp.export(args.scenario, args.mode, out, ensure_fmus(args.fmus),
-                     overrides=args.set))
+                     overrides=args.set, config=args.config))
     return 0
 
 
@@ -441,8 +441,12 @@ def build_parser() -> argparse.ArgumentParser:
                    "passive_c0: the PassiveDamper FMU with c0")
     p.add_argument("--mode", choices=["nominal", "ftc"], default="ftc",
                    help="controller mode of the bump scenario (default %(default)s)")
+    p.add_argument("--config", choices=["paper", "realistic"], default="paper",
+                   help="paper: noise-free plant signals into estimator and controller; "
+                   "realistic: Sensors FMU, estimator and controller on measurements only "
+                   "(default %(default)s)")
     p.add_argument("--out", default=None, help="output .ssp (default "
-                   "results/ssp/SCENARIO[_MODE].ssp)")
+                   "results/ssp/SCENARIO[_MODE][_realistic].ssp)")
     p.add_argument("--fmus", default=None, help=FMUS_HELP)
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.VAR=VALUE",
                    help=SET_HELP + "; written as the archive's start values")

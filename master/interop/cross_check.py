@@ -81,13 +81,17 @@ def _loop_trajectory(exp: Experiment) -> dict[str, np.ndarray]:
             "alpha": np.full_like(t, LOOP_ALPHA), "zs": r["zs"], "zs_dot": r["zs_dot"],
             "zus": r["zus"], "zus_dot": r["zus_dot"], "zdef": r["zdef"],
             "zdef_dot": r["zs_dot"] - r["zus_dot"], "alpha_hat": r["alpha_hat"],
-            "zs_ddot": r["zs_ddot"], "zus_ddot": r["zus_ddot"]}
+            "zs_ddot": r["zs_ddot"], "zus_ddot": r["zus_ddot"],
+            # the estimator's sensors-mode inputs (ignored in its default paper mode)
+            "zdef_m": r["zdef"], "zs_ddot_m": r["zs_ddot"], "zus_ddot_m": r["zus_ddot"]}
 
 
 INPUT_NOTES = {
     "QuarterCar": "zr, zr_dot: the bump; F_req: the LPV-FTC controller's request in that "
                   f"loop; alpha = {LOOP_ALPHA} (a 50 % oil leak) throughout.",
-    "FafeEstimator": "zdef, zdef_dot (= zs_dot - zus_dot) and F_req of that loop.",
+    "FafeEstimator": "zdef, zdef_dot (= zs_dot - zus_dot) and F_req of that loop (mode 1, "
+                     "paper; the sensors-mode inputs zdef_m, zs_ddot_m, zus_ddot_m carry the "
+                     "loop's true zdef, zs_ddot, zus_ddot and are ignored in that mode).",
     "LpvFtcController": "the plant state zs, zs_dot, zus, zus_dot, zdef_dot and the "
                         "estimator's alpha_hat of that loop.",
     "PassiveDamper": "zdef_dot (= zs_dot - zus_dot) of that loop.",

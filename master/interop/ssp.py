@@ -213,16 +213,23 @@ def write(system: System, out: Path, step: float, stop: float, start: float = 0.
     return out
 
 
-def scenario_system(scenario: str, mode: str, fmu_dir: Path, alpha: float = 0.5) -> System:
-    """The system of a scenario: ``bump`` (``mode`` nominal or ftc), ``passive`` (c_min) or
-    ``passive_c0`` (PassiveDamper FMU with c0), with true damper efficiency ``alpha``."""
+def scenario_system(scenario: str, mode: str, fmu_dir: Path, alpha: float = 0.5,
+                    config: str = "paper") -> System:
+    """The system of a scenario: ``bump`` (``mode`` nominal or ftc; ``config`` paper or
+    realistic, with the Sensors FMU), ``passive`` (c_min) or ``passive_c0`` (PassiveDamper
+    FMU with c0; no estimator or controller, the same in both configurations), with true
+    damper efficiency ``alpha``."""
     from .. import scenarios
 
     if mode not in ("nominal", "ftc"):
         raise SspError(f"mode {mode!r}: choose 'nominal' or 'ftc'")
+    if config not in scenarios.CONFIGS:
+        raise SspError(f"config {config!r}: choose one of {', '.join(scenarios.CONFIGS)}")
     fmu_dir = Path(fmu_dir)
     if scenario == "bump":
-        return scenarios.bump_system(fmu_dir, alpha, mode == "ftc", f"bump_{mode}")
+        suffix = "" if config == "paper" else f"_{config}"
+        return scenarios.bump_system(fmu_dir, alpha, mode == "ftc", f"bump_{mode}{suffix}",
+                                     config)
     if scenario == "passive":
         return scenarios.passive_system(fmu_dir, alpha, "passive_cmin")
     if scenario == "passive_c0":
@@ -238,24 +245,24 @@ SCENARIOS = ("bump", "passive", "passive_c0")
 def export(scenario: str, mode: str = "ftc", out: Path | None = None,
            fmu_dir: Path | None = None, *, alpha: float = 0.5, step: float | None = None,
            stop: float | None = None, bindings: str = "inline",
-           overrides: list[str] | dict | None = None) -> Path:
+           overrides: list[str] | dict | None = None, config: str = "paper") -> Path:
     """``semiactive-ftc export-ssp``: write the scenario's ``.ssp`` from the FMUs in
     ``fmu_dir`` (default: the build folder; the command line builds them first), by
-    default ``results/ssp/SCENARIO[_MODE].ssp`` under the current folder. ``overrides``:
-    ``--set`` assignments (``INSTANCE.VAR=VALUE``, checked as for ``run``) in the start
-    values."""
+    default ``results/ssp/SCENARIO[_MODE][_realistic].ssp`` under the current folder.
+    ``overrides``: ``--set`` assignments (``INSTANCE.VAR=VALUE``, checked as for ``run``) in
+    the start values; ``config``: paper or realistic (the bump with the Sensors FMU)."""
     from fmus.build import DEFAULT_OUT
 
     from ..scenarios import STEP, STOP_TIME
 
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
-    system = scenario_system(scenario, mode, fmu_dir, alpha)
+    system = scenario_system(scenario, mode, fmu_dir, alpha, config)
     if overrides:
         from ..scenarios import overrides as ov
 
         ov.apply(system, ov.resolve(overrides, [system]))
     if out is None:
-        out = Path("results", "ssp", f"{scenario}_{mode}.ssp" if scenario == "bump"
+        out = Path("results", "ssp", f"{system.name}.ssp" if scenario == "bump"
                    else f"{scenario}.ssp")
     return write(system, Path(out), STEP if step is None else step,
                  STOP_TIME if stop is None else stop, bindings=bindings)

@@ -40,8 +40,10 @@ def passive_system(fmu_dir: Path, alpha: float, name: str = "passive") -> System
     return passive_damper_system(fmu_dir, alpha, None, name)
 
 
-def passive_runs(fmu_dir: Path) -> list[Run]:
-    """The passive scenario: c_min damper with a 50 % leak and healthy."""
+def passive_runs(fmu_dir: Path, config: str = "paper") -> list[Run]:
+    """The passive scenario: c_min damper with a 50 % leak and healthy (no estimator, no
+    controller: the same in both configurations)."""
+    check_config(config)
     return [
         Run("passive_cmin", passive_system(fmu_dir, 0.5, "passive_cmin"), 0.5,
             "passive c_min, alpha = 0.5"),
@@ -52,6 +54,24 @@ def passive_runs(fmu_dir: Path) -> list[Run]:
 
 ESTIMATOR_OUTPUTS = ("alpha_hat", "f_hat", "zs_hat", "zus_hat")
 CONTROLLER_OUTPUTS = ("F_req", "u", "rho", "eps")
+
+CONFIGS = ("paper", "realistic")
+# Realistic configuration: what the estimator reads from the Sensors FMU, what it records,
+# and which of its state estimates feed which controller input.
+SENSOR_CHANNELS = ("zdef", "zs_ddot", "zus_ddot")
+REALISTIC_ESTIMATOR_OUTPUTS = ("alpha_hat", "f_hat", "zs_hat", "zs_dot_hat", "zus_hat",
+                               "zus_dot_hat", "zdef_hat", "zdef_dot_hat", "zt_hat", "ms_hat",
+                               "learning")
+STATE_ESTIMATE_TO_CONTROLLER = {"zs": "zs_hat", "zs_dot": "zs_dot_hat", "zus": "zus_hat",
+                                "zus_dot": "zus_dot_hat", "zdef_dot": "zdef_dot_hat",
+                                "alpha_hat": "alpha_hat"}
+ESTIMATOR_MODE = {"paper": 1, "realistic": 2}  # FafeEstimator parameter ``mode``
+
+
+def check_config(config: str) -> str:
+    if config not in CONFIGS:
+        raise ValueError(f"config = {config!r} is not allowed: choose one of {CONFIGS}")
+    return config
 
 
 def _plant_and_road(fmu_dir: Path, alpha: float) -> tuple[list[Instance], list[Connection]]:
@@ -68,33 +88,59 @@ def _sources(fmu_dir: Path, alpha: float) -> list[Instance]:
                      {"shape": fault.CONSTANT, "alpha0": alpha})]
 
 
-def bump_system(fmu_dir: Path, alpha: float, fault_tolerant: bool, name: str) -> System:
-    """The four FMUs of DESIGN.md's signal flow.
+def bump_system(fmu_dir: Path, alpha: float, fault_tolerant: bool, name: str,
+                config: str = "paper") -> System:
+    """The FMUs of DESIGN.md's signal flow, in one of two configurations.
 
-    Gauss-Seidel order plant, estimator, controller, road: the plant steps with the
-    request computed from x(t); estimator and controller then read the plant at t + h, so
-    F_req(t + h) is computed from x(t + h) without a one-step delay; the road is read at
-    the start of each step, consistent with the plant's zr_dot extrapolation.
+    ``paper``: the estimator (paper mode) reads the plant's noise-free zdef, zdef_dot and
+    the controller the plant's true state, as in the paper. ``realistic``: a Sensors
+    instance measures the plant (zdef, zs_ddot, zus_ddot with noise), the estimator (sensors
+    mode) reads only the sensors and the controller's F_req, the controller only the
+    estimator's outputs (state estimate and alpha_hat): no true plant, road or fault signal
+    reaches either.
+
+    Gauss-Seidel order plant, (sensors,) estimator, controller, road, fault: the plant steps
+    with the request computed from x(t); the sensors, estimator and controller then read
+    the plant at t + h, so F_req(t + h) is computed from the state at t + h without a
+    one-step delay; the road is read at the start of each step, consistent with the plant's
+    zr_dot extrapolation.
     """
+    check_config(config)
     fmu_dir = Path(fmu_dir)
     plant, conns = _plant_and_road(fmu_dir, alpha)
-    instances = plant + [
-        Instance("estimator", fmu_dir / "FafeEstimator.fmu"),
+    instances = list(plant)
+    if config == "realistic":
+        instances.append(Instance("sensors", fmu_dir / "Sensors.fmu"))
+    instances += [
+        Instance("estimator", fmu_dir / "FafeEstimator.fmu",
+                 {"mode": ESTIMATOR_MODE[config]} if config == "realistic" else {}),
         Instance("controller", fmu_dir / "LpvFtcController.fmu",
                  {"fault_tolerant": fault_tolerant}),
         *_sources(fmu_dir, alpha),
     ]
-    conns += [
-        Connection("plant.zdef", "estimator.zdef"),
-        Connection("plant.zdef_dot", "estimator.zdef_dot"),
-        Connection("controller.F_req", "estimator.F_req"),
-        *(Connection(f"plant.{v}", f"controller.{v}")
-          for v in ("zs", "zs_dot", "zus", "zus_dot", "zdef_dot")),
-        Connection("estimator.alpha_hat", "controller.alpha_hat"),
-        Connection("controller.F_req", "plant.F_req"),
-    ]
+    if config == "paper":
+        conns += [
+            Connection("plant.zdef", "estimator.zdef"),
+            Connection("plant.zdef_dot", "estimator.zdef_dot"),
+            Connection("controller.F_req", "estimator.F_req"),
+            *(Connection(f"plant.{v}", f"controller.{v}")
+              for v in ("zs", "zs_dot", "zus", "zus_dot", "zdef_dot")),
+            Connection("estimator.alpha_hat", "controller.alpha_hat"),
+            Connection("controller.F_req", "plant.F_req"),
+        ]
+        estimator_outputs = ESTIMATOR_OUTPUTS
+    else:
+        conns += [
+            *(Connection(f"plant.{c}", f"sensors.{c}") for c in SENSOR_CHANNELS),
+            *(Connection(f"sensors.{c}_m", f"estimator.{c}_m") for c in SENSOR_CHANNELS),
+            Connection("controller.F_req", "estimator.F_req"),
+            *(Connection(f"estimator.{src}", f"controller.{dst}")
+              for dst, src in STATE_ESTIMATE_TO_CONTROLLER.items()),
+            Connection("controller.F_req", "plant.F_req"),
+        ]
+        estimator_outputs = REALISTIC_ESTIMATOR_OUTPUTS
     outputs = ([f"plant.{v}" for v in PLANT_OUTPUTS]
-               + [f"estimator.{v}" for v in ESTIMATOR_OUTPUTS]
+               + [f"estimator.{v}" for v in estimator_outputs]
                + [f"controller.{v}" for v in CONTROLLER_OUTPUTS])
     return System(name, instances, conns, outputs)
 
@@ -112,18 +158,21 @@ def passive_damper_system(fmu_dir: Path, alpha: float, c: float | None, name: st
     return System(name, instances, conns, [f"plant.{v}" for v in PLANT_OUTPUTS])
 
 
-def bump_runs(fmu_dir: Path) -> list[Run]:
-    """Section 5: LPV nominal vs LPV-FTC with a 50 % leak, healthy runs and passive baselines."""
+def bump_runs(fmu_dir: Path, config: str = "paper") -> list[Run]:
+    """Section 5: LPV nominal vs LPV-FTC with a 50 % leak, healthy runs and passive baselines
+    (the passive dampers sense nothing: the same in both configurations)."""
     from fmus.core.model import TABLE1
 
+    check_config(config)
     runs = []
     for suffix, alpha in (("", 0.5), ("_healthy", 1.0)):
         tag = f"alpha = {alpha:g}"
         runs += [
-            Run(f"nominal{suffix}", bump_system(fmu_dir, alpha, False, f"nominal{suffix}"),
-                alpha, f"LPV nominal without FTC, {tag}"),
-            Run(f"ftc{suffix}", bump_system(fmu_dir, alpha, True, f"ftc{suffix}"), alpha,
-                f"LPV-FTC, {tag}"),
+            Run(f"nominal{suffix}",
+                bump_system(fmu_dir, alpha, False, f"nominal{suffix}", config), alpha,
+                f"LPV nominal without FTC, {tag}"),
+            Run(f"ftc{suffix}", bump_system(fmu_dir, alpha, True, f"ftc{suffix}", config),
+                alpha, f"LPV-FTC, {tag}"),
             Run(f"passive_c0{suffix}",
                 passive_damper_system(fmu_dir, alpha, TABLE1.c0, f"passive_c0{suffix}"), alpha,
                 f"passive c0, {tag}"),
@@ -140,9 +189,9 @@ ROUGH_FAULT = {"shape": fault.SQUARE, "alpha0": 1.0, "alpha1": 0.3, "t0": 0.0,
                "period": 2 * ROUGH_SWITCH}
 
 
-def rough_runs(fmu_dir: Path) -> list[Run]:
+def rough_runs(fmu_dir: Path, config: str = "paper") -> list[Run]:
     """Long hostile run: 600 s of ISO 8608 class D road, alpha switching 1 <-> 0.3."""
-    system = bump_system(fmu_dir, 1.0, True, "ftc_rough")
+    system = bump_system(fmu_dir, 1.0, True, "ftc_rough", config)
     system.instance("road").start_values.update(ROUGH_ROAD)
     system.instance("fault").start_values.update(ROUGH_FAULT)
     return [Run("ftc_rough", system, float("nan"), "LPV-FTC, ISO 8608 D, alpha 1 <-> 0.3",
