@@ -25,6 +25,9 @@ BAD_PARAMETERS = [
     ("LpvFtcController", {"mu": -1.0}, ["mu = -1.0", "(0.0, inf]"]),
     ("FafeEstimator", {"gamma": -1.0}, ["gamma = -1.0", "> 0"]),
     ("FafeEstimator", {"alpha0": 2.0}, ["alpha0 = 2.0", "[0, 1]"]),
+    ("FafeEstimator", {"mode": 3}, ["mode = 3", "1 (paper) or 2 (sensors)"]),
+    ("FafeEstimator", {"mode": 2, "T_alpha": -1.0}, ["T_alpha = -1.0", "> 0"]),
+    ("FafeEstimator", {"mode": 2, "alpha0": -0.5}, ["alpha0 = -0.5", "[0, 1]"]),
 ]
 
 

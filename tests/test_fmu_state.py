@@ -35,15 +35,20 @@ def _run(d: Driver, inputs, outputs, k0: int, k1: int) -> list[list[float]]:
     return rows
 
 
-@pytest.mark.parametrize("model", [s.model for s in SPECS])
-def test_save_restore_is_bit_identical(fmu_dir, model):
+STARTS = {"QuarterCar": {"alpha": 0.6},  # a leaking damper; a fault that switches
+          "FaultProfile": {"shape": 4, "alpha1": 0.5, "period": 0.3}}
+# every FMU with its default parameters (above), and the estimator's sensors mode too
+CASES = [(s.model, STARTS.get(s.model, {})) for s in SPECS] + [("FafeEstimator", {"mode": 2})]
+
+
+@pytest.mark.parametrize("model, starts", CASES, ids=[f"{m}{'-' + str(s) if s else ''}"
+                                                      for m, s in CASES])
+def test_save_restore_is_bit_identical(fmu_dir, model, starts):
     path = fmu_dir / f"{model}.fmu"
     md = read_model_description(str(path))
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     inputs = [v for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
     outputs = [v.name for v in md.modelVariables if v.causality == "output"]
-    starts = {"QuarterCar": {"alpha": 0.6},  # a leaking damper; a fault that switches
-              "FaultProfile": {"shape": 4, "alpha1": 0.5, "period": 0.3}}.get(model, {})
     with Driver(path, starts) as d:
         _run(d, inputs, outputs, 0, 700)  # t1 = 0.7 s
         state = d.fmu.getFMUstate()
