@@ -37,7 +37,9 @@ Estimation: information form (theta, M = the compensated information, with a pri
   ``T_gate`` (an EWMA, independent of the accelerometer noise that makes e, so the gate does
   not select samples by their regressor error) at least ``zdef_gate``^2. The mass is learned
   only while it exceeds ``zdef_gate_mass``^2 (it needs more excitation); otherwise the sample
-  updates alpha and b with the mass held (a conditional update).
+  updates alpha and b with the mass held (a conditional update), its weight lowered by the
+  held mass's uncertainty (var(theta_1) zdef^2, correlated over the filter's memory): a car
+  whose load is not yet known does not read its mass error as a fault.
 - Bounded forgetting, per parameter and only on used samples: M_ij <- q_i q_j M_ij,
   q_i = exp(-h / T_i) (alpha fast, mass slow), but no parameter forgets below its target
   information (precision sigma_alpha_target, sigma_mass_target): a weakly excited car keeps
@@ -253,6 +255,13 @@ class DamperEfficiencyEstimator:
             if theta is None:  # compensation larger than the information: skip the sample
                 return
         else:  # mass held: y + theta_1 zdef = -theta_2 Fc + theta_3 + noise
+            # the held mass is uncertain: its error times zdef is a residual correlated over
+            # the memory, counted like the rate error (the weight falls while ms is unknown)
+            v0 = _solve3(self.M, [1.0, 0.0, 0.0])  # (M^-1)_00: variance of theta_1
+            var_k1 = v0[0] if v0 is not None else 0.0
+            iR = 1.0 / (1.0 / iR + var_k1 * z * z / gain)
+            d11 = (f1 * f1 - cx) * iR
+            d12 = f1 * iR
             y1 = y + th0 * z
             M = [m00, m01, m02, m11 + d11, m12 + d12, m22 + iR]
             sol = _solve2(M[3], M[4], M[5], m11 * th1 + m12 * th2 + f1 * y1 * iR,

@@ -131,6 +131,7 @@ VARIABLES = (
 )
 
 _PAPER_OUTPUTS = ("f_hat", "alpha_hat", "zs_hat", "zs_dot_hat", "zus_hat", "zus_dot_hat")
+_SENSOR_INDEX = {name: i for i, name in enumerate(fafe_sensors.OUTPUTS)}
 
 
 class FafeEstimatorSlave(FtcSlave):
@@ -172,6 +173,7 @@ class FafeEstimatorSlave(FtcSlave):
             tuning["alpha0"] = self.parameter("alpha0")
             self.core = SensorFafeEstimator(sensors, p, **tuning)
         self._ms = p.ms
+        self._outputs: tuple | None = None
 
     def _check_step(self, h: float) -> None:
         lo, hi = self._steps
@@ -183,14 +185,24 @@ class FafeEstimatorSlave(FtcSlave):
 
     def _advance(self, t: float, h: float) -> None:
         self._check_step(h)
+        self._outputs = None
         if self._mode == PAPER:
             self.core.step(h, self.zdef, self.zdef_dot, self.F_req)
         else:
             self.core.step(h, self.zdef_m, self.zs_ddot_m, self.zus_ddot_m, self.F_req)
 
+    def _set_fmu_state(self, state) -> None:
+        self._outputs = None
+        super()._set_fmu_state(state)
+
     def output(self, name: str) -> float:
         if self._mode == SENSORS:
-            return self.core.outputs(self.F_req)[fafe_sensors.OUTPUTS.index(name)]
+            # all outputs at once, computed again after a step, a restored state or a new
+            # request (f_hat's feed-through)
+            cached = self._outputs
+            if cached is None or cached[0] != self.F_req:
+                cached = self._outputs = (self.F_req, self.core.outputs(self.F_req))
+            return cached[1][_SENSOR_INDEX[name]]
         if name in _PAPER_OUTPUTS:
             return self.core.outputs(self.zdef, self.zdef_dot,
                                      self.F_req)[_PAPER_OUTPUTS.index(name)]
