@@ -148,16 +148,22 @@ def filtered_rate_error(f: DeflectionRateFilter, h: float,
                         [hh * hh / 8.0, hh * h / 3.0, -hh / 2.0],
                         [-hh * h / 6.0, -hh / 2.0, h]])
     R = f.r_zdef**2 * (H_REF / h)
-    P = np.diag([1e-6, 1e-4, 1e-2])
-    K = np.zeros(3)
-    for _ in range(200000):  # stationary gain
-        Pm = F @ P @ F.T + Q
-        K_new = Pm[:, 0] / (Pm[0, 0] + R)
-        P = Pm - np.outer(K_new, Pm[0, :])
-        if np.max(np.abs(K_new - K)) <= 1e-13 * (1.0 + np.max(np.abs(K_new))):
-            K = K_new
+    # stationary prior covariance: the filter Riccati equation P = F P F^T - F P H^T
+    # (H P H^T + R)^-1 H P F^T + Q by the structure-preserving doubling algorithm
+    Hm = np.array([[1.0, 0.0, 0.0]])
+    A, G, X = F.T.copy(), Hm.T @ Hm / R, Q.copy()
+    eye = np.eye(3)
+    for _ in range(200):
+        W = np.linalg.solve(eye + G @ X, eye)  # (I + G X)^-1
+        A_new = A @ W @ A
+        G_new = G + A @ W @ G @ A.T
+        X_new = X + A.T @ X @ W @ A
+        done = np.max(np.abs(X_new - X)) <= 1e-14 * np.max(np.abs(X_new))
+        A, G, X = A_new, G_new, X_new
+        if done:
             break
-        K = K_new
+    Pm = 0.5 * (X + X.T)
+    K = Pm[:, 0] / (Pm[0, 0] + R)
     IKH = np.eye(3) - np.outer(K, [1.0, 0.0, 0.0])
     b0, b1, b2, a1, a2 = coef
     # X_k = [eps_k (3), s1_k, s2_k]; eps_k = A eps_k-1 + IKH w_k + K n_k; y_k = b0 e_k + s1_k-1

@@ -7,9 +7,10 @@ Fc = proj_D(F_req) the healthy-damper force), on a measurement that no road can 
 
 1. deflection rate: a kinematic Kalman filter, zdef'' = zs_ddot_m - zus_ddot_m, corrected
    by zdef_m (fmus/core/deflection_rate.py): zdef_hat, zdef_dot_hat and its variance;
-2. damper efficiency: the body's force balance ms zs'' = -ks zdef - alpha Fc, gated least
-   squares with bounded forgetting that also learns ms, with the errors-in-variables of Fc
-   removed by regression calibration (fmus/core/damper_efficiency.py): alpha_hat, ms_hat;
+2. damper efficiency: the body's force balance ms zs'' = -ks zdef - alpha Fc, low-passed,
+   gated, bias-compensated least squares with bounded forgetting that also learns ms (the
+   errors in variables of Fc, built from the estimated rate, compensated;
+   fmus/core/damper_efficiency.py): alpha_hat, ms_hat;
 3. state for a controller: zs_dot_hat, zs_hat washout integrals of zs_ddot_m (absolute
    motion is not observable: these forget below 1 / tau_washout, fmus/core/washout.py);
    zus_dot_hat = zs_dot_hat - zdef_dot_hat, zus_hat = zs_hat - zdef_hat; the tyre
@@ -66,7 +67,7 @@ class SensorFafeEstimator:
                                          t["q_acc_bias"])
         self.eff = DamperEfficiencyEstimator(
             p, r_acc=t["r_zs_ddot_m"], r_zdef=t["r_zdef_m"], **{k: t[k] for k in _BALANCE})
-        self._rho: tuple[float, float] = (math.nan, math.nan)
+        self._rho: dict[float, float] = {}
         self.vs = Washout(t["tau_washout"])  # zs_dot from zs_ddot_m
         self.zs = Washout(t["tau_washout"])  # zs from zs_dot_hat
         self.zt = 0.0
@@ -99,10 +100,13 @@ class SensorFafeEstimator:
 
     def _rho_v(self, h: float) -> float:
         """In-band fraction of the rate filter's error variance at step h (stationary)."""
-        if self._rho[0] != h:
+        rho = self._rho.get(h)
+        if rho is None:
+            if len(self._rho) > 32:  # a variable-step master: keep the cache bounded
+                self._rho.clear()
             var, var_f = filtered_rate_error(self.rate, h, self.eff.lowpass.coefficients(h))
-            self._rho = (h, var_f / var)
-        return self._rho[1]
+            rho = self._rho[h] = var_f / var
+        return rho
 
     @property
     def alpha_hat(self) -> float:

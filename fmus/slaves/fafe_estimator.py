@@ -161,7 +161,7 @@ class FafeEstimatorSlave(FtcSlave):
         if mode not in MODES:
             raise ValueError(f"mode = {mode} is not allowed: must be 1 (paper) or 2 (sensors)")
         self._mode = mode
-        self._warned: set[float] = set()
+        self._warned = False
         if mode == PAPER:
             self._steps = tuple(d["observer"]["validated_step_range"])
             self.core = FafeEstimator(d["observer"], p,
@@ -176,12 +176,14 @@ class FafeEstimatorSlave(FtcSlave):
         self._outputs: tuple | None = None
 
     def _check_step(self, h: float) -> None:
+        """A warning through the FMI logger at the first step outside the validated range
+        (once per run: a variable-step master would repeat it at every new step size)."""
         lo, hi = self._steps
-        if not (lo * (1.0 - 1e-9) <= h <= hi * (1.0 + 1e-9)) and h not in self._warned:
-            self._warned.add(h)
+        if not self._warned and not (lo * (1.0 - 1e-9) <= h <= hi * (1.0 + 1e-9)):
+            self._warned = True
             self.log(f"communication step {h:g} s is outside the validated range "
                      f"[{lo:g}, {hi:g}] s of the {MODES[self._mode]} mode: the estimate "
-                     "is not validated there", Fmi2Status.warning)
+                     "is not validated there (warned once per run)", Fmi2Status.warning)
 
     def _advance(self, t: float, h: float) -> None:
         self._check_step(h)
