@@ -267,6 +267,73 @@ def summary(rows_: list[dict], results: list[dict]) -> str:
     return "\n".join(out)
 
 
+def compact(rows_: list[dict], results: list[dict]) -> str:
+    """The README tables: per road, the worst over faults and seeds; per variant; bumps."""
+    by = {}
+    for r, s in zip(rows_, results):
+        by.setdefault((r["group"], r["variant"]), []).append((r, s))
+
+    def road_key(r):
+        rd = r["road"]
+        return (rd["road_class"], rd["speed"]) if rd["profile"] == 2 else None
+
+    out = []
+    for variant in ("nominal", "mass 0.8", "mass 1.2", "noise x2"):
+        cons = by.get(("constant", variant), [])
+        heal = by.get(("healthy", variant), [])
+        step = by.get(("step", variant), [])
+        if not cons:
+            continue
+        out += [f"**{variant}** (worst of seeds {', '.join(str(x) for x in SEEDS)})", "",
+                "| road | err alpha 0.3 | err 0.5 | err 0.7 | healthy mean | healthy p5 | "
+                "healthy min (0-20 s) | step: settled from (s) |",
+                "|---|---|---|---|---|---|---|---|"]
+        keys = sorted({road_key(r) for r, _ in cons})
+        for k in keys:
+            errs = [max(s["err"] for r, s in cons if road_key(r) == k and r["alpha"] == a)
+                    for a in FAULTS]
+            hs = [s for r, s in heal if road_key(r) == k]
+            st = [s["settle"] for r, s in step if road_key(r) == k]
+            st_txt = "" if not st else ("never" if None in st else f"{max(st):.3f}")
+            out.append(f"| ISO {CLASSES[k[0] - 1]} {k[1]:g} km/h | " +
+                       " | ".join(f"{e:.4f}" for e in errs) +
+                       f" | {min(s['mean'] for s in hs):.4f} | {min(s['p5'] for s in hs):.4f}"
+                       f" | {min(s['alpha_hat_min'] for s in hs):.3f} | {st_txt} |")
+        out.append("")
+    out += ["| bump | alpha | settle (s), seed 1 / 2 | final | min after the bump start |",
+            "|---|---|---|---|---|"]
+    for key in (("paper bump", "paper configuration"), ("paper bump", "nominal"),
+                ("bumps", "nominal"), ("slow bump", "nominal")):
+        groups: dict = {}
+        for r, s in by.get(key, []):
+            groups.setdefault((r["road"]["bump_height"], r["road"]["speed"], r["alpha"]),
+                              []).append(s)
+        for (hgt, v, a), ss in sorted(groups.items()):
+            name = f"{hgt * 100:g} cm, {v:g} km/h" + (" (paper config.)" if
+                                                       key[1].startswith("paper") else "")
+            out.append(f"| {name} | {a} | " + " / ".join(_fmt(s["settle"]) for s in ss) +
+                       " | " + " / ".join(f"{s['alpha_hat_final']:.3f}" for s in ss) +
+                       " | " + " / ".join(f"{s['alpha_hat_min']:.3f}" for s in ss) + " |")
+    out.append("")
+    out += ["| step h | constant 0.3 err (ISO C 60) | healthy mean / p5 | step settled from | "
+            "paper bump settle |", "|---|---|---|---|---|"]
+    for variant in ("h = 0.5 ms", "nominal", "h = 2 ms"):
+        def pick(g, v=variant, alpha=None, cls=3, speed=60):
+            return [s for r, s in by.get((g, v), []) if (r["road"].get("road_class") == cls
+                    and r["road"].get("speed") == speed or g == "paper bump")
+                    and (alpha is None or r["alpha"] == alpha)]
+        c = pick("constant", alpha=0.3)
+        hh = pick("healthy")
+        st = pick("step")
+        pb = pick("paper bump")
+        out.append(f"| {variant.replace('nominal', 'h = 1 ms')} | "
+                   + " / ".join(f"{s['err']:.4f}" for s in c)
+                   + " | " + " / ".join(f"{s['mean']:.4f} / {s['p5']:.4f}" for s in hh)
+                   + " | " + " / ".join(_fmt(s["settle"]) for s in st)
+                   + " | " + " / ".join(_fmt(s["settle"]) for s in pb) + " |")
+    return "\n".join(out) + "\n"
+
+
 def figure(rows_: list[dict], results: list[dict], path: Path) -> None:
     import matplotlib
 
@@ -325,9 +392,11 @@ def main(argv: list[str] | None = None) -> int:
           f" ({len(rs)} runs, {wall:.0f} s)\n\n## Summary\n\n" + summary(rs, slim) +
           "\n\n## Rows\n\n" + table(rs, slim) + "\n")
     (ns.out / "estimator.md").write_text(md)
+    (ns.out / "estimator_compact.md").write_text(compact(rs, slim))
     figure(rs, results, ns.out / "estimator_alpha_hat.png")
     print(summary(rs, slim))
-    print(f"written: {ns.out}/estimator.json, estimator.md, estimator_alpha_hat.png "
+    print(f"written: {ns.out}/estimator.json, estimator.md, estimator_compact.md, "
+          f"estimator_alpha_hat.png "
           f"({len(rs)} runs, {wall:.0f} s)")
     return 0
 
