@@ -371,7 +371,9 @@ def build_parser() -> argparse.ArgumentParser:
     STRICT_HELP = ("refuse a communication step outside the range an FMU declares its "
                    "results validated for (default: a warning)")
     SCENARIO_HELP = ("bump: section 5 of the paper (LPV nominal vs LPV-FTC with a 50 %% leak, "
-                     "healthy runs, passive c0 and c_min); passive: the soft c_min damper "
+                     "healthy runs, passive c0 and c_min); bump_realistic: the same on the "
+                     "Sensors FMU (estimator and controller on measurements only); "
+                     "passive: the soft c_min damper "
                      "alone (F_req = 0), leaking and healthy; rough: 600 s of ISO 8608 "
                      "class D with alpha switching 1 <-> 0.3")
     FMUS_HELP = (f"folder of the FMUs to run (default {DEFAULT_OUT}, built where stale; any "

@@ -62,7 +62,7 @@ def scenario_figures(scenario: str, done: list[tuple[Run, Result]], out: Path) -
             runs,
             [("plant.zs", "zs (m)"), ("plant.zus", "zus (m)"), ("plant.zdef", "zdef (m)")],
             out / "passive.png", "Passive c_min damper over the 3 cm bump at 30 km/h")]
-    if scenario == "bump":
+    if scenario in ("bump", "bump_realistic"):  # the same runs, paper or realistic
         main = _pick(done, ["nominal", "ftc"])
         with_passive = _pick(done, ["nominal", "ftc", "passive_c0", "passive_cmin"])
         healthy = _pick(done, ["nominal_healthy", "ftc_healthy", "passive_c0_healthy"])

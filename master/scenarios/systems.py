@@ -166,7 +166,7 @@ def bump_runs(fmu_dir: Path, config: str = "paper") -> list[Run]:
     check_config(config)
     runs = []
     for suffix, alpha in (("", 0.5), ("_healthy", 1.0)):
-        tag = f"alpha = {alpha:g}"
+        tag = f"alpha = {alpha:g}" + (", on the sensors" if config == "realistic" else "")
         runs += [
             Run(f"nominal{suffix}",
                 bump_system(fmu_dir, alpha, False, f"nominal{suffix}", config), alpha,
@@ -175,7 +175,7 @@ def bump_runs(fmu_dir: Path, config: str = "paper") -> list[Run]:
                 alpha, f"LPV-FTC, {tag}"),
             Run(f"passive_c0{suffix}",
                 passive_damper_system(fmu_dir, alpha, TABLE1.c0, f"passive_c0{suffix}"), alpha,
-                f"passive c0, {tag}"),
+                f"passive c0, alpha = {alpha:g}"),
         ]
     runs.append(Run("passive_cmin", passive_damper_system(fmu_dir, 0.5, None, "passive_cmin"),
                     0.5, "passive c_min, alpha = 0.5"))
@@ -198,4 +198,11 @@ def rough_runs(fmu_dir: Path, config: str = "paper") -> list[Run]:
                 extra={"stop": ROUGH_STOP, "output_interval": 0.01})]
 
 
-SCENARIOS = {"passive": passive_runs, "bump": bump_runs, "rough": rough_runs}
+def bump_realistic_runs(fmu_dir: Path) -> list[Run]:
+    """Section 5's runs in the realistic configuration: Sensors (default noise), the
+    estimator in sensors mode and the controller on measurements only."""
+    return bump_runs(fmu_dir, "realistic")
+
+
+SCENARIOS = {"passive": passive_runs, "bump": bump_runs, "bump_realistic": bump_realistic_runs,
+             "rough": rough_runs}
