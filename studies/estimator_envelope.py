@@ -16,9 +16,10 @@ in the loop, and writes results/envelope/estimator.{json,md} and estimator_alpha
     configuration <= 2.5 s); 3 cm and 6 cm bumps at 20-90 km/h, a 1 cm bump at 10 km/h;
 * the same figures with the plant's sprung mass at 0.8 and 1.2 times nominal (the
   estimator keeps its nominal parameters and learns ms), with twice the default sensor noise
-  (the estimator not told), and at 0.5 and 2 ms on representative rows.
+  (the estimator not told), and at 0.5 and 2 ms on representative rows (``--steps``: those
+  rows alone at 0.1, 0.25, 0.5, 1 and 2 ms).
 
-    nice -n 10 .venv/bin/python studies/estimator_envelope.py [--jobs 2] [--quick]
+    nice -n 10 .venv/bin/python studies/estimator_envelope.py [--jobs 2] [--quick | --steps]
 """
 
 from __future__ import annotations
@@ -117,6 +118,25 @@ def rows(quick: bool = False) -> list[dict]:
                 seed=seed, h=h)
             add("paper bump", variant, road=bump(0.03, 30), fault={"alpha0": 0.5}, alpha=0.5,
                 seed=seed, t_end=6.0, h=h)
+    return out
+
+
+STEPS = (1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3)
+
+
+def step_rows() -> list[dict]:
+    """``--steps``: representative rows (ISO C at 60 km/h, seed 1; the paper's bump) at
+    every communication step of the validated range."""
+    out = []
+    for h in STEPS:
+        base = {"variant": f"h = {h * 1e3:g} ms", "config": "realistic", "h": h, "mass": 1.0,
+                "noise": 1.0, "t_end": T_END, "seed": 1, "road": iso("C", 60, 1)}
+        out += [{**base, "group": "constant", "fault": {"alpha0": 0.3}, "alpha": 0.3},
+                {**base, "group": "healthy", "fault": {"alpha0": 1.0}, "alpha": 1.0},
+                {**base, "group": "step", "alpha": 0.5,
+                 "fault": {"shape": 2, "alpha0": 1.0, "alpha1": 0.5, "t0": 10.0}},
+                {**base, "group": "paper bump", "road": bump(0.03, 30), "t_end": 6.0,
+                 "fault": {"alpha0": 0.5}, "alpha": 0.5}]
     return out
 
 
@@ -374,8 +394,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--quick", action="store_true", help="a subset (seed 1, B and D, 30 "
                     "and 90 km/h)")
+    ap.add_argument("--steps", action="store_true", help="only representative rows at 0.1, "
+                    "0.25, 0.5, 1 and 2 ms (estimator_steps.{json,md})")
     ns = ap.parse_args(argv)
-    rs = rows(ns.quick)
+    rs = step_rows() if ns.steps else rows(ns.quick)
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=max(1, ns.jobs)) as ex:
         results = list(ex.map(run, rs, chunksize=4))
@@ -383,6 +405,16 @@ def main(argv: list[str] | None = None) -> int:
     ns.out.mkdir(parents=True, exist_ok=True)
     slim = [{k: v for k, v in s.items() if k not in ("t", "alpha_hat", "alpha")}
             for s in results]
+    if ns.steps:
+        (ns.out / "estimator_steps.json").write_text(json.dumps(
+            {"rows": [{**r, **s, "pass": passes(r, s)} for r, s in zip(rs, slim)]},
+            indent=1, default=float) + "\n")
+        text = summary(rs, slim)
+        (ns.out / "estimator_steps.md").write_text(
+            "`nice -n 10 .venv/bin/python studies/estimator_envelope.py --steps`\n\n"
+            + text + "\n")
+        print(text)
+        return 0
     (ns.out / "estimator.json").write_text(json.dumps(
         {"limits": LIMITS, "mass_slack": MASS_SLACK, "wall_s": wall,
          "rows": [{**r, **s, "pass": passes(r, s)} for r, s in zip(rs, slim)]},

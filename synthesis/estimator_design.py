@@ -57,12 +57,11 @@ SENSOR_TUNING = {
     "sigma_mass_target": 0.02,  # the mass forgets only while more precise than this
     "sigma_offset0": 0.1,  # [m/s^2] prior std of the offset
 }
-VALIDATED_STEPS = {"paper": (5e-4, 1e-3), "sensors": (5e-4, 2e-3)}  # [s]
 
 
 def sensors_design() -> dict:
-    """artifact["observer"]["sensors"]: tuning, validated step range and the rate filter's
-    figures at the validated steps (bandwidth, error std, in-band fraction rho_v)."""
+    """artifact["observer"]["sensors"]: tuning and the rate filter's figures at 0.5, 1 and
+    2 ms (bandwidth, error std, in-band fraction rho_v)."""
     t = SENSOR_TUNING
     f = DeflectionRateFilter(t["r_zdef_m"], float(np.hypot(t["r_zs_ddot_m"],
                                                            t["r_zus_ddot_m"])),
@@ -77,7 +76,6 @@ def sensors_design() -> dict:
                   "body balance ms zs'' = -ks zdef - alpha proj_D(F_req) for "
                   "[ks/ms, alpha/ms, offset]",
         "tuning": dict(t),
-        "validated_step_range": list(VALIDATED_STEPS["sensors"]),
         "checks": {"rate_filter_bandwidth_rad_s": f.bandwidth, "rate_filter": rows},
     }
 
@@ -115,7 +113,6 @@ def design(p: QuarterCarParameters, Fc_typical: float = 500.0) -> dict:
                   "detector flags the unknown road, alpha comes from a smooth-road filter "
                   "(zr_dot integrated random walk); outside, from the flat-road filter",
         "tuning": dict(TUNING),
-        "validated_step_range": list(VALIDATED_STEPS["paper"]),
         "sensors": sensors_design(),
         "A0": est.A0.tolist(),
         "bF": est.bF.tolist(),

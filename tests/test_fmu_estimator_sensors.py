@@ -151,8 +151,8 @@ def test_no_direct_feedthrough_but_f_hat(fmu_dir):
     assert set(deps) >= set(STATE)
 
 
-@pytest.mark.parametrize("mode, h, warned", [(2, 2e-3, False), (2, 5e-4, False),
-                                             (2, 4e-3, True), (1, 2e-3, True),
+@pytest.mark.parametrize("mode, h, warned", [(2, 2e-3, False), (2, 1e-4, False),
+                                             (2, 4e-3, True), (1, 4e-3, True),
                                              (1, 1e-3, False)])
 def test_step_outside_the_validated_range_is_a_logged_warning(fmu_dir, mode, h, warned):
     with Driver(fmu_dir / "FafeEstimator.fmu", {"mode": mode}) as d:

@@ -9,8 +9,6 @@ The inputs of the other mode are ignored. Every output but f_hat comes from the 
 
 from __future__ import annotations
 
-from pythonfmu.enums import Fmi2Status
-
 from ..core import fafe_sensors
 from ..core.fafe import TUNING, FafeEstimator
 from ..core.fafe_sensors import SensorFafeEstimator
@@ -139,8 +137,10 @@ class FafeEstimatorSlave(FtcSlave):
     sensors mode (zdef_m, zs_ddot_m, zus_ddot_m, F_req)."""
 
     VARIABLES = VARIABLES
-    # README "Co-simulation against the monolithic reference": within 1-2 % of the 0.1 ms
-    # reference up to 2 ms; at 4 ms its smooth-road filter (poles ~200 rad/s) breaks down.
+    # Both modes. Paper: README "Co-simulation against the monolithic reference", within
+    # 1-2 % of the 0.1 ms reference up to 2 ms; at 4 ms its smooth-road filter (poles
+    # ~200 rad/s) breaks down. Sensors: the same envelope figures at 0.1, 0.25, 0.5, 1 and
+    # 2 ms (studies/estimator_envelope.py --steps).
     VALID_STEP = (1e-4, 2e-3)
     description = ("FAFE fault estimator (Nguyen, Sename, Dugard 2015, sec. 3): adaptive "
                    "observer of the damper efficiency alpha driven by the commanded force; "
@@ -161,32 +161,18 @@ class FafeEstimatorSlave(FtcSlave):
         if mode not in MODES:
             raise ValueError(f"mode = {mode} is not allowed: must be 1 (paper) or 2 (sensors)")
         self._mode = mode
-        self._warned = False
         if mode == PAPER:
-            self._steps = tuple(d["observer"]["validated_step_range"])
             self.core = FafeEstimator(d["observer"], p,
                                       **{name: self.parameter(name) for name in _TUNING})
         else:
             sensors = d["observer"]["sensors"]
-            self._steps = tuple(sensors["validated_step_range"])
             tuning = {name: self.parameter(name) for name in _SENSOR_TUNING}
             tuning["alpha0"] = self.parameter("alpha0")
             self.core = SensorFafeEstimator(sensors, p, **tuning)
         self._ms = p.ms
         self._outputs: tuple | None = None
 
-    def _check_step(self, h: float) -> None:
-        """A warning through the FMI logger at the first step outside the validated range
-        (once per run: a variable-step master would repeat it at every new step size)."""
-        lo, hi = self._steps
-        if not self._warned and not (lo * (1.0 - 1e-9) <= h <= hi * (1.0 + 1e-9)):
-            self._warned = True
-            self.log(f"communication step {h:g} s is outside the validated range "
-                     f"[{lo:g}, {hi:g}] s of the {MODES[self._mode]} mode: the estimate "
-                     "is not validated there (warned once per run)", Fmi2Status.warning)
-
     def _advance(self, t: float, h: float) -> None:
-        self._check_step(h)
         self._outputs = None
         if self._mode == PAPER:
             self.core.step(h, self.zdef, self.zdef_dot, self.F_req)
