@@ -110,4 +110,4 @@ def test_export_ssp_config_realistic_on_the_command_line(tmp_path, fmu_dir):
                         "realistic", "--fmus", str(fmu_dir)], cwd=tmp_path,
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "bump_ftc_realistic.ssp").is_file()
+    assert (tmp_path / "results" / "ssp" / "bump_ftc_realistic.ssp").is_file()
