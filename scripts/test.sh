@@ -3,6 +3,7 @@
 # and exactly what .ci/run runs. Extra arguments go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+step() { printf '[test.sh %s] %s\n' "$(date +%H:%M:%S)" "$*" >&2; }  # progress of the set-up
 # Debian run-time libraries pip cannot install: Intel TBB 12 (ecospy) and libxml2 +
 # libminizip1 (the reference simulator fmusim of tests/test_fmi_checkers.py); gcc builds
 # the FMUs' loader (fmus/loader/).
@@ -19,11 +20,14 @@ fi
 if [ ${#missing[@]} -gt 0 ]; then
     SUDO=""
     [ "$(id -u)" = 0 ] || SUDO="sudo"
+    step "installing Debian packages: ${missing[*]}"
     $SUDO apt-get update -qq && $SUDO apt-get install -y -qq "${missing[@]}"
 fi
+step "creating .venv and installing the project with its test and interop extras"
 python3 -m venv .venv
 .venv/bin/pip install -q -e '.[test,interop]'
 if [ -x /usr/bin/python3.11 ]; then
+    step "creating .venv-system (Debian's python3.11 with fmpy and numpy)"
     /usr/bin/python3.11 -m venv .venv-system
     .venv-system/bin/pip install -q \
         "$(.venv/bin/python -c 'import fmpy; print("fmpy==" + fmpy.__version__)')" \
@@ -31,4 +35,5 @@ if [ -x /usr/bin/python3.11 ]; then
 fi
 # ecospy's wheel ships its ecos/proxyfmu binaries without the run bit.
 .venv/bin/python -c "from master.interop.hosts import ensure_executable; ensure_executable()"
+step "running the test suite (about 10 minutes on an idle 2-core machine)"
 exec .venv/bin/python -m pytest "$@"
