@@ -14,12 +14,12 @@ from .verify import freq_response  # noqa: E402
 
 
 def plot(curves: dict, path: Path) -> Path:
-    """curves: label -> (A, B, C) from zr [m] to (zs_ddot, zus, zdef)."""
+    """curves: label -> (A, B, C, D) from zr [m] to (zs_ddot, zus, zdef)."""
     f = np.logspace(-1, np.log10(30.0), 400)
     fig, axes = plt.subplots(3, 1, figsize=(7, 9), sharex=True)
     names = ("zr -> zs_ddot [1/s^2]", "zr -> zus [-]", "zr -> zdef [-]")
-    for label, (A, B, C) in curves.items():
-        G = np.abs(freq_response(A, B, C, 2 * np.pi * f)[:, :, 0])
+    for label, (A, B, C, D) in curves.items():
+        G = np.abs(freq_response(A, B, C, 2 * np.pi * f, D)[:, :, 0])
         for i, ax in enumerate(axes):
             ax.loglog(f, G[:, i], label=label)
     for ax, n in zip(axes, names):

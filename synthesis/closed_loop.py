@@ -6,13 +6,14 @@ systems (master/scenarios/systems.py), two configurations:
 * ``paper`` (order plant -> estimator -> controller -> road, fault): over [t_k, t_k+1] the
   plant is stepped with the held F_req(t_k); the estimator (paper mode) is then stepped with
   the plant's new outputs y(t_k+1) = (zdef, zdef_dot) and the held F_req(t_k); the
-  controller with the true x(t_k+1) and alpha_hat(t_k+1); its output F_req(t_k+1) is held
-  over the next step.
+  controller samples the plant's true state at t_k+1, the road height of t_k (the road
+  steps last) and alpha_hat(t_k+1); its request F_req(t_k+1) is held over the next step.
 * ``realistic`` (order plant -> sensors -> estimator -> controller -> road, fault): after
   the plant step the Sensors core draws the noise sample of t_k+1 and measures the plant's
   zdef, zs_ddot, zus_ddot at t_k+1 (accelerations with the inputs the plant still holds:
   F_req(t_k), alpha(t_k), zr(t_k)); the estimator (sensors mode) steps with those samples
-  and F_req(t_k); the controller with the estimator's state estimate and alpha_hat only.
+  and F_req(t_k); the controller samples the same three measurements (through its own
+  observer) and the estimator's alpha_hat only.
 
 Passive runs request F_req = c zdef_dot (a passive damper senses nothing: the true rate).
 Road, fault and sensors are given as the start values of the RoadProfile, FaultProfile and
@@ -26,6 +27,7 @@ import math
 import numpy as np
 
 from fmus.core import fault as fault_profiles
+from fmus.core.controller_ecu import ControllerEcu
 from fmus.core.fafe import FafeEstimator
 from fmus.core.fafe_sensors import SensorFafeEstimator
 from fmus.core.lpv_controller import DEFAULT_MU, LpvController
@@ -108,12 +110,14 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
         lambda t: bump(t, height, start, duration))
     alpha_at = fault_function(fault) if fault is not None else (lambda t: alpha)
     plant = QuarterCar(p if plant_p is None else plant_p)
-    ctrl = LpvController(artifact["controller"], p, mu=mu, rho_min=0.01, rho_max=1.0,
-                         fault_tolerant=(mode == "ftc"))
+    c = artifact["controller"]
+    law = LpvController(c, p, mu=mu, rho_min=c["rho_min"], rho_max=c["rho_max"],
+                        fault_tolerant=(mode == "ftc"))
     n = int(round(t_end / h))
     if config == "realistic":
-        return _realistic(artifact, plant, ctrl, road_at, alpha_at, n, h, passive_c, p,
-                          estimator_tuning, sensors)
+        return _realistic(artifact, plant, ControllerEcu(law, p, "sensors"), road_at,
+                          alpha_at, n, h, passive_c, p, estimator_tuning, sensors)
+    ecu = ControllerEcu(law, p, "state")
     est = FafeEstimator(artifact["observer"], p, **(estimator_tuning or {}))
     kt = plant.p.kt
     keys = ("t", "zs", "zs_dot", "zus", "zus_dot", "zdef", "zs_ddot", "zus_ddot", "zr", "F_req",
@@ -121,15 +125,13 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
             "u", "rho", "eps", "alpha_hat", "f_hat", "F_tire", "alpha")
     out = {k: np.empty(n + 1) for k in keys}
 
-    def ctrl_out(x, ah):
-        zdd = x[1] - x[3]
+    def ctrl_out(x):
         if passive_c is not None:
-            return passive_c * zdd, 0.0, float("nan"), float("nan")
-        return ctrl.outputs(x, zdd, ah)
+            return passive_c * (x[1] - x[3]), 0.0, float("nan"), float("nan")
+        return ecu.law.outputs()
 
     x = plant.x
-    ah = est.outputs(0.0, 0.0, 0.0)[1]
-    F_req, u, rho, eps = ctrl_out(x, ah)
+    F_req, u, rho, eps = ctrl_out(x)
     for k in range(n + 1):
         t = k * h
         zr, zr_dot = road_at(t)
@@ -152,8 +154,8 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
         est.step(h, zdef, zdd, F_req)
         ah = est.outputs(zdef, zdd, F_req)[1]
         if passive_c is None:
-            ctrl.step(h, x, zdd, ah)
-        F_req, u, rho, eps = ctrl_out(x, ah)
+            ecu.sample_state(h, x[0], x[1], x[2], x[3], zr, ah)
+        F_req, u, rho, eps = ctrl_out(x)
     return out
 
 
@@ -163,7 +165,7 @@ REALISTIC_KEYS = ("t", "zs", "zs_dot", "zus", "zus_dot", "zdef", "zdef_dot", "zs
                   "zdef_hat", "zdef_dot_hat", "zt_hat", "ms_hat", "learning")
 
 
-def _realistic(artifact, plant, ctrl, road_at, alpha_at, n, h, passive_c, p, tuning,
+def _realistic(artifact, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuning,
                sensors) -> dict:
     """The realistic configuration: plant -> sensors -> estimator -> controller."""
     sens = sensors_core(sensors)
@@ -171,19 +173,13 @@ def _realistic(artifact, plant, ctrl, road_at, alpha_at, n, h, passive_c, p, tun
     kt = plant.p.kt
     out = {k: np.empty(n + 1) for k in REALISTIC_KEYS}
 
-    def ctrl_io(o):
-        """Controller inputs from the estimator outputs o (OUTPUTS of fafe_sensors)."""
-        return (o[2], o[3], o[4], o[5]), o[7], o[1]
-
-    def ctrl_out(xh, vh, ah, x):
+    def ctrl_out(x):
         if passive_c is not None:
             return passive_c * (x[1] - x[3]), 0.0, float("nan"), float("nan")
-        return ctrl.outputs(xh, vh, ah)
+        return ecu.law.outputs()
 
     x = plant.x
-    F_req = 0.0
-    o = est.outputs(F_req)
-    F_req, u, rho, eps = ctrl_out(*ctrl_io(o), x)
+    F_req, u, rho, eps = ctrl_out(x)
     for k in range(n + 1):
         t = k * h
         zr, zr_dot = road_at(t)
@@ -212,10 +208,9 @@ def _realistic(artifact, plant, ctrl, road_at, alpha_at, n, h, passive_c, p, tun
         sens.step(h)
         y = sens.measure((x[0] - x[2], acc[0], acc[1]))
         est.step(h, y[0], y[1], y[2], F_req)
-        xh, vh, ah = ctrl_io(est.outputs(F_req))
         if passive_c is None:
-            ctrl.step(h, xh, vh, ah)
-        F_req, u, rho, eps = ctrl_out(xh, vh, ah, x)
+            ecu.sample_sensors(h, y[0], y[1], y[2], est.outputs(F_req)[1])
+        F_req, u, rho, eps = ctrl_out(x)
     return out
 
 

@@ -52,22 +52,29 @@ def state_scaling(g: GeneralizedPlant) -> np.ndarray:
 
 
 class VertexLmi:
-    """The two vertex LMIs as a parametrised cvxpy problem (re-solved for the level scan)."""
+    """The vertex LMIs (18) with a common X = P as a parametrised cvxpy problem (re-solved
+    for the level scan).
 
-    def __init__(self, g: GeneralizedPlant, rho_min: float, rho_max: float,
+    ``vertices``: (generalized plant, rho) per vertex; ``capped``: per vertex, whether its
+    level is bounded by ``cap`` (the rho_max vertices) or minimised (the rho_min vertices).
+    The scaling T is that of the first vertex's plant."""
+
+    def __init__(self, vertices: list[tuple[GeneralizedPlant, float]], capped: list[bool],
                  pole_radius: float):
-        self.g, self.rho = g, (rho_min, rho_max)
-        d = state_scaling(g)
+        self.vertices, self.capped = vertices, list(capped)
+        g0 = vertices[0][0]
+        d = state_scaling(g0)
         self.T = np.diag(d)
         Ti = np.diag(1.0 / d)
-        A, B1, B2 = Ti @ g.A @ self.T, Ti @ g.B1, Ti @ g.B2
-        n, nz = A.shape[0], g.C1a.shape[0]
+        n, nz = g0.A.shape[0], g0.C1a.shape[0]
+        nv = len(vertices)
         self.X = cp.Variable((n, n), symmetric=True)
-        self.Y = [cp.Variable((1, n)) for _ in range(2)]
-        self.gam2 = cp.Variable(2)
-        self.cap = cp.Parameter(nonneg=True)  # upper bound on g at rho_max
+        self.Y = [cp.Variable((1, n)) for _ in range(nv)]
+        self.gam2 = cp.Variable(nv)
+        self.cap = [cp.Parameter(nonneg=True) for _ in range(nv)]  # bounds on capped g_i
         cons = [self.X >> MARGIN * np.eye(n)]
-        for i, r in enumerate(self.rho):
+        for i, (g, r) in enumerate(vertices):
+            A, B1, B2 = Ti @ g.A @ self.T, Ti @ g.B1, Ti @ g.B2
             C1 = g.C1(r) @ self.T
             AX = A @ self.X + B2 @ self.Y[i]
             Z = C1 @ self.X + g.D12 @ self.Y[i]
@@ -81,15 +88,22 @@ class VertexLmi:
             # closed-loop poles in the disk |s| < pole_radius (implementable at 1 ms)
             D = cp.bmat([[-pole_radius * self.X, AX], [AX.T, -pole_radius * self.X]])
             cons.append(0.5 * (D + D.T) << -MARGIN * np.eye(2 * n))
-        cons.append(self.gam2[1] <= self.cap)
-        self.prob = cp.Problem(cp.Minimize(self.gam2[0] + 1e-3 * self.gam2[1]), cons)
+            if self.capped[i]:
+                cons.append(self.gam2[i] <= self.cap[i])
+        free = [i for i in range(nv) if not self.capped[i]]
+        objective = sum(self.gam2[i] for i in free) + 1e-3 * sum(
+            self.gam2[i] for i in range(nv) if self.capped[i])
+        self.prob = cp.Problem(cp.Minimize(objective), cons)
 
-    def solve(self, cap_gamma_max: float):
-        """Minimise gamma_min^2 with gamma_max <= cap; returns (K_min, K_max, gammas)."""
-        self.cap.value = float(cap_gamma_max) ** 2
-        solve_checked(self.prob, f"LMI (18) with gamma(rho_max) <= {cap_gamma_max:.4g}")
+    def solve(self, caps: list[float]):
+        """Minimise the free levels with each capped level <= its cap; returns
+        (gains K_i, levels gamma_i, status)."""
+        for i, c in enumerate(caps):
+            self.cap[i].value = float(c) ** 2 if self.capped[i] else 0.0
+        what = ", ".join(f"{c:.4g}" for c, m in zip(caps, self.capped) if m)
+        solve_checked(self.prob, f"LMI (18) with capped levels <= {what}")
         Xs = self.X.value
         Ti = np.linalg.inv(self.T)
         Ks = [(Y.value @ np.linalg.inv(Xs)) @ Ti for Y in self.Y]
         gam = np.sqrt(np.maximum(self.gam2.value, 0.0))
-        return Ks[0], Ks[1], gam, self.prob.status
+        return Ks, gam, self.prob.status

@@ -24,73 +24,116 @@ SCAN_CAPS = (1.0, 1.05, 1.1, 1.2, 1.5)
 N_GRID = 51
 
 
-def _gain_at(A, B, C, w: float, row: int = 0) -> float:
-    return float(abs(freq_response(A, B, C, np.array([w]))[0, row, 0]))
+def _gain_at(A, B, C, D, w: float, row: int = 0) -> float:
+    return float(abs(freq_response(A, B, C, np.array([w]), D)[0, row, 0]))
 
 
-def _band_peak(A, B, C, f_lo: float, f_hi: float, row: int) -> float:
+def _band_peak(A, B, C, D, f_lo: float, f_hi: float, row: int) -> float:
     w = 2 * np.pi * np.linspace(f_lo, f_hi, 200)
-    return float(np.max(np.abs(freq_response(A, B, C, w)[:, row, 0])))
+    return float(np.max(np.abs(freq_response(A, B, C, w, D)[:, row, 0])))
+
+
+def controller_design(p: QuarterCarParameters, w: Weights, K0: np.ndarray,
+                      K1: np.ndarray, gam) -> dict:
+    """artifact["controller"]: what the controller core needs (fmus/core/lpv_controller.py).
+
+    The weighting filters run on the measured signals: B_eta has one column per plant state
+    (zt drives q_zt, zdef drives q_zdef) and one for zs_ddot (drives q_zs), which in the
+    generalized plant is the model's a_row xi."""
+    g = gp.build(p, w)
+    n_eta = gp.N_XI - gp.N_PLANT
+    A_eta = g.A[4:, 4:].copy()
+    B_eta = np.zeros((n_eta, gp.N_PLANT + 1))
+    B_eta[:, :4] = g.A[4:, :4]
+    # q_zs (eta rows 0:2) is driven by the model's zs_ddot = a_row xi in the generalized
+    # plant; the controller drives it by the measured zs_ddot instead
+    a_row = g.A[1, :]
+    bq = gp.comfort_filter(w)[1]
+    A_eta[0:2, :] -= np.outer(bq, a_row[4:])
+    B_eta[0:2, :4] -= np.outer(bq, a_row[:4])
+    B_eta[0:2, 4] = bq
+    return {
+        "state_order": list(gp.STATE_NAMES),
+        "force_unit": w.force_unit, "rho_min": w.rho_min, "rho_max": w.rho_max,
+        "c_base": gp.base_damping(p, w), "c0": p.c0,
+        "A_eta": A_eta, "B_eta": B_eta, "B_eta_v": g.B2[4:, 0],
+        "K_rho_min": K0[0], "K_rho_max": K1[0],
+        "gamma_bound": [float(gam[0]), float(gam[1])],
+    }
+
+
+def verification_grid(g: gp.GeneralizedPlant, K0: np.ndarray, K1: np.ndarray, gam,
+                      rho_min: float, rho_max: float, n: int = N_GRID) -> list[dict]:
+    """Frozen-rho check: closed-loop stability and independent H-inf norm vs the bound
+    interpolated from the vertex levels, on ``n`` rho evenly spaced over the whole range."""
+    grid = []
+    for rho in np.linspace(rho_min, rho_max, n):
+        K = gp.interpolate(K0, K1, rho, rho_min, rho_max)
+        A, B, C, _ = gp.closed_loop(g, K, rho)
+        lam = (rho - rho_min) / (rho_max - rho_min)
+        bound = float(np.sqrt((1 - lam) * gam[0] ** 2 + lam * gam[1] ** 2))
+        norm = hinf_norm(A, B, C)[0]
+        grid.append({"rho": float(rho), "hinf": norm, "bound": bound, "stable": is_stable(A),
+                     "max_abs_pole": float(np.max(np.abs(np.linalg.eigvals(A))))})
+    return grid
+
+
+def grid_summary(grid: list[dict]) -> dict:
+    """grid_max_ratio (largest norm / bound over every grid point) and grid_stable."""
+    return {"grid_max_ratio": max(r["hinf"] / r["bound"] for r in grid),
+            "grid_stable": all(r["stable"] for r in grid)}
+
+
+def design_lmi(p: QuarterCarParameters, w: Weights, caps=SCAN_CAPS):
+    """LMI (18) at the two rho vertices with a common P: the level scan and the chosen
+    design. Returns (generalized plant, passive level, scan, K0, K1, gammas, status)."""
+    g = gp.build(p, w)
+    passive_level = hinf_norm(*gp.closed_loop(g, np.zeros((1, gp.N_XI)), w.rho_max)[:3])[0]
+    lmi = VertexLmi([(g, w.rho_min), (g, w.rho_max)], [False, True], POLE_RADIUS)
+    scan = []
+    for cap in caps:
+        _, gam, _ = lmi.solve([0.0, cap * passive_level])
+        scan.append({"cap_factor": cap, "gamma_rho_min": gam[0], "gamma_rho_max": gam[1]})
+    (K0, K1), gam, status = lmi.solve([0.0, LEVEL_CAP * passive_level])
+    return g, passive_level, scan, K0, K1, gam, status
 
 
 def build_artifact(p: QuarterCarParameters = TABLE1, w: Weights = DEFAULT_WEIGHTS) -> dict:
     """Run every design step and check; returns the artifact dict (not yet rounded)."""
     t0 = time.perf_counter()
-    g = gp.build(p, w)
-    passive_level = hinf_norm(*gp.closed_loop(g, np.zeros((1, gp.N_XI)), w.rho_max)[:3])[0]
-    lmi = VertexLmi(g, w.rho_min, w.rho_max, POLE_RADIUS)
-    scan = []
-    for cap in SCAN_CAPS:
-        _, _, gam, _ = lmi.solve(cap * passive_level)
-        scan.append({"cap_factor": cap, "gamma_rho_min": gam[0], "gamma_rho_max": gam[1]})
-    K0, K1, gam, status = lmi.solve(LEVEL_CAP * passive_level)
-    # independent verification: vertices and a grid of frozen rho
-    rhos = np.linspace(w.rho_min, w.rho_max, N_GRID)
-    grid = []
-    for rho in rhos:
-        K = gp.interpolate(K0, K1, rho, w.rho_min, w.rho_max)
-        A, B, C, _ = gp.closed_loop(g, K, rho)
-        lam = (rho - w.rho_min) / (w.rho_max - w.rho_min)
-        bound = float(np.sqrt((1 - lam) * gam[0] ** 2 + lam * gam[1] ** 2))
-        norm = hinf_norm(A, B, C)[0]
-        grid.append({"rho": rho, "hinf": norm, "bound": bound, "stable": is_stable(A),
-                     "max_abs_pole": float(np.max(np.abs(np.linalg.eigvals(A))))})
+    g, passive_level, scan, K0, K1, gam, status = design_lmi(p, w)
+    grid = verification_grid(g, K0, K1, gam, w.rho_min, w.rho_max)
     vertex_hinf = [grid[0]["hinf"], grid[-1]["hinf"]]
     # frequency-domain comparison with passive c0 (zr [m] -> zs_ddot, zus, zdef)
-    Ap, Bp, Cp = gp.passive_channels(p, p.c0)
+    Ap, Bp, Cp, Dp = gp.passive_channels(p, p.c0)
     w_body = float(np.min(np.abs(np.linalg.eigvals(Ap))))
-    Acl, Bcl, Ccl = gp.physical_channels(p, w, K0)
-    Acl1, _, _ = gp.physical_channels(p, w, K1)
-    bmr = 1.0 - _gain_at(Acl, Bcl, Ccl, w_body) / _gain_at(Ap, Bp, Cp, w_body)
+    cl0 = gp.physical_channels(p, w, K0)
+    cl1 = gp.physical_channels(p, w, K1)
+    pas = (Ap, Bp, Cp, Dp)
+    bmr = 1.0 - _gain_at(*cl0, w_body) / _gain_at(*pas, w_body)
     freq = {
         "body_mode_rad_s": w_body,
-        "zs_ddot_at_body_mode": {"rho_min": _gain_at(Acl, Bcl, Ccl, w_body),
-                                 "rho_max": _gain_at(Acl1, Bcl, Ccl, w_body),
-                                 "passive_c0": _gain_at(Ap, Bp, Cp, w_body)},
-        "zs_ddot_peak_4_8Hz": {"rho_min": _band_peak(Acl, Bcl, Ccl, 4, 8, 0),
-                               "rho_max": _band_peak(Acl1, Bcl, Ccl, 4, 8, 0),
-                               "passive_c0": _band_peak(Ap, Bp, Cp, 4, 8, 0)},
-        "zus_peak_8_16Hz": {"rho_min": _band_peak(Acl, Bcl, Ccl, 8, 16, 1),
-                            "rho_max": _band_peak(Acl1, Bcl, Ccl, 8, 16, 1),
-                            "passive_c0": _band_peak(Ap, Bp, Cp, 8, 16, 1)},
+        "zs_ddot_at_body_mode": {"rho_min": _gain_at(*cl0, w_body),
+                                 "rho_max": _gain_at(*cl1, w_body),
+                                 "passive_c0": _gain_at(*pas, w_body)},
+        "zs_ddot_peak_4_8Hz": {"rho_min": _band_peak(*cl0, 4, 8, 0),
+                               "rho_max": _band_peak(*cl1, 4, 8, 0),
+                               "passive_c0": _band_peak(*pas, 4, 8, 0)},
+        "zus_peak_8_16Hz": {"rho_min": _band_peak(*cl0, 8, 16, 1),
+                            "rho_max": _band_peak(*cl1, 8, 16, 1),
+                            "passive_c0": _band_peak(*pas, 8, 16, 1)},
+        "zdef_at_0_1Hz": {"rho_min": _gain_at(*cl0, 2 * np.pi * 0.1, 2),
+                          "rho_max": _gain_at(*cl1, 2 * np.pi * 0.1, 2),
+                          "passive_c0": _gain_at(*pas, 2 * np.pi * 0.1, 2)},
     }
     th1 = observer_theorem1.analyse(p)
     obs = estimator_design.design(p)
-    controller = {
-        "state_order": list(gp.STATE_NAMES),
-        "force_unit": w.force_unit, "rho_min": w.rho_min, "rho_max": w.rho_max,
-        "A_eta": g.A[4:, 4:], "B_eta_x": g.A[4:, :4], "B_eta_v": g.B2[4:, 0],
-        "K_rho_min": K0[0], "K_rho_max": K1[0],
-        "gamma_bound": [float(gam[0]), float(gam[1])],
-        "c0": p.c0,
-    }
+    controller = controller_design(p, w, K0, K1, gam)
     verification = {
         "passive_level": passive_level, "level_cap_factor": LEVEL_CAP,
         "level_scan": scan,
         "vertex_bound": [float(gam[0]), float(gam[1])], "vertex_hinf": vertex_hinf,
-        "grid": grid,
-        "grid_max_ratio": max(r["hinf"] / r["bound"] for r in grid),
-        "grid_stable": all(r["stable"] for r in grid),
+        "grid": grid, **grid_summary(grid),
         "body_mode_reduction": bmr, "frequency": freq,
         "theorem1": th1,
     }

@@ -29,18 +29,21 @@ from dataclasses import asdict, dataclass
 class Weights:
     """All weights and design ranges; SI units, generalized-plant forces in force_unit."""
 
-    wzr: float = 0.03  # road scale [m]: unit disturbance = 3 cm
-    kzs: float = 0.1  # comfort gain on zs_ddot [1/(m/s^2)]
-    fzs: float = 1.5  # comfort weight centre [Hz]
-    xi_zs1: float = 1.0
-    xi_zs2: float = 0.1
-    kzus: float = 8.0  # road-holding gain on zus [1/m]
-    fzus: float = 12.0  # road-holding weight centre [Hz]
-    xi_zus1: float = 0.8
-    xi_zus2: float = 0.4
+    road_rate: float = 0.2  # road-rate scale [m/s]: unit disturbance = 0.2 m/s
+    c_base_scale: float = 0.95  # base damping c_b = c_base_scale * c0
+    kzs: float = 2.34  # comfort gain on zs_ddot [1/(m/s^2)]
+    fzs: float = 1.6  # comfort weight centre [Hz]
+    xi_zs1: float = 1.04
+    xi_zs2: float = 0.9
+    kzt: float = 6.1  # road-holding gain on the tyre deflection zt [1/m]
+    fzt: float = 12.0  # road-holding weight centre [Hz]
+    xi_zt1: float = 0.8
+    xi_zt2: float = 0.4
+    kzdef: float = 31.6  # suspension-travel gain on zdef [1/m]
+    fzdef: float = 0.47  # suspension-travel weight corner (first-order low-pass) [Hz]
     f_filter: float = 40.0  # input-filter bandwidth [Hz]
     wv: float = 0.02  # penalty on the force command [1/force unit]
-    rho_min: float = 0.01
+    rho_min: float = 0.15  # the rho_min vertex keeps a force weight (README, deviation 2)
     rho_max: float = 1.0
     force_unit: float = 200.0  # [N] per generalized-plant force unit
 
@@ -52,8 +55,12 @@ class Weights:
         return 2.0 * math.pi * self.fzs
 
     @property
-    def w_zus(self) -> float:
-        return 2.0 * math.pi * self.fzus
+    def w_zt(self) -> float:
+        return 2.0 * math.pi * self.fzt
+
+    @property
+    def w_zdef(self) -> float:
+        return 2.0 * math.pi * self.fzdef
 
     @property
     def w_filter(self) -> float:
