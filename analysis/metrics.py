@@ -90,6 +90,26 @@ def signal_metrics(t, zs, zus, zdef, zs_ddot, F_tire, alpha_hat=None,
     return m
 
 
+J_PARTS = ("rms_zs_ddot", "peak_zdef", "rms_F_tire")
+
+
+def performance_index(m: dict, reference: dict) -> dict[str, float]:
+    """The performance index J of a run (README "Performance index J"): the mean of its RMS
+    body acceleration, peak |zdef| and RMS dynamic tyre force, each divided by the same
+    quantity of the healthy passive c0 car on the same road; lower is better, 1 is c0.
+
+    ``m`` and ``reference``: :func:`signal_metrics` dicts (or any with the J_PARTS keys)."""
+    ratios = {}
+    for key in J_PARTS:
+        ref = reference[key]
+        if not (ref is not None and np.isfinite(ref) and ref > 0.0):
+            raise ValueError(f"reference {key} = {ref!r} is not allowed: J needs a positive "
+                             "finite reference (a road that moves the car)")
+        ratios[key] = float(m[key]) / float(ref)
+    return {"J": float(np.mean(list(ratios.values()))), "zs_ddot": ratios["rms_zs_ddot"],
+            "zdef": ratios["peak_zdef"], "F_tire": ratios["rms_F_tire"]}
+
+
 def run_metrics(result, alpha: float | None = None) -> dict[str, float | None]:
     """:func:`signal_metrics` of a co-simulation result (``result.data``: a structured array
     with ``time`` and ``plant.*`` fields, as :class:`master.engine.results.Result` holds).

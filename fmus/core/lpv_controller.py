@@ -1,19 +1,37 @@
-"""LPV fault-scheduled state feedback, the controller of section 4 (eq. 12-14, 19).
+"""LPV fault-scheduled controller of section 4 (eq. 12-14, 19), sampled like an ECU.
 
 Pure numerical core (stdlib + numpy). ``design`` is ``artifact["controller"]``.
 
-Structure (see synthesis/NOTES.md): the command v = K(rho) xi, K(rho) the convex combination
-(19) of the vertex gains, xi = [x; eta], eta = [weighting-filter states q_zs (2), q_zus (2),
-input-filter state uf]. The force added to c0 zdef_dot is u = uf (times the force unit), the
-output of the fast input filter uf' = wf (v - uf) (deviation from the paper, which applies
-u = K x directly: with the filter the H-inf bound holds over the whole rho range).
+Coordinates (synthesis/generalized_plant.py): the plant state is x = [zdef, zs_dot, zt,
+zus_dot] (zt = zus - zr), what a car can observe; the command v = K(rho) xi, K(rho) the
+convex combination (19) of the vertex gains, xi = [x; eta], eta = [q_zs (2), q_zt (2),
+q_zdef, uf] the weighting-filter states and the input-filter state. The requested force is
 
-rho loop: Fd = c0 zdef_dot + u depends on the filter *state*, not on rho, so eps (14) and rho
-(13) are computed from the current state and inputs without any algebraic loop; rho is then
-held over the step [t, t+h] in the ZOH-exact update of eta (x held too).
+    Fd = c_b zdef_dot + u,   u = force_unit * uf,   uf' = wf (v - uf)   (deviation 1)
 
-Modes: nominal (D = healthy domain, F_req = Fd) and fault tolerant (domain alpha_hat D,
-F_req = Fd / max(alpha_hat, ALPHA_FLOOR): a leaking damper delivers alpha proj_D(F_req)).
+with c_b the design's base damping. The weighting filters are driven by the measured signals
+(q_zs by zs_ddot, q_zt by zt, q_zdef by zdef): what the damper really delivered, not a model
+of it.
+
+Sample (``step``): over [t, t + h], eta advances exactly (ZOH) with x, zs_ddot and rho held
+(rho of the previous sample); then at the new filter state
+
+    eps = |Fd - proj(Fd)| on the domain  (14),  rho = rho(eps)  (13), held over the next step,
+
+and uf is clamped so that Fd lies in the domain (anti-windup: the filter state never holds a
+force the damper cannot deliver). The request F_req is computed here and held until the next
+sample: F_req has no direct feed-through from any input (the one-sample compute delay of an
+ECU; no algebraic loop through the plant's accelerations).
+
+Fault tolerance (the FTC law, README "The FTC law"): a leaking damper delivers alpha
+proj_D(F_req). With alpha_hat the estimated efficiency and (kappa, lam) from the schedule,
+g = max(alpha_hat, alpha_floor)^kappa; eps (14) is measured on the fault-adapted domain g D
+(the paper's mechanism), the anti-windup clamp acts on g^lam D, and F_req = Fd / g. So with
+alpha_hat = alpha the damper delivers alpha^(1 - kappa) Fd wherever Fd is inside alpha^kappa D:
+kappa = 1 restores the healthy design's force, kappa = 0 is the nominal controller.
+:class:`ExcitationSchedule` (the law shipped) sets kappa and lam from the measured
+deflection rate; :class:`CompensationSchedule` is full compensation (kappa = lam = 1).
+Nominal mode: g = 1.
 """
 
 from __future__ import annotations
@@ -22,7 +40,7 @@ import math
 
 import numpy as np
 
-from .model import QuarterCarParameters, project
+from .model import QuarterCarParameters
 
 ALPHA_FLOOR = 0.2  # the request compensates at most a 5x loss of force
 DEFAULT_MU = 50.0  # [N] dead zone of rho(eps), eq. (13); see README ("mu")
@@ -72,11 +90,18 @@ def _check(name: str, value: float, lo: float, hi: float, lo_open: bool = False)
         raise ValueError(f"{name} = {value!r} is not allowed: must be in {bracket}{lo}, {hi}]")
 
 
+def domain_bounds(v: float, p: QuarterCarParameters, scale: float) -> tuple[float, float]:
+    """Bounds of scale * D(v) (model.domain), sorted."""
+    a, b = scale * p.c_min * v, scale * p.c_max * v
+    return (a, b) if a <= b else (b, a)
+
+
 class LpvController:
     """LPV-(FTC) controller core; see the module docstring."""
 
     def __init__(self, design: dict, p: QuarterCarParameters, *, mu: float, rho_min: float,
-                 rho_max: float, fault_tolerant: bool):
+                 rho_max: float, fault_tolerant: bool, schedule: CompensationSchedule | None = None,
+                 alpha_floor: float = ALPHA_FLOOR):
         problems = p.problems()
         if problems:
             raise ValueError("; ".join(problems))
@@ -90,16 +115,26 @@ class LpvController:
         self.p = p
         self.mu, self.rho_min, self.rho_max = float(mu), float(rho_min), float(rho_max)
         self.fault_tolerant = bool(fault_tolerant)
+        _check("alpha_floor", alpha_floor, 0.0, 1.0, lo_open=True)
+        self.alpha_floor = float(alpha_floor)
+        self.schedule = schedule if schedule is not None else ExcitationSchedule()
         self._d_lo, self._d_hi = d_lo, d_hi
         self.fu = float(design["force_unit"])
+        self.c_b = float(design["c_base"])
         self.A_eta = np.array(design["A_eta"], dtype=float)
-        self.B_eta_x = np.array(design["B_eta_x"], dtype=float)
+        self.B_eta = np.array(design["B_eta"], dtype=float)  # columns: x (4), zs_ddot
         self.b_v = np.array(design["B_eta_v"], dtype=float).reshape(-1, 1)
         self.K_min = np.array(design["K_rho_min"], dtype=float).reshape(-1)
         self.K_max = np.array(design["K_rho_max"], dtype=float).reshape(-1)
         self.n_eta = self.A_eta.shape[0]
-        self.eta = [0.0] * self.n_eta
         self._cache: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        self.eta = np.zeros(self.n_eta)
+        self.F_req, self.u, self.rho, self.eps = 0.0, 0.0, self.rho_min, 0.0
+        self.kappa = 0.0
+        self.schedule.reset()
 
     # -- pure functions ---------------------------------------------------------------
     def gain(self, rho: float) -> np.ndarray:
@@ -107,54 +142,147 @@ class LpvController:
         lam = (rho - self._d_lo) / (self._d_hi - self._d_lo)
         return (1.0 - lam) * self.K_min + lam * self.K_max
 
-    def command(self, x, rho: float) -> float:
-        """Filter input v = K(rho) [x; eta] (force units)."""
-        K = self.gain(rho)
-        xi = list(x) + self.eta
-        return float(sum(k * v for k, v in zip(K, xi)))
+    def compensation(self, alpha_hat: float) -> float:
+        """g = max(alpha_hat, ALPHA_FLOOR)^kappa (FTC), 1 (nominal)."""
+        if not self.fault_tolerant:
+            return 1.0
+        a = min(max(alpha_hat, self.alpha_floor), 1.0)
+        return a**self.kappa
 
-    def outputs(self, x, zdef_dot: float, alpha_hat: float) -> tuple[float, float, float, float]:
-        """(F_req, u, rho, eps) at the current state; no state change."""
-        if not math.isfinite(alpha_hat):
-            raise ValueError(f"alpha_hat = {alpha_hat!r} is not allowed: must be finite")
-        u = self.fu * self.eta[-1]
-        Fd = self.p.c0 * zdef_dot + u
-        a = min(max(alpha_hat, 0.0), 1.0) if self.fault_tolerant else 1.0
-        eps = abs(Fd - project(Fd, zdef_dot, self.p, a))
-        rho = rho_of_eps(eps, self.mu, self.rho_min, self.rho_max)
-        F_req = Fd / max(a, ALPHA_FLOOR) if self.fault_tolerant else Fd
-        return F_req, u, rho, eps
+    def outputs(self) -> tuple[float, float, float, float]:
+        """(F_req, u, rho, eps) computed at the last sample (no direct feed-through)."""
+        return self.F_req, self.u, self.rho, self.eps
 
-    # -- state update -----------------------------------------------------------------
+    # -- the sample -------------------------------------------------------------------
     def _discrete(self, h: float, rho: float):
         key = (h, rho)
         hit = self._cache.get(key)
         if hit is None:
             K = self.gain(rho)
-            n = self.n_eta
             Acl = self.A_eta + self.b_v @ K[None, 4:]
-            Bcl = self.B_eta_x + self.b_v @ K[None, :4]
+            Bcl = self.B_eta.copy()
+            Bcl[:, :4] += self.b_v @ K[None, :4]
             hit = zoh(Acl, Bcl, h)
             if len(self._cache) >= _CACHE_SIZE:
                 self._cache.clear()
             self._cache[key] = hit
-            assert hit[0].shape == (n, n)
         return hit
 
-    def step(self, h: float, x, zdef_dot: float, alpha_hat: float) -> None:
-        """Advance eta over [t, t+h], x and rho = rho(eps(t)) held (exact ZOH)."""
+    def step(self, h: float, x, zs_ddot: float, alpha_hat: float) -> None:
+        """One sample: x = [zdef, zs_dot, zt, zus_dot] and zs_ddot measured (or estimated)
+        now, alpha_hat the current estimate; the request for the next step is then held."""
         if not (math.isfinite(h) and h > 0.0):
             raise ValueError(f"h = {h!r} is not allowed: must be finite and > 0")
-        rho = self.outputs(x, zdef_dot, alpha_hat)[2]
-        Phi, Gam = self._discrete(float(h), rho)
-        eta = Phi @ np.array(self.eta) + Gam @ np.array([float(v) for v in x])
-        self.eta = [float(v) for v in eta]
+        if not math.isfinite(alpha_hat):
+            raise ValueError(f"alpha_hat = {alpha_hat!r} is not allowed: must be finite")
+        x = [float(v) for v in x]
+        Phi, Gam = self._discrete(float(h), self.rho)
+        self.eta = Phi @ self.eta + Gam @ np.array(x + [float(zs_ddot)])
+        v = x[1] - x[3]
+        if self.fault_tolerant:
+            self.kappa, lam = self.schedule.update(h, x, zs_ddot)
+        else:
+            self.kappa, lam = 0.0, 1.0
+        g = self.compensation(alpha_hat)
+        base = self.c_b * v
+        Fd = base + self.fu * self.eta[-1]
+        lo, hi = domain_bounds(v, self.p, g)  # eq. (14) on the fault-adapted domain g D
+        clipped = lo if Fd < lo else hi if Fd > hi else Fd
+        self.eps = abs(Fd - clipped)
+        self.rho = rho_of_eps(self.eps, self.mu, self.rho_min, self.rho_max)
+        if lam != 1.0:  # the anti-windup domain g^lam D: between g D (lam = 1) and D
+            lo, hi = domain_bounds(v, self.p, g**lam)
+            clipped = lo if Fd < lo else hi if Fd > hi else Fd
+        if clipped != Fd:  # anti-windup: the filter holds a force the damper can deliver
+            self.eta[-1] = (clipped - base) / self.fu
+        self.u = self.fu * self.eta[-1]
+        self.F_req = clipped / g
 
     def get_state(self) -> dict:
-        return {"eta": list(self.eta)}
+        return {"eta": [float(v) for v in self.eta], "F_req": self.F_req, "u": self.u,
+                "rho": self.rho, "eps": self.eps, "kappa": self.kappa,
+                "schedule": self.schedule.get_state()}
 
     def set_state(self, d: dict) -> None:
         eta = [float(v) for v in d["eta"]]
         if len(eta) != self.n_eta:
             raise ValueError(f"eta has {len(eta)} entries, expected {self.n_eta}")
-        self.eta = eta
+        vals = [float(d[k]) for k in ("F_req", "u", "rho", "eps", "kappa")]
+        if not all(math.isfinite(v) for v in eta + vals):
+            raise ValueError("controller state: every entry must be finite")
+        self.schedule.set_state(d["schedule"])
+        self.eta = np.array(eta)
+        self.F_req, self.u, self.rho, self.eps, self.kappa = vals
+
+
+class CompensationSchedule:
+    """The compensation exponent kappa of the FTC law: full compensation (kappa = 1)."""
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, h: float, x, zs_ddot: float) -> tuple[float, float]:
+        return 1.0, 1.0
+
+    def get_state(self) -> dict:
+        return {}
+
+    def set_state(self, d: dict) -> None:
+        pass
+
+
+class ExcitationSchedule(CompensationSchedule):
+    """kappa and the anti-windup domain from two features of the deflection rate v.
+
+    - stationarity sigma: mean square of v over a long window (tau_long) against a short
+      one (tau_short): about 1 on a continuous rough road, near 0 while an isolated event
+      (a bump on a smooth road) is under way;
+    - high-frequency fraction phi: mean square of v high-passed at f_hp against that of v,
+      both over tau_short (a bump's frequency grows with the speed).
+    kappa = 1 - (1 - sigma) * s(phi), s the ramp from phi0 to phi1: compensate, except during
+    an isolated high-frequency event, where the leaking damper's softness pays. The clamp
+    exponent is 1 - sigma: the filter state keeps the healthy intent on a continuous road
+    (the faulty damper is used at its ceiling for as long as the healthy controller wants
+    more) and is bound to the faulty domain during an event."""
+
+    def __init__(self, tau_short: float = 0.1, tau_long: float = 2.0, r0: float = 0.2,
+                 r1: float = 0.6, f_hp: float = 3.0, phi0: float = 0.15, phi1: float = 0.3):
+        for name, v in (("tau_short", tau_short), ("tau_long", tau_long), ("f_hp", f_hp)):
+            _check(name, v, 0.0, math.inf, lo_open=True)
+        for name, v in (("r0", r0), ("phi0", phi0)):
+            _check(name, v, 0.0, math.inf)
+        if not r1 > r0:
+            raise ValueError(f"r1 = {r1!r} is not allowed: must be > r0 = {r0!r}")
+        if not phi1 > phi0:
+            raise ValueError(f"phi1 = {phi1!r} is not allowed: must be > phi0 = {phi0!r}")
+        self.tau_short, self.tau_long, self.r0, self.r1 = tau_short, tau_long, r0, r1
+        self.w_hp, self.phi0, self.phi1 = 2.0 * math.pi * f_hp, phi0, phi1
+        self.reset()
+
+    def reset(self) -> None:
+        self.e_s = self.e_l = self.e_hp = 0.0
+        self.v_hp = self.v_prev = 0.0
+
+    def update(self, h: float, x, zs_ddot: float) -> tuple[float, float]:
+        v = x[1] - x[3]
+        a = 1.0 / (1.0 + self.w_hp * h)  # backward-Euler first-order high-pass
+        self.v_hp = a * (self.v_hp + v - self.v_prev)
+        self.v_prev = v
+        ks, kl = min(1.0, h / self.tau_short), min(1.0, h / self.tau_long)
+        self.e_s += (v * v - self.e_s) * ks
+        self.e_hp += (self.v_hp * self.v_hp - self.e_hp) * ks
+        self.e_l += (v * v - self.e_l) * kl
+        if self.e_s <= 0.0:
+            return 1.0, 0.0
+        sigma = min(max((self.e_l / self.e_s - self.r0) / (self.r1 - self.r0), 0.0), 1.0)
+        phi = self.e_hp / self.e_s
+        s = min(max((phi - self.phi0) / (self.phi1 - self.phi0), 0.0), 1.0)
+        return 1.0 - (1.0 - sigma) * s, 1.0 - sigma
+
+    def get_state(self) -> dict:
+        return {"e_s": self.e_s, "e_l": self.e_l, "e_hp": self.e_hp, "v_hp": self.v_hp,
+                "v_prev": self.v_prev}
+
+    def set_state(self, d: dict) -> None:
+        self.e_s, self.e_l, self.e_hp = float(d["e_s"]), float(d["e_l"]), float(d["e_hp"])
+        self.v_hp, self.v_prev = float(d["v_hp"]), float(d["v_prev"])

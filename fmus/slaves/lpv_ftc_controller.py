@@ -2,49 +2,110 @@
 
 from __future__ import annotations
 
-from ..core.lpv_controller import DEFAULT_MU, LpvController
+import math
+
+from ..core.controller_ecu import CONFIGS, ControllerEcu
+from ..core.lpv_controller import (
+    ALPHA_FLOOR,
+    DEFAULT_MU,
+    CompensationSchedule,
+    ExcitationSchedule,
+    LpvController,
+)
 from ..core.model import QuarterCarParameters
+from ..core.sensors import DEFAULT_SIGMA
+from ..core.suspension_observer import DEFAULT_LEAK, DEFAULT_Q_ROAD, SuspensionObserver
 from .base import FtcSlave, Var
 
-_SCHED = ("zdef_dot", "alpha_hat")  # direct feed-through to F_req, rho and eps
+_EXC = ExcitationSchedule()  # the defaults of the shipped law
+_STATE = "(measurements = 1, paper configuration: the plant's true signal)"
+_SENSOR = "(measurements = 2, realistic configuration: from the Sensors FMU)"
 
 VARIABLES = (
-    Var("fault_tolerant", "parameter", "", "true: LPV-FTC (domain alpha_hat * D, force "
-        "request compensating the estimated loss); false: LPV nominal without FTC "
-        "(domain D)", True, type="Boolean"),
+    Var("fault_tolerant", "parameter", "", "true: LPV-FTC (the request compensates the "
+        "estimated loss alpha_hat, README 'The FTC law'); false: LPV nominal without FTC",
+        True, type="Boolean"),
+    Var("measurements", "parameter", "", "1: true state (paper configuration: zs, zs_dot, "
+        "zus, zus_dot and the road height zr); 2: sensors (realistic configuration: zdef_m, "
+        "zs_ddot_m, zus_ddot_m through the controller's own observer)", 1, min=1, max=2,
+        type="Integer"),
     Var("mu", "parameter", "N", "Dead-zone of the scheduling law rho(eps), eq. (13)",
         DEFAULT_MU, min=0.0),
     Var("rho_min", "parameter", "1", "Lower scheduling bound (controller free to act)", 0.01,
         min=0.01, max=1.0),
     Var("rho_max", "parameter", "1", "Upper scheduling bound (control input penalised)", 1.0,
         min=0.01, max=1.0),
-    Var("zs", "input", "m", "Sprung mass displacement (state feedback)", 0.0, min=-1.0, max=1.0),
-    Var("zs_dot", "input", "m/s", "Sprung mass velocity", 0.0, min=-100.0, max=100.0),
-    Var("zus", "input", "m", "Unsprung mass displacement", 0.0, min=-1.0, max=1.0),
-    Var("zus_dot", "input", "m/s", "Unsprung mass velocity", 0.0, min=-100.0, max=100.0),
-    Var("zdef_dot", "input", "m/s", "Suspension deflection rate", 0.0, min=-100.0, max=100.0),
+    Var("alpha_floor", "parameter", "1", "Smallest alpha_hat the request compensates "
+        "(F_req = Fd / max(alpha_hat, alpha_floor)^kappa)", ALPHA_FLOOR, min=0.0, max=1.0),
+    Var("ftc_law", "parameter", "", "1: compensation scheduled on the excitation (kappa, "
+        "anti-windup domain from the measured deflection rate; README 'The FTC law'); 2: "
+        "full compensation F_req = Fd / alpha_hat on the domain alpha_hat D", 1, min=1, max=2,
+        type="Integer"),
+    *(Var(name, "parameter", unit, doc, default, min=0.0) for name, unit, doc, default in (
+        ("tau_short", "s", "Short window of the excitation features", _EXC.tau_short),
+        ("tau_long", "s", "Long window of the stationarity feature", _EXC.tau_long),
+        ("r0", "1", "Stationarity ratio (long / short mean square) mapped to sigma = 0",
+         _EXC.r0),
+        ("r1", "1", "Stationarity ratio mapped to sigma = 1 (a continuous road)", _EXC.r1),
+        ("f_hp", "Hz", "Corner of the high-pass of the high-frequency feature",
+         _EXC.w_hp / (2 * math.pi)),
+        ("phi0", "1", "High-frequency fraction below which an event is compensated",
+         _EXC.phi0),
+        ("phi1", "1", "High-frequency fraction above which an isolated event is not "
+         "compensated", _EXC.phi1))),
+    Var("sigma_zdef", "parameter", "m", "Deflection noise the observer assumes (per sample "
+        "at 1 kHz)", DEFAULT_SIGMA["zdef"], min=0.0),
+    Var("sigma_zs_ddot", "parameter", "m/s2", "Body-acceleration noise the observer assumes",
+        DEFAULT_SIGMA["zs_ddot"], min=0.0),
+    Var("sigma_zus_ddot", "parameter", "m/s2", "Wheel-acceleration noise the observer "
+        "assumes", DEFAULT_SIGMA["zus_ddot"], min=0.0),
+    Var("q_road", "parameter", "m2/s", "Road-rate noise density of the observer's model",
+        DEFAULT_Q_ROAD, min=0.0),
+    Var("leak", "parameter", "1/s", "Leak of the observer's velocity integrators (forgets an "
+        "accelerometer bias)", DEFAULT_LEAK, min=0.0),
+    Var("zs", "input", "m", f"Sprung mass displacement {_STATE}", 0.0, min=-1.0, max=1.0),
+    Var("zs_dot", "input", "m/s", f"Sprung mass velocity {_STATE}", 0.0, min=-100.0,
+        max=100.0),
+    Var("zus", "input", "m", f"Unsprung mass displacement {_STATE}", 0.0, min=-1.0, max=1.0),
+    Var("zus_dot", "input", "m/s", f"Unsprung mass velocity {_STATE}", 0.0, min=-100.0,
+        max=100.0),
+    Var("zr", "input", "m", f"Road height under the tyre {_STATE}", 0.0, min=-1.0, max=1.0),
+    Var("zdef_m", "input", "m", f"Measured suspension deflection {_SENSOR}", 0.0, min=-1.0,
+        max=1.0),
+    Var("zs_ddot_m", "input", "m/s2", f"Measured body acceleration {_SENSOR}", 0.0,
+        min=-1000.0, max=1000.0),
+    Var("zus_ddot_m", "input", "m/s2", f"Measured wheel acceleration {_SENSOR}", 0.0,
+        min=-1000.0, max=1000.0),
     Var("alpha_hat", "input", "1", "Estimated damper efficiency from the estimator", 1.0,
         min=0.0, max=1.0),
-    Var("F_req", "output", "N", "Requested damper force Fd = c0 zdef_dot + u (FTC: divided "
-        "by the estimated efficiency)", depends=_SCHED),
+    Var("F_req", "output", "N", "Requested damper force, computed at the last sample and "
+        "held (no direct feed-through): Fd = c_b zdef_dot + u, divided by the "
+        "compensation g in FTC mode"),
     Var("u", "output", "N", "LPV state-feedback force, eq. (19), after the input filter"),
-    Var("rho", "output", "1", "Scheduling parameter rho(eps), eq. (13)", depends=_SCHED),
-    Var("eps", "output", "N", "Distance from the required force to the domain, eq. (14)",
-        depends=_SCHED),
+    Var("rho", "output", "1", "Scheduling parameter rho(eps), eq. (13)"),
+    Var("eps", "output", "N", "Distance from the required force to the domain, eq. (14)"),
+    Var("kappa", "output", "1", "Compensation exponent of the FTC law: g = "
+        "max(alpha_hat, alpha_floor)^kappa (0 in nominal mode)"),
+    Var("zdef_hat", "output", "m", "Suspension deflection the law used"),
+    Var("zs_dot_hat", "output", "m/s", "Body velocity the law used"),
+    Var("zt_hat", "output", "m", "Tyre deflection zus - zr the law used"),
+    Var("zus_dot_hat", "output", "m/s", "Wheel velocity the law used"),
 )
 
-_OUTPUTS = ("F_req", "u", "rho", "eps")
+_LAW = ("F_req", "u", "rho", "eps")
+_X = ("zdef_hat", "zs_dot_hat", "zt_hat", "zus_dot_hat")
 
 
 class LpvFtcControllerSlave(FtcSlave):
-    """Polytopic LPV state feedback scheduled by rho(eps) over the fault-adapted domain."""
+    """Polytopic LPV controller scheduled by rho(eps) over the fault-adapted domain."""
 
     VARIABLES = VARIABLES
     # Closed-loop poles designed inside |s| < 600 rad/s for a 1 ms step; convergence
     # checked from 0.1 ms to 2 ms (README, "Co-simulation against the monolithic reference").
     VALID_STEP = (1e-4, 2e-3)
     description = ("LPV/H-infinity fault-tolerant semi-active suspension controller "
-                   "(Nguyen, Sename, Dugard 2015, sec. 4), scheduled by rho(eps)")
+                   "(Nguyen, Sename, Dugard 2015, sec. 4) in road-relative coordinates, "
+                   "fed by the true state or by the sensors through its own observer")
 
     def _starts(self) -> dict[str, float]:
         c = self.design()["controller"]
@@ -52,17 +113,46 @@ class LpvFtcControllerSlave(FtcSlave):
 
     def _configure(self) -> None:
         d = self.design()
-        self.core = LpvController(
-            d["controller"], QuarterCarParameters(**d["parameters"]),
-            mu=self.parameter("mu"), rho_min=self.parameter("rho_min"),
-            rho_max=self.parameter("rho_max"), fault_tolerant=bool(self.fault_tolerant))
-
-    def _state(self) -> tuple[float, float, float, float]:
-        return (self.zs, self.zs_dot, self.zus, self.zus_dot)
+        p = QuarterCarParameters(**d["parameters"])
+        m = int(self.measurements)
+        if m not in CONFIGS:
+            raise ValueError(f"measurements = {m!r} is not allowed: must be 1 (true state, "
+                             "paper configuration) or 2 (sensors, realistic configuration)")
+        config = CONFIGS[m]
+        law_id = int(self.ftc_law)
+        if law_id == 1:
+            schedule = ExcitationSchedule(**{k: self.parameter(k) for k in (
+                "tau_short", "tau_long", "r0", "r1", "f_hp", "phi0", "phi1")})
+        elif law_id == 2:
+            schedule = CompensationSchedule()
+        else:
+            raise ValueError(f"ftc_law = {law_id!r} is not allowed: must be 1 (scheduled on "
+                             "the excitation) or 2 (full compensation)")
+        law = LpvController(
+            d["controller"], p, mu=self.parameter("mu"), rho_min=self.parameter("rho_min"),
+            rho_max=self.parameter("rho_max"), fault_tolerant=bool(self.fault_tolerant),
+            schedule=schedule, alpha_floor=self.parameter("alpha_floor"))
+        observer = None
+        if config == "sensors":
+            observer = SuspensionObserver(
+                p, (self.parameter("sigma_zdef"), self.parameter("sigma_zs_ddot"),
+                    self.parameter("sigma_zus_ddot")), self.parameter("q_road"),
+                self.parameter("leak"))
+        self.core = ControllerEcu(law, p, config, observer)
 
     def _advance(self, t: float, h: float) -> None:
-        self.core.step(h, self._state(), self.zdef_dot, self.alpha_hat)
+        ecu = self.core
+        if ecu.config == "state":
+            ecu.sample_state(h, self.zs, self.zs_dot, self.zus, self.zus_dot, self.zr,
+                             self.alpha_hat)
+        else:
+            ecu.sample_sensors(h, self.zdef_m, self.zs_ddot_m, self.zus_ddot_m,
+                               self.alpha_hat)
 
     def output(self, name: str) -> float:
-        return self.core.outputs(self._state(), self.zdef_dot,
-                                 self.alpha_hat)[_OUTPUTS.index(name)]
+        ecu = self.core
+        if name in _LAW:
+            return ecu.law.outputs()[_LAW.index(name)]
+        if name == "kappa":
+            return ecu.law.kappa
+        return ecu.x_hat[_X.index(name)]

@@ -82,7 +82,8 @@ def _loop_trajectory(exp: Experiment) -> dict[str, np.ndarray]:
             "zus": r["zus"], "zus_dot": r["zus_dot"], "zdef": r["zdef"],
             "zdef_dot": r["zs_dot"] - r["zus_dot"], "alpha_hat": r["alpha_hat"],
             "zs_ddot": r["zs_ddot"], "zus_ddot": r["zus_ddot"],
-            # the estimator's sensors-mode inputs (ignored in its default paper mode)
+            # the estimator's and controller's sensors-mode inputs (ignored in their
+            # default paper mode)
             "zdef_m": r["zdef"], "zs_ddot_m": r["zs_ddot"], "zus_ddot_m": r["zus_ddot"]}
 
 
@@ -92,8 +93,9 @@ INPUT_NOTES = {
     "FafeEstimator": "zdef, zdef_dot (= zs_dot - zus_dot) and F_req of that loop (mode 1, "
                      "paper; the sensors-mode inputs zdef_m, zs_ddot_m, zus_ddot_m carry the "
                      "loop's true zdef, zs_ddot, zus_ddot and are ignored in that mode).",
-    "LpvFtcController": "the plant state zs, zs_dot, zus, zus_dot, zdef_dot and the "
-                        "estimator's alpha_hat of that loop.",
+    "LpvFtcController": "the plant's zs, zs_dot, zus, zus_dot, the road's zr and the "
+                        "estimator's alpha_hat of that loop (measurements = 1, paper; the "
+                        "sensor inputs carry the true zdef, zs_ddot, zus_ddot, ignored).",
     "PassiveDamper": "zdef_dot (= zs_dot - zus_dot) of that loop.",
     "Sensors": "the true zdef, zs_ddot and zus_ddot of that loop (default noise, seed 1).",
 }

@@ -53,19 +53,19 @@ def passive_runs(fmu_dir: Path, config: str = "paper") -> list[Run]:
 
 
 ESTIMATOR_OUTPUTS = ("alpha_hat", "f_hat", "zs_hat", "zus_hat")
-CONTROLLER_OUTPUTS = ("F_req", "u", "rho", "eps")
+CONTROLLER_OUTPUTS = ("F_req", "u", "rho", "eps", "kappa", "zdef_hat", "zs_dot_hat",
+                      "zt_hat", "zus_dot_hat")
 
 CONFIGS = ("paper", "realistic")
-# Realistic configuration: what the estimator reads from the Sensors FMU, what it records,
-# and which of its state estimates feed which controller input.
+# Realistic configuration: what the estimator and the controller read from the Sensors FMU
+# and what the estimator records. The controller's own observer turns the same three
+# measurements into its state (LpvFtcController measurements = 2).
 SENSOR_CHANNELS = ("zdef", "zs_ddot", "zus_ddot")
 REALISTIC_ESTIMATOR_OUTPUTS = ("alpha_hat", "f_hat", "zs_hat", "zs_dot_hat", "zus_hat",
                                "zus_dot_hat", "zdef_hat", "zdef_dot_hat", "zt_hat", "ms_hat",
                                "learning")
-STATE_ESTIMATE_TO_CONTROLLER = {"zs": "zs_hat", "zs_dot": "zs_dot_hat", "zus": "zus_hat",
-                                "zus_dot": "zus_dot_hat", "zdef_dot": "zdef_dot_hat",
-                                "alpha_hat": "alpha_hat"}
 ESTIMATOR_MODE = {"paper": 1, "realistic": 2}  # FafeEstimator parameter ``mode``
+CONTROLLER_MEASUREMENTS = {"paper": 1, "realistic": 2}  # LpvFtcController ``measurements``
 
 
 def check_config(config: str) -> str:
@@ -93,11 +93,11 @@ def bump_system(fmu_dir: Path, alpha: float, fault_tolerant: bool, name: str,
     """The FMUs of DESIGN.md's signal flow, in one of two configurations.
 
     ``paper``: the estimator (paper mode) reads the plant's noise-free zdef, zdef_dot and
-    the controller the plant's true state, as in the paper. ``realistic``: a Sensors
-    instance measures the plant (zdef, zs_ddot, zus_ddot with noise), the estimator (sensors
-    mode) reads only the sensors and the controller's F_req, the controller only the
-    estimator's outputs (state estimate and alpha_hat): no true plant, road or fault signal
-    reaches either.
+    the controller the plant's true state and the road height, as in the paper.
+    ``realistic``: a Sensors instance measures the plant (zdef, zs_ddot, zus_ddot with
+    noise), the estimator (sensors mode) reads only the sensors and the controller's F_req,
+    the controller only the sensors (through its own observer) and the estimator's
+    alpha_hat: no true plant, road or fault signal reaches either.
 
     Gauss-Seidel order plant, (sensors,) estimator, controller, road, fault: the plant steps
     with the request computed from x(t); the sensors, estimator and controller then read
@@ -115,7 +115,8 @@ def bump_system(fmu_dir: Path, alpha: float, fault_tolerant: bool, name: str,
         Instance("estimator", fmu_dir / "FafeEstimator.fmu",
                  {"mode": ESTIMATOR_MODE[config]} if config == "realistic" else {}),
         Instance("controller", fmu_dir / "LpvFtcController.fmu",
-                 {"fault_tolerant": fault_tolerant}),
+                 {"fault_tolerant": fault_tolerant,
+                  "measurements": CONTROLLER_MEASUREMENTS[config]}),
         *_sources(fmu_dir, alpha),
     ]
     if config == "paper":
@@ -124,7 +125,8 @@ def bump_system(fmu_dir: Path, alpha: float, fault_tolerant: bool, name: str,
             Connection("plant.zdef_dot", "estimator.zdef_dot"),
             Connection("controller.F_req", "estimator.F_req"),
             *(Connection(f"plant.{v}", f"controller.{v}")
-              for v in ("zs", "zs_dot", "zus", "zus_dot", "zdef_dot")),
+              for v in ("zs", "zs_dot", "zus", "zus_dot")),
+            Connection("road.zr", "controller.zr"),
             Connection("estimator.alpha_hat", "controller.alpha_hat"),
             Connection("controller.F_req", "plant.F_req"),
         ]
@@ -134,8 +136,8 @@ def bump_system(fmu_dir: Path, alpha: float, fault_tolerant: bool, name: str,
             *(Connection(f"plant.{c}", f"sensors.{c}") for c in SENSOR_CHANNELS),
             *(Connection(f"sensors.{c}_m", f"estimator.{c}_m") for c in SENSOR_CHANNELS),
             Connection("controller.F_req", "estimator.F_req"),
-            *(Connection(f"estimator.{src}", f"controller.{dst}")
-              for dst, src in STATE_ESTIMATE_TO_CONTROLLER.items()),
+            *(Connection(f"sensors.{c}_m", f"controller.{c}_m") for c in SENSOR_CHANNELS),
+            Connection("estimator.alpha_hat", "controller.alpha_hat"),
             Connection("controller.F_req", "plant.F_req"),
         ]
         estimator_outputs = REALISTIC_ESTIMATOR_OUTPUTS

@@ -1,0 +1,151 @@
+"""The controller's state observer: road-relative suspension states from the three sensors.
+
+Pure numerical core (stdlib + numpy). It estimates the controller's coordinates
+x = [zdef, zs_dot, zt, zus_dot] (synthesis/generalized_plant.py) from what a car measures
+(fmus/core/sensors.py): the deflection zdef_m, the body acceleration zs_ddot_m and the wheel
+acceleration zus_ddot_m. It needs neither the damper force nor the fault: the two
+accelerations are the inputs of a kinematic model, so a leaking damper, a wrong force model
+or the estimator's alpha_hat cannot bias it.
+
+Kinematic model (exact for any damper force, up to the leak):
+
+    zdef' = zs_dot - zus_dot,  zs_dot' = zs_ddot - l zs_dot,  zt' = zus_dot - zr_dot,
+    zus_dot' = zus_ddot - l zus_dot
+
+with the unknown road rate zr_dot as white process noise of density ``q_road`` (the rate of
+an ISO 8608 road is white at constant speed). Measurements: zdef_m and the tyre deflection
+from the force balance of the two masses, ms zs_ddot + mus zus_ddot = -kt zt (the tyre is the
+only external force around the static equilibrium), so zt_m = -(ms a_s + mus a_us) / kt. Both
+absolute velocities are observable through zt, but only weakly (the road rate is unknown):
+the leak l = 2 pi 0.1 Hz (``leak``) makes the velocity integrators forget what the
+accelerometers' bias would accumulate, the standard skyhook-velocity estimate (a leaky
+integration of the body accelerometer); a constant bias b then gives a bounded velocity
+offset (at most b / l), and motion at the body mode (1.5 Hz) is estimated within 0.3 %
+in gain and 4 degrees in phase by the leak.
+
+Discretisation at the communication step h (accelerations held over the step): the exact
+zero-order hold F = exp(A h), G = int_0^h exp(A s) ds B. Noise of constant density: a sample's variance is
+sigma^2 H_REF / h (fmus/core/sensors.py), so the filter is a consistent discretisation at any
+step. The gain is the steady-state Kalman gain (Riccati recursion iterated to convergence,
+cached per step size); the accelerometer noise enters as process noise. The correlation
+between zt_m and the process noise (the same acceleration samples) is neglected.
+
+Step semantics: ``update(h, y)`` with y = (zdef_m, zs_ddot_m, zus_ddot_m) sampled at t
+predicts the last estimate over the step [t - h, t] with the new accelerations held (a sample
+taken at t, just before the controller's next request, carries the force applied over that
+step; the one of t - h still carried the request before), then corrects with zdef_m and zt_m
+and returns x(t | t).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .lpv_controller import zoh
+from .model import QuarterCarParameters
+from .sensors import DEFAULT_SIGMA, H_REF
+
+DEFAULT_Q_ROAD = 1e-3  # [m^2/s] density of the road rate's white-noise model
+DEFAULT_LEAK = 2.0 * math.pi * 0.1  # [1/s] leak of the two velocity integrators
+_B = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+_C = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+_CACHE_SIZE = 16
+
+
+def _check_positive(name: str, value: float, unit: str) -> float:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} = {value!r} is not allowed: must be finite and > 0 {unit}")
+    return float(value)
+
+
+def model_matrices(h: float, leak: float = DEFAULT_LEAK) -> tuple[np.ndarray, np.ndarray]:
+    """(F, G) of the kinematic model at step h, accelerations held over the step."""
+    A = np.array([[0.0, 1.0, 0.0, -1.0], [0.0, -leak, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0],
+                  [0.0, 0.0, 0.0, -leak]])
+    return zoh(A, _B, h)
+
+
+def steady_gain(p: QuarterCarParameters, sigma: tuple[float, float, float], q_road: float,
+                h: float, leak: float = DEFAULT_LEAK, iterations: int = 20000,
+                tol: float = 1e-13) -> np.ndarray:
+    """Steady-state Kalman gain L (4 x 2) of the kinematic model at step h."""
+    s_zdef, s_as, s_aus = sigma
+    F, G = model_matrices(h, leak)
+    k = H_REF / h
+    Sa = np.diag([s_as * s_as * k, s_aus * s_aus * k])
+    Q = G @ Sa @ G.T
+    Q[2, 2] += q_road * h
+    s_zt = math.hypot(p.ms * s_as, p.mus * s_aus) / p.kt
+    R = np.diag([s_zdef * s_zdef * k, s_zt * s_zt * k])
+    P = np.diag([R[0, 0], 1.0, R[1, 1], 1.0])
+    L = np.zeros((4, 2))
+    for _ in range(iterations):
+        S = _C @ P @ _C.T + R
+        L_new = P @ _C.T @ np.linalg.inv(S)
+        Pc = (np.eye(4) - L_new @ _C) @ P
+        P = F @ Pc @ F.T + Q
+        P = 0.5 * (P + P.T)
+        if np.max(np.abs(L_new - L)) < tol:
+            return L_new
+        L = L_new
+    return L
+
+
+class SuspensionObserver:
+    """Kalman filter of [zdef, zs_dot, zt, zus_dot] from the three sensors (module doc)."""
+
+    def __init__(self, p: QuarterCarParameters,
+                 sigma: tuple[float, float, float] = (DEFAULT_SIGMA["zdef"],
+                                                      DEFAULT_SIGMA["zs_ddot"],
+                                                      DEFAULT_SIGMA["zus_ddot"]),
+                 q_road: float = DEFAULT_Q_ROAD, leak: float = DEFAULT_LEAK):
+        problems = p.problems()
+        if problems:
+            raise ValueError("; ".join(problems))
+        names = ("sigma_zdef", "sigma_zs_ddot", "sigma_zus_ddot")
+        units = ("m", "m/s2", "m/s2")
+        self.sigma = tuple(_check_positive(n, v, u) for n, v, u in zip(names, sigma, units))
+        self.q_road = _check_positive("q_road", q_road, "m2/s")
+        self.leak = _check_positive("leak", leak, "1/s")
+        self.p = p
+        self.x = np.zeros(4)  # the last estimate x(t | t)
+        self._gains: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def _model(self, h: float):
+        hit = self._gains.get(h)
+        if hit is None:
+            F, G = model_matrices(h, self.leak)
+            L = steady_gain(self.p, self.sigma, self.q_road, h, self.leak)
+            if len(self._gains) >= _CACHE_SIZE:
+                self._gains.clear()
+            hit = self._gains[h] = (F, G, L)
+        return hit
+
+    def tyre_deflection(self, zs_ddot: float, zus_ddot: float) -> float:
+        """zt from the force balance of the two masses, ms zs_ddot + mus zus_ddot = -kt zt."""
+        p = self.p
+        return -(p.ms * zs_ddot + p.mus * zus_ddot) / p.kt
+
+    def update(self, h: float, zdef_m: float, zs_ddot_m: float, zus_ddot_m: float) -> np.ndarray:
+        """Predict over the last step with the accelerations sampled now, correct with the
+        samples; returns x(t | t) (module docstring)."""
+        if not (math.isfinite(h) and h > 0.0):
+            raise ValueError(f"h = {h!r} is not allowed: must be finite and > 0")
+        F, G, L = self._model(float(h))
+        a = np.array([zs_ddot_m, zus_ddot_m])
+        xp = F @ self.x + G @ a
+        y = np.array([zdef_m, self.tyre_deflection(zs_ddot_m, zus_ddot_m)])
+        xc = xp + L @ (y - _C @ xp)
+        self.x = xc
+        return xc
+
+    def get_state(self) -> dict:
+        return {"x": [float(v) for v in self.x]}
+
+    def set_state(self, d: dict) -> None:
+        x = [float(v) for v in d["x"]]
+        if len(x) != 4 or not all(math.isfinite(v) for v in x):
+            raise ValueError("observer state: x must be 4 finite numbers")
+        self.x = np.array(x)
