@@ -24,11 +24,12 @@ offset (at most b / l), and motion at the body mode (1.5 Hz) is estimated within
 in gain and 4 degrees in phase by the leak.
 
 Discretisation at the communication step h (accelerations held over the step): the exact
-zero-order hold F = exp(A h), G = int_0^h exp(A s) ds B. Noise of constant density: a sample's variance is
-sigma^2 H_REF / h (fmus/core/sensors.py), so the filter is a consistent discretisation at any
-step. The gain is the steady-state Kalman gain (Riccati recursion iterated to convergence,
-cached per step size); the accelerometer noise enters as process noise. The correlation
-between zt_m and the process noise (the same acceleration samples) is neglected.
+zero-order hold F = exp(A h), G = int_0^h exp(A s) ds B. Noise of constant density: a
+sample's variance is sigma^2 H_REF / h (fmus/core/sensors.py), so the filter is a consistent
+discretisation at any step. The gain is the steady-state Kalman gain (Riccati recursion
+iterated to convergence, cached per step size); the accelerometer noise enters as process
+noise. The correlation between zt_m and the process noise (the same acceleration samples)
+is neglected.
 
 Step semantics: ``update(h, y)`` with y = (zdef_m, zs_ddot_m, zus_ddot_m) sampled at t
 predicts the last estimate over the step [t - h, t] with the new accelerations held (a sample
