@@ -1,4 +1,4 @@
-"""LpvFtcController FMU, driven through fmpy: rho(eps), vertex gains, modes, finiteness."""
+"""LpvFtcController FMU, driven through fmpy: sampling, both configurations, modes, errors."""
 
 from __future__ import annotations
 
@@ -7,93 +7,145 @@ import math
 
 import numpy as np
 import pytest
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fmus.build import ARTIFACT
+from fmus.core.controller_ecu import ControllerEcu
 from fmus.core.lpv_controller import DEFAULT_MU, LpvController
 from fmus.core.model import TABLE1
+from fmus.core.suspension_observer import SuspensionObserver
 from tests.fmu_driver import Driver
 
-OUT = ("F_req", "u", "rho", "eps")
-X = ("zs", "zs_dot", "zus", "zus_dot")
+LAW = ("F_req", "u", "rho", "eps")
+STATE = ("zs", "zs_dot", "zus", "zus_dot", "zr")
+SENSORS = ("zdef_m", "zs_ddot_m", "zus_ddot_m")
+X_HAT = ("zdef_hat", "zs_dot_hat", "zt_hat", "zus_dot_hat")
 
 
 def _ctrl(fmu_dir, **params):
     return Driver(fmu_dir / "LpvFtcController.fmu", params)
 
 
-@pytest.mark.parametrize("factor, expected", [
-    (0.0, 0.01), (0.5, 0.01), (1.0, 0.01), (1.25, 0.2575), (1.5, 0.505), (1.75, 0.7525),
-    (2.0, 1.0), (3.0, 1.0)])
-def test_rho_of_eps_at_and_between_breakpoints(fmu_dir, factor, expected):
-    """Fd = c0 v at rest; FTC domain alpha_hat*D with alpha_hat = 0.2 misses it by
-    eps = (c0 - 0.2 c_max) v, so v sets eps = factor * mu exactly (eq. 13-14)."""
-    a = 0.2
-    v = factor * DEFAULT_MU / (TABLE1.c0 - a * TABLE1.c_max)
-    with _ctrl(fmu_dir, fault_tolerant=True) as d:
-        d.set(zs_dot=v, zdef_dot=v, alpha_hat=a)
-        F_req, u, rho, eps = d.get(*OUT)
-    assert u == 0.0
-    assert eps == pytest.approx(factor * DEFAULT_MU, rel=1e-12, abs=1e-9)
-    assert rho == pytest.approx(expected, rel=1e-12)
-    assert F_req == pytest.approx(TABLE1.c0 * v / a, rel=1e-12)
+def _design() -> dict:
+    return json.loads(ARTIFACT.read_text())
 
 
-@pytest.mark.parametrize("alpha_hat, vertex", [(1.0, "K_rho_min"), (0.2, "K_rho_max")])
-def test_convex_combination_at_both_vertices(fmu_dir, alpha_hat, vertex):
-    """One step from rest with a state x: the FMU's u equals the core's with K = K(vertex)."""
-    design = json.loads(ARTIFACT.read_text())["controller"]
-    x = (0.01, 0.1, 0.0, -0.2)
-    v = x[1] - x[3]
+def _law(ftc: bool) -> LpvController:
+    c = _design()["controller"]
+    return LpvController(c, TABLE1, mu=DEFAULT_MU, rho_min=c["rho_min"],
+                         rho_max=c["rho_max"], fault_tolerant=ftc)
+
+
+def _samples(n: int, seed: int = 5) -> np.ndarray:
+    """Plausible true signals: zs, zs_dot, zus, zus_dot, zr."""
+    rng = np.random.default_rng(seed)
+    return rng.normal(size=(n, 5)) * [0.01, 0.2, 0.005, 0.3, 0.003]
+
+
+def test_no_output_has_direct_feed_through(fmu_dir):
+    """The request is computed in doStep and held (an ECU's sample): no algebraic loop
+    through the plant's accelerations, which depend directly on F_req."""
+    md = read_model_description(str(fmu_dir / "LpvFtcController.fmu"))
+    for out in md.outputs:
+        assert not out.dependencies, (out.variable.name, out.dependencies)
     with _ctrl(fmu_dir, fault_tolerant=True) as d:
-        d.set(**dict(zip(X, x)), zdef_dot=v, alpha_hat=alpha_hat)
-        rho0 = d.get("rho")[0]
+        d.set(zs_dot=0.3, zus_dot=-0.1, zr=0.01, alpha_hat=0.5)
+        rho0 = _design()["controller"]["rho_min"]
+        assert d.get(*LAW) == [0.0, 0.0, rho0, 0.0]  # nothing sampled yet
         d.step(1e-3)
-        u = d.get("u")[0]
-    assert rho0 == (0.01 if vertex == "K_rho_min" else 1.0)
-    ref = LpvController(design, TABLE1, mu=DEFAULT_MU, rho_min=0.01, rho_max=1.0,
-                        fault_tolerant=True)
-    np.testing.assert_array_equal(ref.gain(rho0), np.array(design[vertex]).reshape(-1))
-    ref.step(1e-3, x, v, alpha_hat)
-    assert u == pytest.approx(ref.outputs(x, v, alpha_hat)[1], rel=1e-12)
-    assert abs(u) > 1e-3
+        first = d.get(*LAW)
+        assert first[0] != 0.0
+        d.set(zs_dot=-0.3, zus_dot=0.2)  # new inputs change nothing until the next sample
+        assert d.get(*LAW) == first
 
 
-def test_modes_differ_only_where_they_should(fmu_dir):
-    """With alpha_hat = 1 nominal and FTC are identical; with alpha_hat < 1 only FTC
-    changes its domain (eps) and its request (F_req = Fd / alpha_hat)."""
-    rng = np.random.default_rng(5)
-    xs = rng.normal(size=(300, 4)) * [0.01, 0.2, 0.005, 0.3]
+@pytest.mark.parametrize("ftc", [False, True])
+@pytest.mark.parametrize("alpha_hat", [1.0, 0.6])
+def test_paper_configuration_is_the_core_sampled(fmu_dir, ftc, alpha_hat):
+    """measurements = 1: the true state and road go to the core at every doStep (x = [zs -
+    zus, zs_dot, zus - zr, zus_dot]); the outputs are the core's, bit for bit."""
+    ecu = ControllerEcu(_law(ftc), TABLE1, "state")
+    with _ctrl(fmu_dir, fault_tolerant=ftc) as d:
+        for s in _samples(200):
+            d.set(**dict(zip(STATE, s)), alpha_hat=alpha_hat)
+            d.step(1e-3)
+            ecu.sample_state(1e-3, *s, alpha_hat)
+            assert d.get(*LAW) == list(ecu.law.outputs())
+            assert d.get(*X_HAT) == list(ecu.x_hat)
+            assert d.get("kappa")[0] == ecu.law.kappa
+
+
+def test_realistic_configuration_uses_its_observer_only(fmu_dir):
+    """measurements = 2: the law runs on the observer's estimate from the three sensor
+    samples; the state inputs are ignored."""
+    ecu = ControllerEcu(_law(True), TABLE1, "sensors", SuspensionObserver(TABLE1))
+    rng = np.random.default_rng(3)
+    with _ctrl(fmu_dir, fault_tolerant=True, measurements=2) as d:
+        for k in range(300):
+            y = rng.normal(size=3) * [0.005, 1.0, 5.0]
+            d.set(**dict(zip(SENSORS, y)), zs=1.0 if k % 2 else -1.0, zs_dot=5.0,
+                  alpha_hat=0.7)
+            d.step(1e-3)
+            ecu.sample_sensors(1e-3, *y, 0.7)
+            assert d.get(*LAW, *X_HAT) == list(ecu.law.outputs()) + list(ecu.x_hat)
+
+
+@pytest.mark.parametrize("ftc_law", [1, 2])
+def test_modes_differ_only_where_they_should(fmu_dir, ftc_law):
+    """With alpha_hat = 1 nominal and FTC are identical; with alpha_hat < 1 nominal ignores
+    it and FTC requests more force from the leaking damper (law 1 once its stationarity
+    feature has seen a continuous excitation: a 2 Hz deflection for 4 s)."""
+    t = np.arange(4000) * 1e-3
+    base = np.zeros((len(t), 5))
+    base[:, 0] = 0.01 * np.sin(2 * np.pi * 2.0 * t)
+    base[:, 1] = 0.01 * 2 * np.pi * 2.0 * np.cos(2 * np.pi * 2.0 * t)
+    samples = base + 0.1 * _samples(len(t))
     runs = {}
     for ftc in (False, True):
         for ah in (1.0, 0.6):
             rows = []
-            with _ctrl(fmu_dir, fault_tolerant=ftc) as d:
-                for x in xs:
-                    d.set(**dict(zip(X, x)), zdef_dot=x[1] - x[3], alpha_hat=ah)
-                    rows.append(d.get(*OUT))
+            with _ctrl(fmu_dir, fault_tolerant=ftc, ftc_law=ftc_law) as d:
+                for s in samples:
+                    d.set(**dict(zip(STATE, s)), alpha_hat=ah)
                     d.step(1e-3)
+                    rows.append(d.get(*LAW, "kappa"))
             runs[ftc, ah] = np.array(rows)
-    np.testing.assert_array_equal(runs[False, 1.0], runs[True, 1.0])
+    np.testing.assert_array_equal(runs[False, 1.0][:, :4], runs[True, 1.0][:, :4])
     np.testing.assert_array_equal(runs[False, 0.6], runs[False, 1.0])  # nominal ignores it
     ftc, nom = runs[True, 0.6], runs[False, 0.6]
-    assert np.any(ftc[:, 3] > nom[:, 3] + 1.0)  # smaller domain: larger eps
-    assert np.any(np.abs(ftc[:, 0] - nom[:, 0]) > 1.0)
-    # the filter state evolves with rho, so compare the request with its own u
-    Fd = TABLE1.c0 * (xs[:, 1] - xs[:, 3]) + ftc[:, 1]
-    np.testing.assert_allclose(ftc[:, 0], Fd / 0.6, rtol=1e-12, atol=1e-9)
+    late = slice(3000, None)
+    assert np.mean(ftc[late, 4]) > 0.9 and np.all(nom[:, 4] == 0.0)
+    assert np.mean(np.abs(ftc[late, 0])) > 1.1 * np.mean(np.abs(nom[late, 0]))
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.tuples(st.floats(-0.2, 0.2), st.floats(-2, 2), st.floats(-0.1, 0.1),
-                          st.floats(-5, 5), st.floats(0.0, 1.0)), min_size=5, max_size=30),
-       st.booleans())
-def test_request_always_finite(fmu_dir, samples, ftc):
-    with _ctrl(fmu_dir, fault_tolerant=ftc) as d:
-        for zs, vs, zus, vus, ah in samples:
-            d.set(zs=zs, zs_dot=vs, zus=zus, zus_dot=vus, zdef_dot=vs - vus, alpha_hat=ah)
-            out = d.get(*OUT)
-            assert all(math.isfinite(v) for v in out)
-            assert 0.01 <= out[2] <= 1.0 and out[3] >= 0.0
+@pytest.mark.parametrize("params, expected", [
+    ({"measurements": 3}, "measurements = 3 is not allowed"),
+    ({"measurements": 2, "sigma_zdef": 0.0}, "sigma_zdef = 0.0 is not allowed"),
+    ({"measurements": 2, "q_road": -1.0}, "q_road = -1.0 is not allowed"),
+    ({"alpha_floor": 0.0}, "alpha_floor = 0.0 is not allowed"),
+])
+def test_bad_parameters_are_logged_and_discarded(fmu_dir, params, expected):
+    with _ctrl(fmu_dir, **params) as d:
+        with pytest.raises(FMICallException) as e:
             d.step(1e-3)
+        assert e.value.status == 2  # fmi2Discard
+        assert any(expected in m for _, status, m in d.log if status == 3), d.log
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.floats(-0.2, 0.2), st.floats(-2, 2), st.floats(-0.1, 0.1),
+                          st.floats(-5, 5), st.floats(-0.1, 0.1), st.floats(-50, 50),
+                          st.floats(0.0, 1.0)), min_size=5, max_size=30),
+       st.booleans(), st.sampled_from([1, 2]))
+def test_request_always_finite_and_in_range(fmu_dir, samples, ftc, measurements):
+    with _ctrl(fmu_dir, fault_tolerant=ftc, measurements=measurements) as d:
+        for zs, vs, zus, vus, zr, acc, ah in samples:
+            d.set(zs=zs, zs_dot=vs, zus=zus, zus_dot=vus, zr=zr, zdef_m=zs - zus,
+                  zs_ddot_m=acc, zus_ddot_m=-acc, alpha_hat=ah)
+            d.step(1e-3)
+            F, u, rho, eps, kappa = d.get(*LAW, "kappa")
+            assert all(math.isfinite(v) for v in (F, u, rho, eps, kappa))
+            assert 0.15 <= rho <= 1.0 and eps >= 0.0 and 0.0 <= kappa <= 1.0

@@ -93,13 +93,19 @@ def test_integer_access_with_a_wrong_reference_is_not_fatal(fmu_dir):
         d.step(1e-3)
 
 
-def test_nan_input_read_through_an_output_is_transient(fmu_dir):
-    """A NaN alpha_hat makes F_req NaN and discards the step, and nothing more."""
+def test_nan_input_is_transient(fmu_dir):
+    """A NaN alpha_hat discards the controller's step; its request, computed at the last
+    sample and held (no feed-through), stays what it was, and the next valid input is
+    accepted again."""
     with Driver(fmu_dir / "LpvFtcController.fmu") as d:
-        d.set(alpha_hat=math.nan, zdef_dot=0.1, zs_dot=0.1)
-        assert math.isnan(d.get("F_req")[0])
+        d.set(alpha_hat=0.5, zs_dot=0.1)
+        d.step(1e-3)
+        held = d.get("F_req")[0]
+        d.set(alpha_hat=math.nan)
+        assert d.get("F_req")[0] == held and math.isfinite(held)
         with pytest.raises(FMICallException):
             d.step(1e-3)
+        assert d.get("F_req")[0] == held
         d.set(alpha_hat=0.5)
-        assert math.isfinite(d.get("F_req")[0])
         d.step(1e-3)
+        assert math.isfinite(d.get("F_req")[0])

@@ -73,13 +73,14 @@ def test_estimator_core_alpha_hat_in_unit_interval(samples):
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.tuples(*[st.floats(-0.5, 0.5)] * 4, st.floats(0.0, 1.0)), min_size=1,
-                max_size=60), st.booleans())
+@given(st.lists(st.tuples(*[st.floats(-0.5, 0.5)] * 4, st.floats(-50.0, 50.0),
+                          st.floats(0.0, 1.0)), min_size=1, max_size=60), st.booleans())
 def test_controller_core_request_finite(samples, ftc):
-    ctrl = LpvController(_DESIGN["controller"], TABLE1, mu=DEFAULT_MU, rho_min=0.01,
-                         rho_max=1.0, fault_tolerant=ftc)
-    for zs, vs, zus, vus, ah in samples:
-        x = (zs, vs, zus, vus)
-        F, u, rho, eps = ctrl.outputs(x, vs - vus, ah)
-        assert all(math.isfinite(o) for o in (F, u, rho, eps)) and 0.01 <= rho <= 1.0
-        ctrl.step(1e-3, x, vs - vus, ah)
+    c = _DESIGN["controller"]
+    ctrl = LpvController(c, TABLE1, mu=DEFAULT_MU, rho_min=c["rho_min"],
+                         rho_max=c["rho_max"], fault_tolerant=ftc)
+    for zdef, vs, zt, vus, acc, ah in samples:
+        ctrl.step(1e-3, (zdef, vs, zt, vus), acc, ah)
+        F, u, rho, eps = ctrl.outputs()
+        assert all(math.isfinite(o) for o in (F, u, rho, eps))
+        assert c["rho_min"] <= rho <= c["rho_max"]

@@ -8,7 +8,8 @@ import pytest
 
 from fmus.core.model import TABLE1
 from synthesis import artifact as art_io
-from synthesis import build_artifact
+from synthesis import build_artifact, pipeline
+from synthesis import generalized_plant as gp
 from synthesis.lpv_hinf import SynthesisError, solve_checked
 from synthesis.observer_theorem1 import structural_analysis
 from synthesis.verify import hinf_norm, sigma_max
@@ -38,6 +39,66 @@ def test_grid_certified_and_stable(art):
 
 def test_controller_beats_passive_at_body_mode(art):
     assert art["verification"]["body_mode_reduction"] >= 0.3
+
+
+def test_grid_spans_the_whole_rho_range(art):
+    v, c = art["verification"], art["controller"]
+    rhos = [r["rho"] for r in v["grid"]]
+    assert rhos[0] == c["rho_min"] and rhos[-1] == c["rho_max"]
+    assert np.all(np.diff(rhos) > 0)
+    # the summary is computed from the grid as stored, not from the vertices
+    assert v["grid_max_ratio"] == max(r["hinf"] / r["bound"] for r in v["grid"])
+    assert v["grid_stable"] == all(r["stable"] for r in v["grid"])
+
+
+# A 4-state, single-input loop whose vertex gains both stabilise it while their average
+# does not (single-input stabilising gains are not a convex set from 4 states on).
+_A4 = np.array([[-0.6, -2.2, -2.4, 0.4], [2.9, 0.0, 0.2, -1.3], [-1.0, 2.0, -2.0, -4.7],
+                [2.4, 3.5, 1.7, 0.6]])
+_K0 = np.array([[-21.9, -12.4, 1.6, 5.6]])
+_K1 = np.array([[-5.5, -13.4, 33.7, -6.7]])
+
+
+def _plant4() -> gp.GeneralizedPlant:
+    z = np.zeros((1, 4))
+    return gp.GeneralizedPlant(A=_A4, B1=np.array([[0.0], [1.0], [0.0], [0.0]]),
+                               B2=np.array([[1.0], [0.0], [0.0], [0.0]]),
+                               C1a=np.array([[0.0, 0.0, 1.0, 0.0]]), C1b=z,
+                               D12=np.zeros((1, 1)), D11=np.zeros((1, 1)))
+
+
+def test_grid_finds_an_unstable_point_inside_the_range():
+    """Both vertices stable, the middle of the range not: a check over the vertices only
+    (or a hard-wired value) would report the grid stable with a finite ratio."""
+    g = _plant4()
+    for K in (_K0, _K1):
+        assert np.max(np.linalg.eigvals(_A4 + g.B2 @ K).real) < 0
+    grid = pipeline.verification_grid(g, _K0, _K1, (10.0, 10.0), 0.01, 1.0, n=21)
+    s = pipeline.grid_summary(grid)
+    assert grid[0]["stable"] and grid[-1]["stable"]
+    assert not s["grid_stable"]
+    assert s["grid_max_ratio"] == float("inf")
+    bad = [r["rho"] for r in grid if not r["stable"]]
+    assert bad and 0.01 < min(bad) and max(bad) < 1.0
+
+
+def test_grid_max_ratio_is_the_worst_point_wherever_it_lies():
+    grid = [{"rho": 0.0, "hinf": 1.0, "bound": 2.0, "stable": True},
+            {"rho": 0.5, "hinf": 1.9, "bound": 2.0, "stable": True},
+            {"rho": 1.0, "hinf": 0.5, "bound": 2.0, "stable": True}]
+    assert pipeline.grid_summary(grid) == {"grid_max_ratio": 0.95, "grid_stable": True}
+    grid[1]["stable"] = False
+    assert pipeline.grid_summary(grid)["grid_stable"] is False
+
+
+def test_road_offset_moves_nothing_at_dc(art):
+    """Road-rate disturbance: a constant road height is an equilibrium (|zr -> zdef| -> 0)."""
+    from synthesis.verify import freq_response
+
+    K0 = np.array(art["controller"]["K_rho_min"])[None, :]
+    A, B, C, D = gp.physical_channels(TABLE1, pipeline.DEFAULT_WEIGHTS, K0)
+    G = np.abs(freq_response(A, B, C, np.array([1e-4, 2 * np.pi * 0.1]), D)[:, 2, 0])
+    assert G[0] < 1e-3 and G[0] < G[1]
 
 
 def test_hinf_norm_matches_dense_sweep():
