@@ -294,5 +294,5 @@ def test_cli_algorithm_options_and_order_command(tmp_path, fmu_dir):
     assert bad.returncode == 1 and "needs explicit --rtol and --atol" in bad.stderr
     o = _cli("order", "bump", "--fmus", str(fmu_dir))
     assert o.returncode == 0, o.stderr
-    assert "Gauss-Seidel order: controller, road, fault, plant, estimator" in o.stdout
+    assert "Gauss-Seidel order: plant, estimator, controller, road" in o.stdout
     assert "cycle broken here" in o.stdout and "run ftc: same connections" in o.stdout

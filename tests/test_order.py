@@ -14,20 +14,18 @@ from master.scenarios import bump_system
 
 
 def test_bump_order(fmu_dir: Path) -> None:
-    """The controller's request has no direct feed-through (it is computed in doStep and
-    held), while the plant passes F_req, zr and alpha straight to the signals the controller
-    reads (zs_ddot, F_tire): so controller, road and fault step before the plant."""
     system = bump_system(fmu_dir, 0.5, True, "bump")
     order, text = derive_order(system)
-    assert order == ["controller", "road", "fault", "plant", "estimator"]
+    assert order == ["plant", "estimator", "controller", "road", "fault"]
     system.instances.reverse()  # the constraints do not depend on the declared order
     rev, _ = derive_order(system)
-    for first, then in (("controller", "plant"), ("road", "plant"), ("fault", "plant"),
-                        ("plant", "estimator")):
-        assert rev.index(first) < rev.index(then), (first, then, rev)
-    assert "controller -> plant [F_req->F_req; feed-through F_req -> zs_ddot]" in text
-    assert "plant -> controller" in text and "cycle broken here" in text
-    assert "road -> plant [zr->zr, zr_dot->zr_dot; feed-through zr -> F_tire]" in text
+    # no output of the plant, estimator or controller has feed-through into the others, so
+    # the loop may be cut anywhere; only the readers of the road and the fault are ordered
+    assert rev.index("plant") < rev.index("estimator")
+    assert rev.index("road") > rev.index("plant") and rev.index("fault") > rev.index("plant")
+    assert "controller -> plant [F_req->F_req; no feed-through to a coupled output]" in text
+    assert "cycle broken here" in text
+    assert "road after plant, on no cycle" in text
 
 
 def _fake(monkeypatch, tables: dict[str, dict[str, set[str]]]) -> None:
