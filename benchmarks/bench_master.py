@@ -51,7 +51,7 @@ def _adaptive(est: float) -> dict:
         "*": _POS, "plant.zr_dot": _RATE, "plant.F_req": _FORCE,
         "estimator.zdef": _POS * est, "estimator.zdef_dot": _RATE * est,
         "estimator.F_req": _FORCE * est, "controller.zs_dot": _RATE,
-        "controller.zus_dot": _RATE, "controller.zdef_dot": _RATE,
+        "controller.zus_dot": _RATE,
         "controller.alpha_hat": 4e-3}}
 
 

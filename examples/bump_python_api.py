@@ -38,8 +38,8 @@ def bump_system(fmus: Path, fault_tolerant: bool, alpha: float) -> System:
         c("fault.alpha", "plant.alpha"),
         c("plant.zdef", "estimator.zdef"), c("plant.zdef_dot", "estimator.zdef_dot"),
         c("controller.F_req", "estimator.F_req"),
-        *(c(f"plant.{v}", f"controller.{v}")
-          for v in ("zs", "zs_dot", "zus", "zus_dot", "zdef_dot")),
+        *(c(f"plant.{v}", f"controller.{v}") for v in ("zs", "zs_dot", "zus", "zus_dot")),
+        c("road.zr", "controller.zr"),  # the state feedback needs zus - zr
         c("estimator.alpha_hat", "controller.alpha_hat"),
         c("controller.F_req", "plant.F_req"),
     ]

@@ -136,27 +136,35 @@ MODELS: dict[str, ModelDoc] = {
         ),
         icon="estimator", color="#dd8452"),
     "LpvFtcController": ModelDoc(
-        role="The LPV/H-infinity fault-tolerant controller of section 4: a polytopic state "
-             "feedback scheduled by rho(eps), where eps measures how far the required force "
-             "lies outside the damper's domain, adapted to the estimated fault (LPV-FTC) or "
-             "not (LPV nominal without FTC, fault_tolerant = false).",
+        role="The LPV/H-infinity fault-tolerant controller of section 4 in road-relative "
+             "coordinates x = [zdef, zs_dot, zus - zr, zus_dot]: a polytopic state feedback "
+             "scheduled by rho(eps), where eps measures how far the required force lies "
+             "outside the damper's domain, adapted to the estimated fault (LPV-FTC) or not "
+             "(LPV nominal without FTC, fault_tolerant = false). It samples like an ECU: "
+             "the request is computed in doStep and held.",
         equations=(
             ("eq. (19)", "v = K(rho) xi,  K(rho) = convex combination of the vertex gains "
                          "K(rho_min), K(rho_max)"),
-            ("eq. (2)", "Fd = c0 zdef_dot + u"),
-            ("eq. (12)", "Fd_perp = proj of Fd onto alpha_hat D (LPV-FTC) or D (nominal)"),
+            ("eq. (2)", "Fd = c_b zdef_dot + u,  c_b = 0.95 c0,  u = 200 N uf"),
+            ("eq. (12)", "Fd_perp = proj of Fd onto g D,  g = max(alpha_hat, alpha_floor)^kappa "
+                         "(LPV-FTC), g = 1 (nominal)"),
             ("eq. (14)", "eps = |Fd - Fd_perp|"),
             ("eq. (13)", "rho = rho_min if eps < mu;  rho_min + (rho_max - rho_min)(eps - mu)"
                          " / mu on [mu, 2 mu];  rho_max if eps > 2 mu"),
-            ("request", "F_req = Fd / max(alpha_hat, 0.2) (LPV-FTC),  F_req = Fd (nominal)"),
+            ("request", "F_req = Fd' / g,  Fd' = Fd clamped to g^lam D (anti-windup); "
+                        "kappa, lam from the excitation (ftc_law = 1) or 1 (ftc_law = 2)"),
         ),
         notes=(
             "Deviation from the paper: u is the state of a 40 Hz input filter "
             "uf' = wf (v - uf) and xi = [x; weighting-filter states; uf], so the closed loop "
             "is affine in rho and the vertex LMIs (18) certify every frozen rho. The gains "
             "come from the synthesis artifact bundled as resources/artifact.json.",
-            "rho and eps are computed from the current filter state and inputs, then held "
-            "over the step: there is no algebraic loop through rho.",
+            "measurements = 1 (paper configuration): x from the plant's true zs, zs_dot, zus, "
+            "zus_dot and the road's zr; measurements = 2 (realistic): x from the controller's "
+            "own observer of zdef_m, zs_ddot_m, zus_ddot_m (a Kalman filter of the kinematic "
+            "model, independent of the fault estimate).",
+            "No output has direct feed-through: every output is computed in doStep from the "
+            "inputs at that call and held until the next one.",
         ),
         icon="controller", color="#8172b3"),
     "PassiveDamper": ModelDoc(

@@ -7,10 +7,12 @@ rows only: a bump row lasts 6 s). Modes: ftc (estimator in the loop), nominal, o
 (sensors, default noise, the controller's own observer).
 
 Estimator: the paper configuration runs the FafeEstimator core on the true zdef, zdef_dot;
-until the sensor estimator lands, the realistic configuration runs the same core on the
-measured zdef and the controller's observer's deflection rate (an interim, labelled so).
+the realistic configuration its sensors mode (fmus/core/fafe_sensors.py) on the three
+measurements and F_req, stepped before the controller as in the Gauss-Seidel order of the
+realistic system (plant, sensors, estimator, controller, road, fault).
 
     nice -n 10 .venv/bin/python studies/controller_envelope.py [--out results/envelope]
+        [--redo realistic/ftc ...]   # recompute only these runs into an existing JSON
 
 writes controller_envelope.json (every run's metrics and J), controller_envelope.md (the
 table and the misses) and controller_envelope.png (heatmap of J relative to nominal).
@@ -30,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from analysis.metrics import performance_index  # noqa: E402
 from fmus.core.controller_ecu import ControllerEcu  # noqa: E402
 from fmus.core.fafe import FafeEstimator  # noqa: E402
+from fmus.core.fafe_sensors import SensorFafeEstimator  # noqa: E402
 from fmus.core.lpv_controller import DEFAULT_MU, LpvController  # noqa: E402
 from fmus.core.model import TABLE1  # noqa: E402
 from fmus.core.quarter_car import QuarterCar  # noqa: E402
@@ -65,7 +68,10 @@ def run(art: dict, row: dict, mode: str, config: str, h: float = 1e-3) -> dict:
                         rho_min=art["controller"]["rho_min"],
                         rho_max=art["controller"]["rho_max"],
                         fault_tolerant=mode in ("ftc", "oracle")) if lpv else None
-    est = FafeEstimator(art["observer"], P) if mode == "ftc" else None
+    est = None
+    if mode == "ftc":
+        est = (SensorFafeEstimator(art["observer"]["sensors"], P) if config == "realistic"
+               else FafeEstimator(art["observer"], P))
     if lpv:
         ecu = ControllerEcu(law, P, "sensors" if config == "realistic" else "state",
                             SuspensionObserver(P) if config == "realistic" else None)
@@ -77,7 +83,9 @@ def run(art: dict, row: dict, mode: str, config: str, h: float = 1e-3) -> dict:
     ft = np.empty(n + 1)
     zs = np.empty(n + 1)
     ah_trace = np.ones(n + 1)
-    F, ah, v_hat = 0.0, 1.0, 0.0
+    F, ah = 0.0, 1.0
+    if est is not None and config == "realistic":
+        ah = est.outputs(F)[1]
     for k in range(n + 1):
         t = k * h
         zr, zrd = road(t)
@@ -98,13 +106,12 @@ def run(art: dict, row: dict, mode: str, config: str, h: float = 1e-3) -> dict:
             ac = plant.accelerations(zr + zrd * h, F, a)
             sens.step(h)
             y = sens.measure((x[0] - x[2], ac[0], ac[1]))
-            if est is not None:  # interim: measured zdef, the observer's rate
-                est.step(h, y[0], v_hat, F)
-                ah = est.outputs(y[0], v_hat, F)[1]
+            if est is not None:
+                est.step(h, y[0], y[1], y[2], F)
+                ah = est.outputs(F)[1]
             if mode == "oracle":
                 ah = alpha(t + h)
             ecu.sample_sensors(h, *y, ah)
-            v_hat = ecu.x_hat[1] - ecu.x_hat[3]
         else:
             if est is not None:
                 est.step(h, x[0] - x[2], x[1] - x[3], F)
@@ -200,9 +207,8 @@ def markdown(recs: list[dict]) -> str:
     lines = ["# Controller envelope (in-process cores; `studies/controller_envelope.py`)", "",
              "J: mean of RMS zs_ddot, peak |zdef|, RMS F_tire, each over the healthy passive "
              "c0 car on the same road (lower is better). p = paper configuration (true "
-             "state), r = realistic (sensors, own observer). ftc: estimator in the loop "
-             "(realistic: interim, FafeEstimator on the measured zdef and the observer's "
-             "rate); oracle: the true alpha.", "",
+             "state), r = realistic (sensors, the controller's own observer, the sensor "
+             "estimator). ftc: estimator in the loop; oracle: the true alpha.", "",
              "| row | alpha | c0 | c_min | p nominal | p ftc | p oracle | r nominal | r ftc | "
              "r oracle |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in recs:
@@ -248,13 +254,33 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("results/envelope"))
     ap.add_argument("--quick", action="store_true", help="3 cm bumps and ISO C seed 1 only")
+    ap.add_argument("--redo", nargs="+", default=(), metavar="CONFIG/MODE",
+                    help="recompute only these runs into the existing JSON (e.g. "
+                         "realistic/ftc)")
     ns = ap.parse_args(argv)
     art = art_io.read()
     rows = BUMPS + ISO
     if ns.quick:
         rows = [r for r in rows if r.get("height", 0.03) == 0.03
                 and r.get("cls", "C") == "C" and r.get("seed", 1) == 1]
-    recs = envelope(art, rows, log=lambda s: print(s, flush=True))
+    if ns.redo:
+        recs = json.loads((ns.out / "controller_envelope.json").read_text())
+        t0 = time.perf_counter()
+        for rec in recs:
+            ref = rec["runs"]["c0"] if rec["alpha"] == 1.0 else None
+            if ref is None:
+                ref = next(r["runs"]["c0"] for r in recs
+                           if r["row"] == rec["row"] and r["alpha"] == 1.0)
+            for key in ns.redo:
+                config, mode = key.split("/")
+                m = run(art, dict(rec["road"], alpha=rec["alpha"]), mode, config)
+                rec["runs"][key] = {**m, **{f"J_{k}" if k != "J" else k: v for k, v in
+                                            performance_index(m, ref).items()}}
+            print(f"{rec['row']:26s} alpha {rec['alpha']!s:5s} " + " ".join(
+                f"{k} {rec['runs'][k]['J']:.3f}" for k in ns.redo)
+                + f"  [{time.perf_counter() - t0:.0f} s]", flush=True)
+    else:
+        recs = envelope(art, rows, log=lambda s: print(s, flush=True))
     ns.out.mkdir(parents=True, exist_ok=True)
     (ns.out / "controller_envelope.json").write_text(json.dumps(recs, indent=1))
     (ns.out / "controller_envelope.md").write_text(markdown(recs))

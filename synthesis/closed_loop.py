@@ -162,7 +162,8 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
 REALISTIC_KEYS = ("t", "zs", "zs_dot", "zus", "zus_dot", "zdef", "zdef_dot", "zs_ddot",
                   "zus_ddot", "zr", "F_req", "F_sa", "u", "rho", "eps", "alpha_hat", "f_hat",
                   "F_tire", "alpha", "zs_hat", "zs_dot_hat", "zus_hat", "zus_dot_hat",
-                  "zdef_hat", "zdef_dot_hat", "zt_hat", "ms_hat", "learning")
+                  "zdef_hat", "zdef_dot_hat", "zt_hat", "ms_hat", "learning", "zdef_ctrl",
+                  "zs_dot_ctrl", "zt_ctrl", "zus_dot_ctrl")
 
 
 def _realistic(artifact, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuning,
@@ -196,7 +197,9 @@ def _realistic(artifact, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuni
                        ("f_hat", o[0]), ("F_tire", kt * (x[2] - zr)), ("alpha", a_true),
                        ("zs_hat", o[2]), ("zs_dot_hat", o[3]), ("zus_hat", o[4]),
                        ("zus_dot_hat", o[5]), ("zdef_hat", o[6]), ("zdef_dot_hat", o[7]),
-                       ("zt_hat", o[8]), ("ms_hat", o[9]), ("learning", o[10])):
+                       ("zt_hat", o[8]), ("ms_hat", o[9]), ("learning", o[10]),
+                       *zip(("zdef_ctrl", "zs_dot_ctrl", "zt_ctrl", "zus_dot_ctrl"),
+                            ecu.x_hat)):
             row[key][k] = v
         if k == n:
             break

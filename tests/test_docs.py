@@ -122,10 +122,13 @@ def test_every_connection_is_in_its_configuration_diagram():
 def test_feedthrough_outputs_are_starred():
     classes = {s.model: _impl(s) for s in SPECS}
     runs = describe.scenario_runs()
+    passive = next(r.system for r in runs["bump"] if r.name == "passive_c0")
+    diagram = "\n".join(describe.flow_diagram(passive, classes))
+    assert "F_req*" in diagram  # the passive damper's F_req depends on zdef_dot directly
+    assert "zdef_dot*" not in diagram
     system = next(r.system for r in runs["bump"] if r.name == "ftc")
     diagram = "\n".join(describe.flow_diagram(system, classes))
-    assert "F_req*" in diagram  # F_req depends on zdef_dot and alpha_hat directly
-    assert "alpha_hat*" not in diagram and "zdef*" not in diagram
+    assert "*" not in diagram  # the LPV controller holds its request: no feed-through
 
 
 def test_every_scenario_and_run_is_documented(generated):

@@ -44,12 +44,11 @@ def test_the_documented_call_matches_our_jacobi(archives):
     assert n == 6000 and abs(res["time"][-1] - 5.999) < 1e-9
     for s in ("plant.zs", "plant.zdef", "estimator.alpha_hat"):
         assert np.max(np.abs(res[s] - ours[s][1:n + 1])) <= 1e-9, s
-    # feed-through: fmpy's controller.F_req is what the plant received (our plant.F_req)
+    # the controller holds its request (no feed-through): fmpy's controller.F_req is ours
+    # and what our plant received
     scale = float(np.max(np.abs(ours["plant.F_req"])))
-    assert np.max(np.abs(res["controller.F_req"] - ours["plant.F_req"][1:n + 1])) \
-        <= 1e-9 * scale
-    assert np.max(np.abs(res["controller.F_req"] - ours["controller.F_req"][1:n + 1])) \
-        > 1e-3 * scale
+    for col in ("controller.F_req", "plant.F_req"):
+        assert np.max(np.abs(res["controller.F_req"] - ours[col][1:n + 1])) <= 1e-9 * scale
     assert 0.035 < np.max(np.abs(res["plant.zs"])) < 0.045  # the leaking damper's bump
 
 

@@ -3,8 +3,8 @@ master's ``omsimulator`` scheme reproduces it (Jacobi stepping, propagation in d
 order, feed-through outputs re-read after their inputs are set).
 
 Tolerances, bump system, 6 s at 1 ms: 1e-9 on zs, zdef (m) and alpha_hat; 1e-9 relative to
-its peak on controller.F_req (seen: CLI 7.2e-14 m, 1.9e-12, 8e-9 N of ~700 N: its CSV has
-12 digits; Python package 2.4e-14 m, 1.7e-12, 3.3e-9 N). Our Jacobi differs by 1.4e-4 m.
+its peak on controller.F_req. The bump's controller holds its request (no feed-through), so
+there our Jacobi is the same scheme.
 
 OMSimulator: ``$SFTC_OMSIMULATOR``, else shared/tools/omsimulator (skipped if absent).
 """
@@ -48,9 +48,11 @@ def test_omsimulator_runs_the_bump_and_matches_our_omsimulator_scheme(bump, ours
     diffs = interop.max_differences(ref, res, SIGNALS)
     tol = _tol(ref)
     assert all(diffs[s] <= tol[s] for s in SIGNALS), (diffs, tol)
-    # and the scheme is not Jacobi: the feed-through re-read matters
+    # no output of the bump's FMUs that another reads has feed-through (the controller
+    # holds its request), so re-reading after the inputs are set changes nothing: the
+    # scheme coincides with Jacobi here (the passive system below shows the difference)
     jacobi = interop.max_differences(ref, ours["jacobi"], SIGNALS)
-    assert jacobi["plant.zs"] > 1e-5, jacobi
+    assert all(v <= 1e-12 for v in jacobi.values()), jacobi
 
 
 def test_a_discarded_step_is_reported_although_omsimulator_says_ok(fmu_dir, tmp_path):
@@ -64,12 +66,13 @@ def test_a_discarded_step_is_reported_although_omsimulator_says_ok(fmu_dir, tmp_
     assert "F_req" in str(e.value)
 
 
-def test_dependency_order_of_the_bump(bump, fmu_dir):
-    """Destinations whose sources have feed-through outputs come after those sources."""
+def test_dependency_order_of_the_passive_damper(fmu_dir):
+    """Destinations whose sources have feed-through outputs come after those sources (the
+    passive damper's F_req = c zdef_dot; the bump's LPV controller has none)."""
     from master.engine.cosim import _Network
     from master.engine.slave import Slave
 
-    system = ssp.scenario_system("bump", "ftc", fmu_dir)
+    system = ssp.scenario_system("passive_c0", "ftc", fmu_dir)
     slaves = {i.name: Slave(i.name, i.fmu, lambda *a: None) for i in system.instances}
     try:
         net = _Network(system, slaves)
@@ -78,4 +81,3 @@ def test_dependency_order_of_the_bump(bump, fmu_dir):
         for s in slaves.values():
             s.free()
     assert order.index("controller") < order.index("plant")
-    assert order.index("controller") < order.index("estimator")

@@ -55,8 +55,9 @@ def test_estimator_and_controller_read_only_measurements_and_each_other(fmu_dir)
             if d_inst == "sensors":
                 assert s_inst == "plant", c  # the sensors measure the plant, nothing else
         assert fed["estimator"] == {"zdef_m", "zs_ddot_m", "zus_ddot_m", "F_req"}
-        assert fed["controller"] == {"zs", "zs_dot", "zus", "zus_dot", "zdef_dot",
-                                     "alpha_hat"}
+        # the controller: the three measurements (its own observer) and alpha_hat
+        assert fed["controller"] == {"zdef_m", "zs_ddot_m", "zus_ddot_m", "alpha_hat"}
+        assert system.instance("controller").start_values["measurements"] == 2
 
 
 def test_paper_configuration_is_unchanged(fmu_dir):
@@ -64,9 +65,11 @@ def test_paper_configuration_is_unchanged(fmu_dir):
     assert [i.name for i in system.instances] == ["plant", "estimator", "controller", "road",
                                                   "fault"]
     assert system.instance("estimator").start_values == {}
+    assert system.instance("controller").start_values["measurements"] == 1
     sources = {Connection.split(c.src)[0] for c in system.connections
                if c.dst.startswith(("estimator.", "controller."))}
-    assert sources == {"plant", "estimator", "controller"}
+    # the paper's state feedback: the plant's true state and the road height (zt = zus - zr)
+    assert sources == {"plant", "road", "estimator", "controller"}
 
 
 def test_unknown_config_is_refused(fmu_dir):
@@ -86,6 +89,8 @@ def test_fmus_reproduce_the_monolithic_realistic_loop(fmu_dir, mode):
                      t_end=3.0, config="realistic", road={})
     for col, key in (("plant.zs", "zs"), ("plant.zdef", "zdef"),
                      ("estimator.alpha_hat", "alpha_hat"), ("controller.F_req", "F_req"),
+                     ("controller.zdef_hat", "zdef_ctrl"),
+                     ("controller.zs_dot_hat", "zs_dot_ctrl"),
                      ("estimator.zdef_dot_hat", "zdef_dot_hat"),
                      ("estimator.zs_dot_hat", "zs_dot_hat"), ("estimator.zt_hat", "zt_hat"),
                      ("estimator.ms_hat", "ms_hat")):

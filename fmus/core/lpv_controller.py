@@ -243,7 +243,13 @@ class ExcitationSchedule(CompensationSchedule):
     an isolated high-frequency event, where the leaking damper's softness pays. The clamp
     exponent is 1 - sigma: the filter state keeps the healthy intent on a continuous road
     (the faulty damper is used at its ceiling for as long as the healthy controller wants
-    more) and is bound to the faulty domain during an event."""
+    more) and is bound to the faulty domain during an event.
+
+    Both features divide by the short mean square plus V_FLOOR^2 (1 mm/s): at rest the car is
+    on a quiet, continuous road (sigma = 1, phi = 0) and the features stay continuous
+    functions of the signal instead of 0/0."""
+
+    V_FLOOR = 1e-3  # [m/s] deflection rate below which nothing is an event
 
     def __init__(self, tau_short: float = 0.1, tau_long: float = 2.0, r0: float = 0.2,
                  r1: float = 0.6, f_hp: float = 3.0, phi0: float = 0.15, phi1: float = 0.3):
@@ -272,10 +278,10 @@ class ExcitationSchedule(CompensationSchedule):
         self.e_s += (v * v - self.e_s) * ks
         self.e_hp += (self.v_hp * self.v_hp - self.e_hp) * ks
         self.e_l += (v * v - self.e_l) * kl
-        if self.e_s <= 0.0:
-            return 1.0, 0.0
-        sigma = min(max((self.e_l / self.e_s - self.r0) / (self.r1 - self.r0), 0.0), 1.0)
-        phi = self.e_hp / self.e_s
+        floor = self.V_FLOOR * self.V_FLOOR
+        ratio = (self.e_l + floor) / (self.e_s + floor)
+        sigma = min(max((ratio - self.r0) / (self.r1 - self.r0), 0.0), 1.0)
+        phi = self.e_hp / (self.e_s + floor)
         s = min(max((phi - self.phi0) / (self.phi1 - self.phi0), 0.0), 1.0)
         return 1.0 - (1.0 - sigma) * s, 1.0 - sigma
 
