@@ -84,7 +84,36 @@ def grid_summary(grid: list[dict]) -> dict:
             "grid_stable": all(r["stable"] for r in grid)}
 
 
-def design_lmi(p: QuarterCarParameters, w: Weights, caps=SCAN_CAPS):
+class Stages:
+    """A progress bar of the synthesis' stages on stderr (tqdm), shown only when stderr is
+    a terminal; ``stage(name)`` marks the previous stage done and names the next."""
+
+    def __init__(self, total: int, enabled: bool | None = None):
+        self.bar = None
+        if sys.stderr.isatty() if enabled is None else enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc="synthesize", leave=False, file=sys.stderr,
+                            bar_format="{desc}: {n}/{total} [{elapsed}] {postfix}")
+        self.started = False
+
+    def stage(self, name: str) -> None:
+        if self.bar is not None:
+            if self.started:
+                self.bar.update(1)
+            self.started = True
+            self.bar.set_postfix_str(name)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+_QUIET = Stages(0, enabled=False)
+
+
+def design_lmi(p: QuarterCarParameters, w: Weights, caps=SCAN_CAPS,
+               stages: Stages = _QUIET):
     """LMI (18) at the two rho vertices with a common P: the level scan and the chosen
     design. Returns (generalized plant, passive level, scan, K0, K1, gammas, status)."""
     g = gp.build(p, w)
@@ -92,18 +121,26 @@ def design_lmi(p: QuarterCarParameters, w: Weights, caps=SCAN_CAPS):
     lmi = VertexLmi([(g, w.rho_min), (g, w.rho_max)], [False, True], POLE_RADIUS)
     scan = []
     for cap in caps:
+        stages.stage(f"LMI (18), rho_max level cap {cap:g} x passive")
         _, gam, _ = lmi.solve([0.0, cap * passive_level])
         scan.append({"cap_factor": cap, "gamma_rho_min": gam[0], "gamma_rho_max": gam[1]})
+    stages.stage(f"LMI (18), the design (cap {LEVEL_CAP:g} x passive)")
     (K0, K1), gam, status = lmi.solve([0.0, LEVEL_CAP * passive_level])
     return g, passive_level, scan, K0, K1, gam, status
 
 
-def build_artifact(p: QuarterCarParameters = TABLE1, w: Weights = DEFAULT_WEIGHTS) -> dict:
+N_STAGES = len(SCAN_CAPS) + 5  # scan, design, grid, frequency, Theorem 1, estimator
+
+
+def build_artifact(p: QuarterCarParameters = TABLE1, w: Weights = DEFAULT_WEIGHTS,
+                   stages: Stages = _QUIET) -> dict:
     """Run every design step and check; returns the artifact dict (not yet rounded)."""
     t0 = time.perf_counter()
-    g, passive_level, scan, K0, K1, gam, status = design_lmi(p, w)
+    g, passive_level, scan, K0, K1, gam, status = design_lmi(p, w, stages=stages)
+    stages.stage(f"H-inf norms and poles on {N_GRID} frozen rho")
     grid = verification_grid(g, K0, K1, gam, w.rho_min, w.rho_max)
     vertex_hinf = [grid[0]["hinf"], grid[-1]["hinf"]]
+    stages.stage("frequency responses")
     # frequency-domain comparison with passive c0 (zr [m] -> zs_ddot, zus, zdef)
     Ap, Bp, Cp, Dp = gp.passive_channels(p, p.c0)
     w_body = float(np.min(np.abs(np.linalg.eigvals(Ap))))
@@ -126,7 +163,9 @@ def build_artifact(p: QuarterCarParameters = TABLE1, w: Weights = DEFAULT_WEIGHT
                           "rho_max": _gain_at(*cl1, 2 * np.pi * 0.1, 2),
                           "passive_c0": _gain_at(*pas, 2 * np.pi * 0.1, 2)},
     }
+    stages.stage("observer, Theorem 1")
     th1 = observer_theorem1.analyse(p)
+    stages.stage("estimator design")
     obs = estimator_design.design(p)
     controller = controller_design(p, w, K0, K1, gam)
     verification = {
@@ -164,28 +203,37 @@ def summary(a: dict, wall: float | None = None) -> dict:
 def synthesize(out: Path | None = art_io.DEFAULT_PATH, plots: bool = True) -> dict:
     """Run the synthesis, write the artifact (and Bode plots beside it); return the summary."""
     t0 = time.perf_counter()
-    a = build_artifact()
-    a.pop("_wall_time_s")
-    wall = time.perf_counter() - t0
-    if out is not None:
-        out = Path(out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        art_io.write(a, out)
-        if plots:
-            from .bode import plot, plot_level_scan
-
-            p, w = TABLE1, DEFAULT_WEIGHTS
-            K0 = np.array(a["controller"]["K_rho_min"])[None, :]
-            K1 = np.array(a["controller"]["K_rho_max"])[None, :]
-            curves = {"LPV rho_min": gp.physical_channels(p, w, K0),
-                      "LPV rho_max": gp.physical_channels(p, w, K1)}
-            for name, c in (("c_min", p.c_min), ("c0", p.c0), ("c_max", p.c_max)):
-                curves[f"passive {name}"] = gp.passive_channels(p, c)
-            plot(curves, out.with_name("bode.png"))
-            v = a["verification"]
-            plot_level_scan(v["level_scan"], v["level_cap_factor"], v["passive_level"],
-                            out.with_name("level_scan.png"))
+    stages = Stages(N_STAGES + (1 if out is not None and plots else 0))
+    try:
+        a = build_artifact(stages=stages)
+        a.pop("_wall_time_s")
+        wall = time.perf_counter() - t0
+        if out is not None:
+            stages.stage("artifact and Bode plots")
+            _write(a, Path(out), plots)
+    finally:
+        stages.close()
     return summary(a, wall)
+
+
+def _write(a: dict, out: Path, plots: bool) -> None:
+    """The artifact, and beside it the Bode plots and the level scan."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    art_io.write(a, out)
+    if plots:
+        from .bode import plot, plot_level_scan
+
+        p, w = TABLE1, DEFAULT_WEIGHTS
+        K0 = np.array(a["controller"]["K_rho_min"])[None, :]
+        K1 = np.array(a["controller"]["K_rho_max"])[None, :]
+        curves = {"LPV rho_min": gp.physical_channels(p, w, K0),
+                  "LPV rho_max": gp.physical_channels(p, w, K1)}
+        for name, c in (("c_min", p.c_min), ("c0", p.c0), ("c_max", p.c_max)):
+            curves[f"passive {name}"] = gp.passive_channels(p, c)
+        plot(curves, out.with_name("bode.png"))
+        v = a["verification"]
+        plot_level_scan(v["level_scan"], v["level_cap_factor"], v["passive_level"],
+                        out.with_name("level_scan.png"))
 
 
 def main_synthesize(argv: list[str] | None = None) -> int:

@@ -44,7 +44,9 @@ def _synthesize(argv: list[str]) -> int:
 _COLUMNS = (("peak_zs", "m", True), ("rms_zs", "m", True), ("peak_zus", "m", True),
             ("peak_zdef", "m", True), ("rms_zs_ddot", "m/s²", True),
             ("peak_zs_ddot", "m/s²", True), ("rms_F_tire", "N", True),
-            ("alpha_hat_final", "1", False), ("alpha_hat_settle_time", "s", False))
+            ("alpha_hat_final", "1", False), ("alpha_hat_settle_time", "s", False),
+            ("alpha_hat_mae", "1", False), ("alpha_hat_detect_time", "s", False),
+            ("alpha_hat_false_alarm", "1", False))
 
 
 def _write_tables(out: Path, table: dict[str, dict]) -> None:
@@ -375,7 +377,8 @@ def build_parser() -> argparse.ArgumentParser:
                      "Sensors FMU (estimator and controller on measurements only); "
                      "passive: the soft c_min damper "
                      "alone (F_req = 0), leaking and healthy; rough: 600 s of ISO 8608 "
-                     "class D with alpha switching 1 <-> 0.3")
+                     "class D with alpha switching 1 <-> 0.3; rough_realistic: the same on the "
+                     "Sensors FMU")
     FMUS_HELP = (f"folder of the FMUs to run (default {DEFAULT_OUT}, built where stale; any "
                  "other folder is used as it is, nothing is built into it)")
 
@@ -403,7 +406,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=float, default=STEP, help="communication step in s "
                    "(default %(default)s)")
     p.add_argument("--stop", type=float, default=None, help=f"stop time in s (default "
-                   f"{STOP_TIME:g}; the rough scenario: 600)")
+                   f"{STOP_TIME:g}; the rough scenarios: 600)")
     p.add_argument("--fmus", default=None, help=FMUS_HELP)
     p.add_argument("--algorithm", choices=[*SCHEMES, "adaptive"], default="gauss-seidel",
                    help="coupling scheme: fixed-step Gauss-Seidel, Jacobi or OMSimulator's "

@@ -55,6 +55,54 @@ def _alpha_figure(done, out: Path) -> Path:
     return save(fig, out / "fig5_alpha_hat.png")
 
 
+def _windows(t, x, width: float):
+    """Per window of ``width`` seconds: centre time, mean, 5th and 95th percentile of x."""
+    import numpy as np
+
+    n = max(1, int(round(width / float(np.median(np.diff(t))))))
+    m = (len(t) // n) * n
+    tw = t[:m].reshape(-1, n).mean(axis=1)
+    xw = np.asarray(x[:m]).reshape(-1, n)
+    return tw, xw.mean(axis=1), np.percentile(xw, 5, axis=1), np.percentile(xw, 95, axis=1)
+
+
+def _rough_figure(done, out: Path, width: float = 1.0) -> Path:
+    """The long random-road run: a 600 s trace sampled every 10 ms is a solid band, so
+    every panel shows per-second statistics (mean and 5-95 % range, RMS for the body
+    acceleration) against the true alpha(t)."""
+    import numpy as np
+
+    from .plots import legend_below, plt, save
+
+    (run, res), = done[:1]
+    t = res["time"]
+    fig, axes = plt.subplots(4, 1, figsize=(9, 9.5), sharex=True)
+    ax = axes[0]
+    tw, mean, lo, hi = _windows(t, res["estimator.alpha_hat"], width)
+    ax.fill_between(tw, lo, hi, color="tab:red", alpha=0.25, lw=0,
+                    label=f"alpha_hat, 5-95 % range per {width:g} s")
+    ax.plot(tw, mean, color="tab:red", lw=1.2, label=f"alpha_hat, mean per {width:g} s")
+    ax.plot(t, res["fault.alpha"], "k--", lw=1.0, label="true alpha")
+    ax.set_ylabel("damper efficiency (1)")
+    ax.set_ylim(-0.05, 1.1)
+    for ax, column, ylabel in ((axes[1], "plant.zdef", "zdef (m)"),
+                               (axes[2], "plant.F_sa", "F_sa (N)")):
+        tw, mean, lo, hi = _windows(t, res[column], width)
+        ax.fill_between(tw, lo, hi, color="tab:blue", alpha=0.3, lw=0,
+                        label=f"5-95 % range per {width:g} s")
+        ax.set_ylabel(ylabel)
+    ax = axes[3]
+    tw, msq, _, _ = _windows(t, np.asarray(res["plant.zs_ddot"]) ** 2, width)
+    ax.plot(tw, np.sqrt(msq), color="tab:blue", lw=1.0, label=f"RMS per {width:g} s")
+    ax.set_ylabel("RMS zs_ddot (m/s²)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(run.label or run.name)
+    legend_below(fig, axes, ncol=2)
+    return save(fig, out / "rough.png")
+
+
 def scenario_figures(scenario: str, done: list[tuple[Run, Result]], out: Path) -> list[Path]:
     runs = [(r.label or r.name, res) for r, res in done]
     if scenario == "passive":
@@ -84,10 +132,6 @@ def scenario_figures(scenario: str, done: list[tuple[Run, Result]], out: Path) -
                             ("plant.zs_ddot", "zs_ddot (m/s²)")],
                   out / "healthy.png", "Healthy damper (alpha = 1)"),
         ]
-    if scenario == "rough":
-        return [plot_signals(
-            runs, [("plant.zs", "zs (m)"), ("plant.zdef", "zdef (m)"),
-                   ("fault.alpha", "alpha (1)"), ("estimator.alpha_hat", "alpha_hat (1)"),
-                   ("plant.F_sa", "F_sa (N)")],
-            out / "rough.png", "ISO 8608 class D road, alpha switching 1 <-> 0.3")]
+    if scenario in ("rough", "rough_realistic"):
+        return [_rough_figure(done, out)]
     raise KeyError(f"no figures defined for scenario {scenario!r}")

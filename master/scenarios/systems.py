@@ -193,11 +193,20 @@ ROUGH_FAULT = {"shape": fault.SQUARE, "alpha0": 1.0, "alpha1": 0.3, "t0": 0.0,
 
 def rough_runs(fmu_dir: Path, config: str = "paper") -> list[Run]:
     """Long hostile run: 600 s of ISO 8608 class D road, alpha switching 1 <-> 0.3."""
-    system = bump_system(fmu_dir, 1.0, True, "ftc_rough", config)
+    name = "ftc_rough" + ("_realistic" if config == "realistic" else "")
+    system = bump_system(fmu_dir, 1.0, True, name, config)
     system.instance("road").start_values.update(ROUGH_ROAD)
     system.instance("fault").start_values.update(ROUGH_FAULT)
-    return [Run("ftc_rough", system, float("nan"), "LPV-FTC, ISO 8608 D, alpha 1 <-> 0.3",
+    label = (f"LPV-FTC, ISO 8608 D at {ROUGH_ROAD['speed']:g} km/h, alpha 1 <-> "
+             f"{ROUGH_FAULT['alpha1']:g} every {ROUGH_SWITCH:g} s ({config} configuration)")
+    return [Run(name, system, float("nan"), label,
                 extra={"stop": ROUGH_STOP, "output_interval": 0.01})]
+
+
+def rough_realistic_runs(fmu_dir: Path) -> list[Run]:
+    """The rough run in the realistic configuration (sensors, estimator and controller on
+    measurements only)."""
+    return rough_runs(fmu_dir, "realistic")
 
 
 def bump_realistic_runs(fmu_dir: Path) -> list[Run]:
@@ -207,4 +216,4 @@ def bump_realistic_runs(fmu_dir: Path) -> list[Run]:
 
 
 SCENARIOS = {"passive": passive_runs, "bump": bump_runs, "bump_realistic": bump_realistic_runs,
-             "rough": rough_runs}
+             "rough": rough_runs, "rough_realistic": rough_realistic_runs}
