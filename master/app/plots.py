@@ -51,7 +51,9 @@ def legend_below(fig, axes, ncol: int | None = None) -> None:
         fig.legend(handles, labels, loc="lower center", fontsize="small", frameon=False,
                    ncol=ncol or min(len(labels), 3))
         rows = -(-len(labels) // (ncol or min(len(labels), 3)))
-        fig.tight_layout(rect=(0, 0.035 + 0.045 * rows, 1, 1))
+        # room for the legend in inches (about 0.2 in per row of small text), whatever the
+        # figure's height
+        fig.tight_layout(rect=(0, (0.15 + 0.2 * rows) / fig.get_figheight(), 1, 1))
     else:
         fig.tight_layout()
 
