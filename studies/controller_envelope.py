@@ -229,24 +229,51 @@ def markdown(recs: list[dict]) -> str:
 
 
 def heatmap(recs: list[dict], path: Path) -> None:
+    """J of FTC (estimator in the loop) and of the oracle relative to LPV nominal, per
+    road and speed (rows; ISO rows averaged over the seeds) and fault (columns), one panel
+    per configuration and mode, each cell annotated."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cols = [(c, m) for c in CONFIGS for m in ("ftc", "oracle")]
-    labels = [f"{r['row']} a={r['alpha']}" for r in recs]
-    M = np.array([[100 * (r["runs"][f"{c}/{m}"]["J"] / r["runs"][f"{c}/nominal"]["J"] - 1)
-                   for c, m in cols] for r in recs])
-    fig, ax = plt.subplots(figsize=(6.5, 0.16 * len(recs) + 1.5))
+    def road_key(r):
+        road = r["road"]
+        if road["road"] == "bump":
+            return f"bump {road['height'] * 100:.0f} cm {road['speed']} km/h"
+        return f"ISO {road['cls']} {road['speed']} km/h"
+
+    rows = list(dict.fromkeys(road_key(r) for r in recs))
+    faults = list(dict.fromkeys(str(r["alpha"]) for r in recs))
+    panels = [(c, m) for c in CONFIGS for m in ("ftc", "oracle")]
+    M = np.full((len(panels), len(rows), len(faults)), np.nan)
+    for k, (c, m) in enumerate(panels):
+        for i, rk in enumerate(rows):
+            for j, f in enumerate(faults):
+                v = [100 * (r["runs"][f"{c}/{m}"]["J"] / r["runs"][f"{c}/nominal"]["J"] - 1)
+                     for r in recs if road_key(r) == rk and str(r["alpha"]) == f]
+                if v:
+                    M[k, i, j] = np.mean(v)
     lim = max(5.0, float(np.nanmax(np.abs(M))))
-    im = ax.imshow(M, aspect="auto", cmap="RdBu_r", vmin=-lim, vmax=lim)
-    ax.set_xticks(range(len(cols)), [f"{c}\n{m}" for c, m in cols], fontsize=8)
-    ax.set_yticks(range(len(labels)), labels, fontsize=5)
-    fig.colorbar(im, ax=ax, label="J vs LPV nominal (%)")
-    ax.set_title("FTC J relative to LPV nominal (blue: better)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.0 * len(panels) + 1.2,
+                                                     0.28 * len(rows) + 1.8), sharey=True)
+    for ax, (c, m), A in zip(axes, panels, M):
+        im = ax.imshow(A, aspect="auto", cmap="RdBu_r", vmin=-lim, vmax=lim)
+        for (i, j), v in np.ndenumerate(A):
+            if np.isfinite(v):
+                ax.text(j, i, f"{v:+.1f}", ha="center", va="center", fontsize=6,
+                        color="white" if abs(v) > 0.6 * lim else "black")
+        ax.set_xticks(range(len(faults)), [f if f != "step" else "1→0.5" for f in faults],
+                      fontsize=7)
+        ax.set_xlabel("alpha", fontsize=8)
+        who = "FTC (alpha_hat)" if m == "ftc" else "oracle (true alpha)"
+        ax.set_title(f"{c} configuration\n{who}", fontsize=8)
+    axes[0].set_yticks(range(len(rows)), rows, fontsize=7)
+    fig.colorbar(im, ax=axes, label="J relative to LPV nominal (%), blue: better",
+                 shrink=0.8)
+    fig.suptitle("The FTC law on the envelope: J against LPV nominal without FTC "
+                 "(ISO rows: mean of 2 seeds)", fontsize=9)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -254,6 +281,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("results/envelope"))
     ap.add_argument("--quick", action="store_true", help="3 cm bumps and ISO C seed 1 only")
+    ap.add_argument("--replot", action="store_true",
+                    help="only rewrite the table and the figure from the existing JSON")
     ap.add_argument("--redo", nargs="+", default=(), metavar="CONFIG/MODE",
                     help="recompute only these runs into the existing JSON (e.g. "
                          "realistic/ftc)")
@@ -263,7 +292,9 @@ def main(argv=None) -> int:
     if ns.quick:
         rows = [r for r in rows if r.get("height", 0.03) == 0.03
                 and r.get("cls", "C") == "C" and r.get("seed", 1) == 1]
-    if ns.redo:
+    if ns.replot:
+        recs = json.loads((ns.out / "controller_envelope.json").read_text())
+    elif ns.redo:
         recs = json.loads((ns.out / "controller_envelope.json").read_text())
         t0 = time.perf_counter()
         for rec in recs:
