@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 from master.engine.results import read_csv
 
@@ -72,6 +73,17 @@ def test_host_env_names_the_python_library():
     r = _cli("host-env")
     assert r.returncode == 0
     assert "LD_PRELOAD=" in r.stdout and "libpython" in r.stdout and "PYTHONHOME=" in r.stdout
+
+
+def test_host_env_puts_only_package_folders_on_pythonpath():
+    """The console script's folder (.venv/bin) is no package location."""
+    exe = Path(sys.executable).parent / "semiactive-ftc"
+    r = subprocess.run([str(exe), "host-env"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    line = next(x for x in r.stdout.splitlines() if x.startswith("export PYTHONPATH="))
+    entries = line.split("=", 1)[1].strip("'").split(":")
+    assert "site-packages" in line
+    assert str(exe.parent) not in entries, entries
 
 
 def test_ctrl_c_stops_cleanly_and_keeps_partial_results(tmp_path, fmu_dir):

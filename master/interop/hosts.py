@@ -61,10 +61,12 @@ def libpython() -> Path:
 
 def python_path() -> list[str]:
     """Folders a host's embedded Python needs: site-packages (numpy, pythonfmu) and any
-    non-standard sys.path entry (.pth additions such as editable installs)."""
+    non-standard sys.path entry (.pth additions such as editable installs). Not
+    ``sys.path[0]``: the running script's folder (``.venv/bin`` for the console script) or
+    the working directory, which says nothing about where the packages are."""
     std = {sysconfig.get_path("stdlib"), sysconfig.get_path("platstdlib")}
     paths: list[str] = []
-    for p in [*site.getsitepackages(), *sys.path]:
+    for p in [*site.getsitepackages(), *sys.path[1:]]:
         if not p or p in paths or not Path(p).is_dir() or p in std:
             continue
         if Path(p).name == "lib-dynload" or p.endswith(".zip"):
