@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import operator
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -164,6 +165,7 @@ class FtcSlave(Fmi2Slave):
         self._real_inputs = tuple(v for v in self.VARIABLES
                                   if v.causality == "input" and v.type == "Real")
         starts = self._starts()
+        plain: set[str] = set()  # inputs and parameters with the plain setter
         for v in self.VARIABLES:
             if v.causality == "output":
                 getter = self._make_output_getter(v.name)
@@ -172,6 +174,8 @@ class FtcSlave(Fmi2Slave):
                 setattr(self, v.name, starts.get(v.name, v.start))
                 getter = self._make_getter(v.name)
                 setter = self._make_setter(v.name)
+                if getattr(setter, "__code__", None) is _PLAIN_SETTER:
+                    plain.add(v.name)
             cls = {"Real": Real, "Boolean": Boolean, "Integer": Integer}[v.type]
             self.register_variable(
                 cls(
@@ -190,6 +194,24 @@ class FtcSlave(Fmi2Slave):
                               if isinstance(var, Real)}
         self._real_setters = {vr: var.setter for vr, var in self.vars.items()
                               if isinstance(var, Real)}
+        by_name = {var.name: vr for vr, var in self.vars.items()}
+        # Outputs: all computed at once (compute_outputs), cached until the next change
+        # (a step, a set, a restored state, an error); value reference -> value.
+        self._output_names = tuple(v.name for v in self.VARIABLES if v.causality == "output")
+        self._output_index = {name: i for i, name in enumerate(self._output_names)}
+        self._output_vrs = tuple(by_name[n] for n in self._output_names)
+        self._values: tuple[float, ...] | None = None
+        self._pickers: dict[tuple[int, ...], Any] = {}
+        # Real inputs whose setter is the plain attribute assignment (set in one dict
+        # update), and each Real input's allowed closed range (None -> the largest finite
+        # double, so that one comparison also rejects NaN and +-inf).
+        self._plain_inputs = {by_name[v.name]: v.name for v in self._real_inputs
+                              if v.name in plain}
+        big = sys.float_info.max
+        self._input_bounds = tuple(
+            (v.name, -big if v.min is None else float(v.min), big if v.max is None
+             else float(v.max)) for v in self._real_inputs)
+        self._step_ok: float | None = None  # a step size already checked (see do_step)
         self._configure()
         if entry is not None:
             self._check_guid(getattr(entry, "_BUILD_GUID", None))
@@ -234,14 +256,62 @@ class FtcSlave(Fmi2Slave):
             self._reject(f"{name} is an output and cannot be set (tried {value!r})")
         return setter
 
+    def _output_values(self) -> tuple[float, ...] | None:
+        """Every output in declaration order, computed once per change (None if their
+        computation raised: the caller then takes the per-variable path, which names the
+        culprit)."""
+        values = self._values
+        if values is None:
+            if self._error is not None:
+                values = (math.nan,) * len(self._output_names)
+            else:
+                try:
+                    values = self.compute_outputs()
+                except Exception:
+                    return None
+            self._values = values
+        return values
+
+    def _picker(self, vrs: tuple[int, ...]):
+        """A function taking the outputs tuple to the list of ``vrs`` (all outputs), cached
+        per tuple of value references; None if one of them is not an output."""
+        index = {vr: i for i, vr in enumerate(self._output_vrs)}
+        if not vrs or not all(vr in index for vr in vrs):
+            return None
+        if len(self._pickers) > 64:  # a host asking for ever new combinations
+            self._pickers.clear()
+        if len(vrs) == 1:
+            i = index[vrs[0]]
+            pick = self._pickers[vrs] = lambda values: [values[i]]
+        else:
+            get = operator.itemgetter(*(index[vr] for vr in vrs))
+            pick = self._pickers[vrs] = lambda values: list(get(values))
+        return pick
+
     def get_real(self, vrs: list[int]) -> list[float]:
-        getters = self._real_getters
-        try:
+        values = self._values
+        if values is None:
+            values = self._output_values()
+        if values is not None:
+            key = tuple(vrs)
+            pick = self._pickers.get(key)
+            if pick is None:
+                pick = self._picker(key)
+            if pick is not None:
+                return pick(values)
+        try:  # not only outputs, or the outputs raised: variable by variable
+            getters = self._real_getters
             return [float(getters[vr]()) for vr in vrs]
         except Exception:  # never let an exception become fmi2Fatal: the slow path
             return [self._get_real_one(vr) for vr in vrs]  # names the culprit
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
+        self._values = None
+        try:  # plain inputs only: one dict update
+            self.__dict__.update(zip(map(self._plain_inputs.__getitem__, vrs), values))
+            return
+        except KeyError:
+            pass
         setters = self._real_setters
         try:
             for vr, value in zip(vrs, values):
@@ -310,14 +380,17 @@ class FtcSlave(Fmi2Slave):
                           lambda: Fmi2Slave.get_string(self, vrs), [""] * len(vrs))
 
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._values = None
         self._safe("fmi2SetInteger", Integer, vrs,
                    lambda: Fmi2Slave.set_integer(self, vrs, values), None)
 
     def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        self._values = None
         self._safe("fmi2SetBoolean", Boolean, vrs,
                    lambda: Fmi2Slave.set_boolean(self, vrs, values), None)
 
     def set_string(self, vrs: list[int], values: list[str]) -> None:
+        self._values = None
         from pythonfmu import String
         self._safe("fmi2SetString", String, vrs,
                    lambda: Fmi2Slave.set_string(self, vrs, values), None)
@@ -339,9 +412,18 @@ class FtcSlave(Fmi2Slave):
     def _configure(self) -> None:
         """Build the numerical core from the parameters; raise ValueError if invalid."""
 
+    def compute_outputs(self) -> tuple[float, ...]:
+        """Every output (in declaration order) from the current state and inputs, at once.
+        The base class calls it once per change and caches the values; subclasses that
+        only define :meth:`output` get it name by name."""
+        if type(self).output is FtcSlave.output:
+            raise NotImplementedError(f"{type(self).__name__} defines neither "
+                                      "compute_outputs nor output")
+        return tuple(self.output(name) for name in self._output_names)
+
     def output(self, name: str) -> float:
         """Value of output ``name`` from the current state and inputs."""
-        raise NotImplementedError
+        return self.compute_outputs()[self._output_index[name]]
 
     def _advance(self, t: float, h: float) -> None:
         """Advance the numerical core from t to t + h."""
@@ -351,6 +433,7 @@ class FtcSlave(Fmi2Slave):
     def _fail(self, message: str) -> None:
         """Log an error; the next do_step returns fmi2Discard."""
         self._error = message
+        self._values = None
         self.log(message, Fmi2Status.error)
 
     def _reject(self, message: str) -> None:
@@ -393,6 +476,7 @@ class FtcSlave(Fmi2Slave):
             self._reject(f"fmi2SetupExperiment: startTime = {start_time!r} s must be finite")
             return
         self.time = float(start_time)
+        self._values = None
 
     def enter_initialization_mode(self) -> None:
         if self._in_phase("fmi2EnterInitializationMode", "instantiated"):
@@ -406,6 +490,8 @@ class FtcSlave(Fmi2Slave):
         if not self._in_phase("fmi2ExitInitializationMode", "initialization"):
             return
         self._phase = "stepping"
+        self._values = None
+        self._step_ok = None
         try:
             self._configure()
         except ValueError as e:
@@ -414,6 +500,32 @@ class FtcSlave(Fmi2Slave):
             self._fail(f"initialization failed: {type(e).__name__}: {e}")
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        # Fast path: stepping, no pending error, a step size checked before, the FMU's own
+        # time, every input in its range (one comparison each; NaN and inf fail it). Any
+        # doubt: the checked path below, which logs why.
+        try:
+            fast = (self._phase == "stepping" and self._error is None
+                    and step_size == self._step_ok and current_time == self.time)
+            if fast:
+                for name, lo, hi in self._input_bounds:
+                    if not lo <= getattr(self, name) <= hi:
+                        fast = False
+                        break
+        except Exception:
+            fast = False
+        if not fast:
+            return self._do_step_checked(current_time, step_size)
+        try:
+            self._values = None
+            self._advance(current_time, step_size)
+            self.time = current_time + step_size
+            return True
+        except Exception as e:  # never let an exception become fmi2Fatal
+            self.log(f"step from t = {current_time:g} s failed: {type(e).__name__}: {e}",
+                     Fmi2Status.error)
+            return False
+
+    def _do_step_checked(self, current_time: float, step_size: float) -> bool:
         try:
             if not self._in_phase("fmi2DoStep", "stepping"):
                 return False
@@ -445,6 +557,8 @@ class FtcSlave(Fmi2Slave):
                 for msg in problems:
                     self.log(f"{msg} (at t = {current_time:g} s)", Fmi2Status.error)
                 return False
+            self._step_ok = step_size  # checked (and warned about, if outside VALID_STEP)
+            self._values = None
             self._advance(current_time, step_size)
             self.time = current_time + step_size
             return True
@@ -495,6 +609,7 @@ class FtcSlave(Fmi2Slave):
         except ValueError as e:
             self._reject(f"fmi2SetFMUstate: {e}")
             return
+        self._values = None
         try:
             for name, value in state["variables"].items():
                 setattr(self, name, value)
@@ -520,3 +635,8 @@ class FtcSlave(Fmi2Slave):
             path = Path(self.resources) / DESIGN_RESOURCE
             self._design_cache = json.loads(path.read_text())
         return self._design_cache
+
+
+# The code of FtcSlave's plain input setter: an input whose setter has it is set by the
+# fast path of set_real (one dict update) instead.
+_PLAIN_SETTER = FtcSlave._make_setter(None, "").__code__

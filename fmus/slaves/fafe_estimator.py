@@ -128,8 +128,8 @@ VARIABLES = (
     )
 )
 
-_PAPER_OUTPUTS = ("f_hat", "alpha_hat", "zs_hat", "zs_dot_hat", "zus_hat", "zus_dot_hat")
-_SENSOR_INDEX = {name: i for i, name in enumerate(fafe_sensors.OUTPUTS)}
+# compute_outputs: the sensors-mode core's outputs are the declared ones, in their order
+assert fafe_sensors.OUTPUTS == tuple(v.name for v in VARIABLES if v.causality == "output")
 
 
 class FafeEstimatorSlave(FtcSlave):
@@ -170,39 +170,16 @@ class FafeEstimatorSlave(FtcSlave):
             tuning["alpha0"] = self.parameter("alpha0")
             self.core = SensorFafeEstimator(sensors, p, **tuning)
         self._ms = p.ms
-        self._outputs: tuple | None = None
 
     def _advance(self, t: float, h: float) -> None:
-        self._outputs = None
         if self._mode == PAPER:
             self.core.step(h, self.zdef, self.zdef_dot, self.F_req)
         else:
             self.core.step(h, self.zdef_m, self.zs_ddot_m, self.zus_ddot_m, self.F_req)
 
-    def _set_fmu_state(self, state) -> None:
-        self._outputs = None
-        super()._set_fmu_state(state)
-
-    def output(self, name: str) -> float:
+    def compute_outputs(self) -> tuple[float, ...]:
         if self._mode == SENSORS:
-            # all outputs at once, computed again after a step, a restored state or a new
-            # request (f_hat's feed-through)
-            cached = self._outputs
-            if cached is None or cached[0] != self.F_req:
-                cached = self._outputs = (self.F_req, self.core.outputs(self.F_req))
-            return cached[1][_SENSOR_INDEX[name]]
-        if name in _PAPER_OUTPUTS:
-            return self.core.outputs(self.zdef, self.zdef_dot,
-                                     self.F_req)[_PAPER_OUTPUTS.index(name)]
+            return self.core.outputs(self.F_req)
         s = self.core.s
-        if name == "zdef_hat":
-            return s[0]
-        if name == "zdef_dot_hat":
-            return s[1]
-        if name == "zt_hat":
-            return s[2]
-        if name == "ms_hat":
-            return self._ms
-        if name == "learning":
-            return 1.0
-        raise KeyError(name)
+        return (*self.core.outputs(self.zdef, self.zdef_dot, self.F_req), s[0], s[1], s[2],
+                self._ms, 1.0)

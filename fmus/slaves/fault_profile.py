@@ -43,7 +43,5 @@ class FaultProfileSlave(FtcSlave):
     def _advance(self, t: float, h: float) -> None:
         pass  # a pure function of time: the output is evaluated at self.time
 
-    def output(self, name: str) -> float:
-        if name == "alpha":
-            return fault.alpha_at(self.time, *self._profile)
-        raise KeyError(name)
+    def compute_outputs(self) -> tuple[float]:
+        return (fault.alpha_at(self.time, *self._profile),)

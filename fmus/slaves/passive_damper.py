@@ -29,7 +29,5 @@ class PassiveDamperSlave(FtcSlave):
     def _advance(self, t: float, h: float) -> None:
         pass  # static
 
-    def output(self, name: str) -> float:
-        if name == "F_req":
-            return float(self.c) * self.zdef_dot
-        raise KeyError(name)
+    def compute_outputs(self) -> tuple[float]:
+        return (float(self.c) * self.zdef_dot,)

@@ -53,47 +53,34 @@ class QuarterCarSlave(FtcSlave):
                    "semi-active damper whose force lies in alpha * D(zdef_dot)")
 
     def _configure(self) -> None:
+        self._road_vrs = frozenset(vr for vr, v in self.vars.items()
+                                   if v.name in ("zr", "zr_dot"))
         p = QuarterCarParameters(
             ms=self.parameter("ms"), mus=self.parameter("mus"), ks=self.parameter("ks"),
             kt=self.parameter("kt"), c_min=self.parameter("c_min"),
             c_max=self.parameter("c_max"))
         self.core = quarter_car.QuarterCar(p, max_substep=self.parameter("max_substep"))
 
-    def _make_setter(self, name: str):
-        if name not in ("zr", "zr_dot"):
-            return super()._make_setter(name)
-
-        def setter(value) -> None:  # a new road sample: the plant's road is the input again
-            setattr(self, name, value)
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        super().set_real(vrs, values)
+        if not self._road_vrs.isdisjoint(vrs):  # a new road sample: the road is the input
             core = getattr(self, "core", None)
             if core is not None:
                 core.road_age = 0.0
-        return setter
 
     def _advance(self, t: float, h: float) -> None:
         self.core.step(h, self.zr, self.zr_dot, self.F_req, self.alpha)
 
-    def output(self, name: str) -> float:
-        zs, vs, zus, vus = self.core.x
-        if name == "zs":
-            return zs
-        if name == "zs_dot":
-            return vs
-        if name == "zus":
-            return zus
-        if name == "zus_dot":
-            return vus
-        if name == "zdef":
-            return zs - zus
-        if name == "zdef_dot":
-            return vs - vus
-        if name == "F_sa":
-            return self.core.damper_force(vs - vus, self.F_req, self.alpha)
-        if name == "F_tire":
-            return self.core.p.kt * (zus - self.core.road_now(self.zr, self.zr_dot))
-        if name == "zs_ddot":
-            return self.core.accelerations(self.zr, self.F_req, self.alpha)[0]
-        if name == "zus_ddot":
-            zr = self.core.road_now(self.zr, self.zr_dot)
-            return self.core.accelerations(zr, self.F_req, self.alpha)[1]
-        raise KeyError(name)
+    def compute_outputs(self) -> tuple[float, ...]:
+        """The outputs in declaration order, with the operations of
+        :meth:`~fmus.core.quarter_car.QuarterCar.derivative` (the road extrapolated over
+        its age, :meth:`~fmus.core.quarter_car.QuarterCar.road_now`)."""
+        core = self.core
+        p = core.p
+        zs, vs, zus, vus = core.x
+        v = vs - vus
+        F_sa = core.damper_force(v, self.F_req, self.alpha)
+        F_spring = p.ks * (zs - zus)
+        F_tire = p.kt * (zus - core.road_now(self.zr, self.zr_dot))
+        return (zs, vs, zus, vus, (-F_spring - F_sa) / p.ms,
+                (F_spring + F_sa - F_tire) / p.mus, zs - zus, v, F_sa, F_tire)

@@ -58,14 +58,9 @@ class RoadProfileSlave(FtcSlave):
     def _advance(self, t: float, h: float) -> None:
         pass  # a pure function of time: outputs are evaluated at self.time
 
-    def output(self, name: str) -> float:
+    def compute_outputs(self) -> tuple[float, float]:
+        """(zr, zr_dot) at the FMU's time."""
         if self.random is not None:
-            zr, zr_dot = self.random(self.time)
-        else:
-            zr, zr_dot = road.bump(self.time, self.parameter("bump_height"),
-                                   self.parameter("bump_start"), self._duration)
-        if name == "zr":
-            return zr
-        if name == "zr_dot":
-            return zr_dot
-        raise KeyError(name)
+            return self.random(self.time)
+        return road.bump(self.time, float(self.bump_height), float(self.bump_start),
+                         self._duration)

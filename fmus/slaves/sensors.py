@@ -27,9 +27,6 @@ VARIABLES = (
             for c in CHANNELS)
 )
 
-_OUTPUTS = tuple(f"{c}_m" for c in CHANNELS)
-
-
 class SensorsSlave(FtcSlave):
     """Noisy, biased, quantised measurements of zdef, zs_ddot and zus_ddot."""
 
@@ -47,6 +44,5 @@ class SensorsSlave(FtcSlave):
     def _advance(self, t: float, h: float) -> None:
         self.core.step(h)
 
-    def output(self, name: str) -> float:
-        true = (self.zdef, self.zs_ddot, self.zus_ddot)
-        return self.core.measure(true)[_OUTPUTS.index(name)]
+    def compute_outputs(self) -> tuple[float, ...]:
+        return self.core.measure((self.zdef, self.zs_ddot, self.zus_ddot))
