@@ -167,9 +167,11 @@ def _estimator():
     return FafeEstimator(d["observer"], QuarterCarParameters(**d["parameters"]))
 
 
-def test_stacked_filters_equal_the_filters_one_by_one() -> None:
-    """The estimator steps its three Kalman filters stacked; one by one (the same
-    operations on 2-D arrays) gives the same bits."""
+def test_estimator_equals_the_joseph_form_filters_one_by_one() -> None:
+    """The estimator runs its three Kalman filters as one Riccati difference equation with
+    precomputed operators (fmus/core/fafe.py); the filters one by one, correction in Joseph
+    form then prediction, symmetrised (the estimator before it), agree to rounding: states
+    and covariances within 1e-9 of their scale, the road flag identical."""
     from fmus.core.fafe import N
 
     est, ref = _estimator(), _estimator()
@@ -184,36 +186,46 @@ def test_stacked_filters_equal_the_filters_one_by_one() -> None:
         IKC[:, :2] -= K
         P = IKC @ P @ IKC.T + K @ R @ K.T
         s[N - 1] = min(max(s[N - 1], 0.0), 1.0)
-        Phi = ref._discrete(h, smooth)[0].copy()
-        Phi[:N - 1, N - 1] = ref._discrete(h, smooth)[1] * Fc
+        Phi0, bFd, Q = ref._discrete(h, smooth)
+        Phi = Phi0.copy()
+        Phi[:N - 1, N - 1] = bFd * Fc
         s = Phi @ s
-        P = Phi @ P @ Phi.T + ref._discrete(h, smooth)[2]
+        P = Phi @ P @ Phi.T + Q
         P = 0.5 * (P + P.T)
         P[N - 1, N - 1] = min(P[N - 1, N - 1], ref.tuning["gamma"])
         return s, P
 
     t = ref.tuning
-    flagged = False
+    st = ref.get_state()
+    filters = {k: (np.array(st[f"s{k}"]), np.array(st[f"P{k}"])) for k in ("", "_det", "_road")}
+    hold, flagged, clipped = 0.0, False, False
     for k in range(400):
         h = (1e-3, 5e-4, 2e-3)[k % 3]
         y = (0.02 * math.sin(k / 9) * (k > 100), 0.3 * math.cos(k / 4) * (100 < k < 250))
-        F_req = 800.0 * math.sin(k / 6)
+        F_req = 800.0 * math.sin(k / 6) * (1.0 + 30.0 * (250 < k < 300))
         est.step(h, *y, F_req)
         # the reference, filter by filter
         Fc = ref.healthy_force(y[1], F_req)
-        R = ref.R * (1e-3 / h)
-        z = ((y[0] - ref.sd[0]) / t["r_zdef"]) ** 2 + ((y[1] - ref.sd[1]) / t["r_zdef_dot"]) ** 2
+        R = np.diag([t["r_zdef"] ** 2, t["r_zdef_dot"] ** 2]) * (1e-3 / h)
+        sd = filters["_det"][0]
+        z = ((y[0] - sd[0]) / t["r_zdef"]) ** 2 + ((y[1] - sd[1]) / t["r_zdef_dot"]) ** 2
         if z > t["z_gate"]:
-            ref.hold = t["t_hold"] + h
-        sd, Pd = kf(np.array(ref.sd), ref.Pd, y, R, h, Fc, False)
-        sr, Pr = kf(np.array(ref.sr), ref.Pr, y, R, h, Fc, True)
-        s, P = (sr, Pr) if ref.hold > 0.0 else kf(np.array(ref.s), ref.P, y, R, h, Fc, False)
-        flagged = flagged or ref.hold > 0.0
-        ref.hold = ref.hold - h if ref.hold - h > 1e-6 * h else 0.0
-        ref.s, ref.P, ref.sd, ref.Pd, ref.sr, ref.Pr = s.tolist(), P, sd.tolist(), Pd, \
-            sr.tolist(), Pr
-        assert est.get_state() == ref.get_state(), k
-    assert flagged  # both branches (road flagged or not) were exercised
+            hold = t["t_hold"] + h
+        det = kf(*filters["_det"], y, R, h, Fc, False)
+        road = kf(*filters["_road"], y, R, h, Fc, True)
+        out = road if hold > 0.0 else kf(*filters[""], y, R, h, Fc, False)
+        flagged = flagged or hold > 0.0
+        hold = hold - h if hold - h > 1e-6 * h else 0.0
+        filters = {"": out, "_det": det, "_road": road}
+        got = est.get_state()
+        assert got["hold"] == hold, k
+        for key, (s, P) in filters.items():
+            clipped = clipped or s[N - 1] in (0.0, 1.0)
+            for name, want in ((f"s{key}", s), (f"P{key}", P)):
+                have = np.array(got[name])
+                scale = np.max(np.abs(want))
+                assert np.max(np.abs(have - want)) <= 1e-9 * scale, (k, name)
+    assert flagged and clipped  # both branches (road flagged or not), and the projection
 
 
 def test_estimator_state_is_plain_data_and_restores_exactly() -> None:

@@ -38,6 +38,21 @@ outside the bump, where it is exact:
 P_alpha is capped at ``gamma`` in every filter (bounded forgetting). The noise levels keep the
 filter poles well below 1/h at the communication steps used (convergence with the step).
 
+Implementation (speed, exact to rounding): each filter's prior is one row z = [s, vech(P)]
+(35 numbers) of a 3 x 35 array (detector, output filter, road filter). The correction and
+the prediction are folded into the Riccati difference equation
+
+    s' = Phi s + W S^-1 e,   P' = Phi P Phi' - W S^-1 W' + Q,   W = Phi P C',  S = C P C' + R,
+
+whose parts linear in z (Phi s, vech(Phi P Phi') + vech(Q), W) are one matrix product
+with an operator built once per (h, model): Phi = Phi0 + Fc bFd e_alpha' is affine in the
+held healthy force Fc, so they are quadratic polynomials in Fc, [z, Fc z, Fc^2 z, 1] @ L.
+What remains per step is the 2 x 2 inverse (scalars) and the rank-2 term W S^-1 W'. In
+exact arithmetic this is the filter of (9)-(10) above (Joseph form correction, then
+prediction); in floating point it differs by rounding (tests/test_algorithms.py: within
+1e-9 relative on the states and covariances over 400 mixed steps, and the bump runs of
+`semiactive-ftc run bump` within 1e-9 of the Joseph-form filters).
+
 Step semantics: step(h, y, F_req) first corrects with the measurement y at t, then predicts
 to t + h with Fc = proj_D(F_req, zdef_dot) held. outputs() returns the current (predicted)
 estimate: alpha_hat and the states have no direct feedthrough; f_hat = (alpha_hat - 1) Fc.
@@ -62,7 +77,30 @@ N = 7  # [zdef, zdef_dot, zt, zus_dot, v, a, alpha]
 TUNING = ("alpha0", "gamma", "q_alpha", "q_road", "r_zdef", "r_zdef_dot", "p_state0",
           "z_gate", "t_hold", "q_jerk")
 _FILTERS = (("s", "P"), ("s_det", "P_det"), ("s_road", "P_road"))
-
+_ROWS = (1, 0, 2)  # their rows in the filters' array: detector, output, road
+_IU = np.triu_indices(N)  # vech: the upper triangle, row by row (28 entries)
+_NZ = N + len(_IU[0])  # one filter: s and vech(P) (35 numbers)
+_NX = 3 * _NZ + 3  # the operator's input [z, Fc z, Fc^2 z, 1, y0, y1]
+_NY = _NZ + 2 * (N + 1)  # its output [z' before the rank-2 term, -e0, W0, -e1, W1]
+_POS = {(int(i), int(j)): N + k for k, (i, j) in enumerate(zip(*_IU))}
+# A filter's row z: s, then vech(P) reordered so that what each step reads as scalars
+# comes first (P00, P01, P11, P0a, P1a, Paa), then the rest of vech(P) in its order.
+_READ = [_POS[(0, 0)], _POS[(0, 1)], _POS[(1, 1)], _POS[(0, N - 1)], _POS[(1, N - 1)],
+         _POS[(N - 1, N - 1)]]
+_ORDER = np.array(list(range(N)) + _READ + [k for k in range(N, _NZ) if k not in _READ])
+_NREAD = N + len(_READ)  # s, P00, P01, P11, P0a, P1a, Paa
+_IAA = N + len(_READ) - 1  # P_alpha,alpha in a row
+# The operator's output per filter: z' before the rank-2 term, then [-e0, W[:, 0], -e1,
+# W[:, 1]] (the 2 x (N + 1) matrix [-e, W']) and W row by row (N x 2).
+_NY = _NZ + 2 * (N + 1) + 2 * N
+_EW = slice(_NZ, _NZ + 2 * (N + 1))
+_W = slice(_NZ + 2 * (N + 1), _NY)
+_NX = 3 * _NZ + 3  # its input [z, Fc z, Fc^2 z, 1, y0, y1]
+# gather from (W S^-1) [-e, W'] (N x (N + 1), flattened): s_i -> (i, 0), P_ij -> (i, 1 + j)
+_PAIR = {v: k for k, v in _POS.items()}
+_GATHER = np.array([m * (N + 1) if m < N else _PAIR[m][0] * (N + 1) + 1 + _PAIR[m][1]
+                    for m in _ORDER])
+_E_ALPHA = np.eye(N)[N - 1]
 
 class FafeEstimator:
     """Adaptive (Kalman) estimator of the state and of the damper efficiency alpha."""
@@ -96,19 +134,22 @@ class FafeEstimator:
         ])
         self.bF = np.array([0.0, -(1.0 / ms + 1.0 / mus), 0.0, 1.0 / mus])
         self.br = np.array([0.0, 0.0, -1.0, 0.0])  # zt' = zus_dot - zr_dot
-        self.R = np.diag([t["r_zdef"] ** 2, t["r_zdef_dot"] ** 2])
         s0 = [0.0] * (N - 1) + [t["alpha0"]]
-        P0 = np.diag([t["p_state0"] ** 2] * (N - 1) + [t["gamma"]]).tolist()
-        # output filter, detector (flat road, alpha free), road filter (smooth road, alpha free)
-        # s: list of floats, P: ndarray (never modified in place, so shared safely)
-        self.s, self.P = list(s0), np.array(P0)
-        self.sd, self.Pd = list(s0), np.array(P0)
-        self.sr, self.Pr = list(s0), np.array(P0)
+        P0 = np.diag([t["p_state0"] ** 2] * (N - 1) + [t["gamma"]])
+        # rows: detector (flat road, alpha free), output filter, road filter (smooth road)
+        self._Z = np.tile(np.concatenate([s0, P0[_IU]])[_ORDER], (3, 1))
+        self._Zx = np.empty((3, _NX))  # scratch: [z, Fc z, Fc^2 z, 1, y0, y1]
+        self._Zx[:, 3 * _NZ] = 1.0
+        self._Y = np.empty((3, _NY))  # scratch: the operator's output
+        self.s = list(s0)  # the output filter's state (a list of floats)
         self.hold = 0.0  # [s] remaining time of the unknown-input flag
-        self._cache: dict[tuple[float, bool], tuple] = {}
-        self._R: dict[float, np.ndarray] = {}
-        self._eye = np.eye(N)
-        self._eye3 = np.stack([self._eye] * 3)
+        self._cache: dict[tuple[float, bool | None], tuple] = {}
+        self._ops: dict[float, tuple] = {}
+        self._r2 = (t["r_zdef"] ** 2, t["r_zdef_dot"] ** 2)
+        self._gamma, self._z_gate, self._t_hold = t["gamma"], t["z_gate"], t["t_hold"]
+        self._r = (t["r_zdef"], t["r_zdef_dot"])
+        self._c_min, self._c_max = p.c_min, p.c_max
+        self._h: float | None = None  # the last step and its operators
 
     def _discrete(self, h: float, smooth: bool):
         """(Phi0, bFd, Qd) cached per (h, model): Phi0 the 7x7 transition with Ad and a zero
@@ -168,92 +209,133 @@ class FafeEstimator:
         """True while the unknown road is flagged (alpha from the smooth-road filter)."""
         return self.hold > 0.0
 
-    def _discrete3(self, h: float):
-        """The three filters' (Phi0, bFd, Qd) stacked: detector (flat), road (smooth),
-        output (flat)."""
-        key = (h, None)
-        hit = self._cache.get(key)
-        if hit is None:
-            flat, smooth = self._discrete(h, False), self._discrete(h, True)
-            hit = tuple(np.stack([f, r, f]) for f, r in zip(flat, smooth))
-            self._cache[key] = hit
-        return hit
-
-    def _kf3(self, S, PP, y, R, h: float, Fc: float):
-        """One Kalman step of the three filters at once, stacked (detector, road, output):
-        correct with y (R its noise covariance), then predict over h with Fc held. The same
-        floating-point operations as running them one by one (bit-identical), one numpy
-        call each for the three; the output filter's result is dropped while the road is
-        flagged."""
-        E = np.array(y) - S[:, :2]
-        A = PP[:, :2, :2] + R
-        a, b, c, d = A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1]
-        r = 1.0 / (a * d - b * c)  # S = P[:2, :2] + R is 2x2: closed-form inverse
-        Sinv = np.empty((3, 2, 2))
-        Sinv[:, 0, 0], Sinv[:, 0, 1] = d * r, -b * r
-        Sinv[:, 1, 0], Sinv[:, 1, 1] = -c * r, a * r
-        K = PP[:, :, :2] @ Sinv
-        S = S + (K @ E[:, :, None])[:, :, 0]
-        IKC = self._eye3.copy()
-        IKC[:, :, :2] -= K
-        PP = IKC @ PP @ IKC.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)  # Joseph form
-        S[:, N - 1] = np.minimum(np.maximum(S[:, N - 1], 0.0), 1.0)  # projection onto [0, 1]
-        Phi0, bFd, Q = self._discrete3(h)
-        Phi = Phi0.copy()
-        Phi[:, :N - 1, N - 1] = bFd * Fc
-        S = (Phi @ S[:, :, None])[:, :, 0]
-        PP = Phi @ PP @ Phi.transpose(0, 2, 1) + Q
-        PP = 0.5 * (PP + PP.transpose(0, 2, 1))
-        PP[:, N - 1, N - 1] = np.minimum(PP[:, N - 1, N - 1], self.tuning["gamma"])
-        return S, PP
+    def _operators(self, h: float):
+        """Per step h: (L_flat, L_smooth, b_flat, b_smooth); L (108 x 65) takes a
+        filter's [z, Fc z, Fc^2 z, 1, y0, y1] (z in the order _ORDER) to [z' before the
+        rank-2 term (Phi s, vech(Phi P Phi' + Q)), -e0, W[:, 0], -e1, W[:, 1], W row by
+        row], with e = y - s[:2] and W = Phi P[:, :2]; b = (bFd, 0)."""
+        ops = self._ops.get(h)
+        if ops is None:
+            Ls, bs = [], []
+            for smooth in (False, True):
+                Phi0, bFd, Q = self._discrete(h, smooth)
+                b = np.zeros(N)
+                b[:N - 1] = bFd
+                L = np.zeros((_NX, _NY))
+                for col, m in enumerate(_ORDER):  # z's entry col is natural entry m
+                    z = np.zeros(_NZ)
+                    z[m] = 1.0
+                    s, P = z[:N], np.zeros((N, N))
+                    P[_IU] = z[N:]
+                    P = P + np.triu(P, 1).T
+                    c = Phi0 @ P[:, N - 1]
+                    terms = (  # the coefficients of Fc^0, Fc^1, Fc^2: z', W
+                        (Phi0 @ s, (Phi0 @ P @ Phi0.T)[_IU], Phi0 @ P[:, :2]),
+                        (b * s[N - 1], (np.outer(b, c) + np.outer(c, b))[_IU],
+                         np.outer(b, P[N - 1, :2])),
+                        (np.zeros(N), (P[N - 1, N - 1] * np.outer(b, b))[_IU],
+                         np.zeros((N, 2))))
+                    for k, (ds, dP, dW) in enumerate(terms):
+                        row = L[k * _NZ + col]
+                        row[:_NZ] = np.concatenate([ds, dP])[_ORDER]
+                        row[_NZ + 1:_NZ + 1 + N] = dW[:, 0]
+                        row[_NZ + 2 + N:_EW.stop] = dW[:, 1]
+                        row[_W] = dW.ravel()
+                    if m in (0, 1):  # -e = s[:2] - y
+                        L[col, _NZ + m * (N + 1)] = 1.0
+                L[3 * _NZ, :_NZ] = np.concatenate([np.zeros(N), Q[_IU]])[_ORDER]
+                L[3 * _NZ + 1, _NZ] = L[3 * _NZ + 2, _NZ + N + 1] = -1.0
+                Ls.append(L)
+                bs.append(np.concatenate([bFd, [0.0]]))
+            if len(self._ops) > 16:  # a variable-step master: keep the cache bounded
+                self._ops.clear()
+            ops = self._ops[h] = (*Ls, *bs)
+        return ops
 
     def step(self, h: float, zdef: float, zdef_dot: float, F_req: float) -> None:
         """Correct with y(t) = (zdef, zdef_dot), then predict to t + h with Fc held."""
-        if not (math.isfinite(h) and h > 0.0):
-            raise ValueError(f"h = {h!r} is not allowed: must be finite and > 0")
-        for name, v in (("zdef", zdef), ("zdef_dot", zdef_dot), ("F_req", F_req)):
-            if not math.isfinite(v):
-                raise ValueError(f"{name} = {v!r} is not allowed: must be finite")
-        t = self.tuning
+        if not (h > 0.0 and math.isfinite(h) and math.isfinite(zdef)
+                and math.isfinite(zdef_dot) and math.isfinite(F_req)):
+            if not (math.isfinite(h) and h > 0.0):
+                raise ValueError(f"h = {h!r} is not allowed: must be finite and > 0")
+            for name, v in (("zdef", zdef), ("zdef_dot", zdef_dot), ("F_req", F_req)):
+                if not math.isfinite(v):
+                    raise ValueError(f"{name} = {v!r} is not allowed: must be finite")
         h = float(h)
-        y = (zdef, zdef_dot)
-        Fc = self.healthy_force(zdef_dot, F_req)
-        # Per-sample noise scaled with the sampling rate (R_d = R_c / h, R_c = R * H_REF):
-        # the discrete filter is then a consistent discretisation of one continuous-time
-        # filter, and its behaviour converges as the communication step shrinks.
-        R = self._R.get(h)
-        if R is None:
-            if len(self._R) > 16:
-                self._R.clear()
-            R = self._R[h] = self.R * (H_REF / h)
-        z = float(((zdef - self.sd[0]) / t["r_zdef"]) ** 2
-                  + ((zdef_dot - self.sd[1]) / t["r_zdef_dot"]) ** 2)
-        if z > t["z_gate"]:
-            self.hold = t["t_hold"] + h
-        # detector (flat road), road filter (smooth road), output filter (flat road) at once
-        S, PP = self._kf3(np.array([self.sd, self.sr, self.s]),
-                          np.stack([self.Pd, self.Pr, self.P]), y, R, h, Fc)
+        # Fc = proj_D(F_req) at zdef_dot (healthy_force, written out)
+        lo, hi = self._c_min * zdef_dot, self._c_max * zdef_dot
+        if lo > hi:
+            lo, hi = hi, lo
+        Fc = lo if F_req < lo else hi if F_req > hi else F_req
+        if h == self._h:
+            L_flat, L_smooth, b_flat, b_smooth, r0, r1 = self._ops_h
+        else:
+            # Per-sample noise scaled with the sampling rate (R_d = R_c / h, R_c = R H_REF):
+            # the discrete filter is then a consistent discretisation of one continuous-
+            # time filter, and its behaviour converges as the communication step shrinks.
+            scale = H_REF / h
+            self._ops_h = (*self._operators(h), self._r2[0] * scale, self._r2[1] * scale)
+            self._h = h
+            L_flat, L_smooth, b_flat, b_smooth, r0, r1 = self._ops_h
+        Z = self._Z
+        rows = Z[:, :_NREAD].tolist()  # s, P00, P01, P11, P0a, P1a, Paa
+        det = rows[0]
+        z = ((zdef - det[0]) / self._r[0]) ** 2 + ((zdef_dot - det[1]) / self._r[1]) ** 2
+        if z > self._z_gate:
+            self.hold = self._t_hold + h
+        sinv, clips = [], []
+        gamma = self._gamma
+        for f, (s0, s1, _, _, _, _, sa, p00, p01, p11, p0a, p1a, paa) in enumerate(rows):
+            if paa > gamma:  # P_alpha,alpha capped at gamma (bounded forgetting)
+                Z[f, _IAA] = gamma
+            a, d = p00 + r0, p11 + r1
+            r = 1.0 / (a * d - p01 * p01)  # S = C P C' + R is 2 x 2: closed-form inverse
+            i00, i01, i11 = d * r, -p01 * r, a * r
+            sinv.append((i00, i01, i01, i11))
+            e0, e1 = zdef - s0, zdef_dot - s1
+            alpha = sa + (p0a * i00 + p1a * i01) * e0 + (p0a * i01 + p1a * i11) * e1
+            if not 0.0 <= alpha <= 1.0:  # the projection of alpha onto [0, 1]
+                clips.append((f, min(max(alpha, 0.0), 1.0) - alpha))
+        Zx, Y = self._Zx, self._Y
+        np.multiply(Z[:, None, :], np.array((1.0, Fc, Fc * Fc))[:, None],
+                    out=Zx[:, :3 * _NZ].reshape(3, 3, _NZ))
+        Zx[:, 3 * _NZ + 1:] = (zdef, zdef_dot)
+        np.matmul(Zx[:2], L_flat, out=Y[:2])
+        np.matmul(Zx[2], L_smooth, out=Y[2])
+        M = Y[:, _W].reshape(3, N, 2) @ np.array(sinv).reshape(3, 2, 2)  # W S^-1
+        # z' = Phi s + W S^-1 e, vech(Phi P Phi' + Q - W S^-1 W')
+        Znew = Y[:, :_NZ] - (M @ Y[:, _EW].reshape(3, 2, N + 1)).reshape(
+            3, N * (N + 1))[:, _GATHER]
+        for f, delta in clips:  # + delta Phi e_alpha = delta (Fc bFd, 1)
+            Znew[f, :N] += delta * Fc * (b_smooth if f == 2 else b_flat) + delta * _E_ALPHA
         if self.hold > 0.0:  # unknown road: the smooth-road filter's estimate
-            s, P = S[1], PP[1]
-        else:  # flat road: the exact model refines alpha from the free response
-            s, P = S[2], PP[2]
+            Znew[1] = Znew[2]
+        # (flat road: the exact model refines alpha from the free response)
         # Count the hold down; a remainder of rounding size is zero, so a host whose step
         # is off by an ulp (libcosim's integer-nanosecond clock) releases on the same step.
         self.hold = self.hold - h if self.hold - h > 1e-6 * h else 0.0
-        self.s, self.P = s.tolist(), P
-        self.sd, self.Pd = S[0].tolist(), PP[0]
-        self.sr, self.Pr = S[1].tolist(), PP[1]
+        self._Z = Znew
+        self.s = Znew[1, :N].tolist()
+
+    def _filter(self, row: int) -> tuple[list[float], list[list[float]]]:
+        z = np.empty(_NZ)
+        z[_ORDER] = self._Z[row]
+        z[_ORDER[_IAA]] = min(z[_ORDER[_IAA]], self._gamma)  # capped (see step)
+        P = np.zeros((N, N))
+        P[_IU] = z[N:]
+        P = P + np.triu(P, 1).T
+        return z[:N].tolist(), P.tolist()
 
     def get_state(self) -> dict:
         d: dict = {"hold": float(self.hold)}
-        for (ks, kp), (s, P) in zip(_FILTERS, ((self.s, self.P), (self.sd, self.Pd),
-                                               (self.sr, self.Pr))):
-            d[ks], d[kp] = list(s), np.asarray(P).tolist()
+        for (ks, kp), row in zip(_FILTERS, _ROWS):
+            d[ks], d[kp] = self._filter(row)
         return d
 
     def set_state(self, d: dict) -> None:
-        out = []
-        for ks, kp in _FILTERS:
+        """Restore :meth:`get_state`'s data (of each covariance its upper triangle)."""
+        Z = np.empty((3, _NZ))
+        for (ks, kp), row in zip(_FILTERS, _ROWS):
             s = [float(v) for v in d[ks]]
             P = [[float(v) for v in r] for r in d[kp]]
             if len(s) != N or len(P) != N or any(len(r) != N for r in P):
@@ -261,10 +343,9 @@ class FafeEstimator:
             if not all(math.isfinite(v) for v in s) or \
                     not all(math.isfinite(v) for r in P for v in r):
                 raise ValueError(f"estimator state {ks}/{kp} must be finite")
-            out.append((s, P))
+            Z[row] = np.concatenate([s, np.array(P)[_IU]])[_ORDER]
         hold = float(d["hold"])
         if not (math.isfinite(hold) and hold >= 0.0):
             raise ValueError(f"hold = {hold!r} is not allowed: must be finite and >= 0")
-        (self.s, self.P), (self.sd, self.Pd), (self.sr, self.Pr) = (
-            (s, np.array(P, dtype=float)) for s, P in out)
-        self.hold = hold
+        self._Z, self.hold = Z, hold
+        self.s = Z[1, :N].tolist()
