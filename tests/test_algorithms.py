@@ -117,6 +117,7 @@ def test_lean_exchange_equals_the_naive_master(fmu_dir: Path, algorithm: str) ->
     system = bump_system(fmu_dir, 0.5, True, "b")
     lean = simulate(system, 1.3, 1e-3, algorithm=algorithm, **QUIET)
     naive = _naive(system, 1.3, 1e-3, algorithm == "jacobi")
+    assert lean.metadata["fmi_calls_per_step"] > 0  # the compiled step program ran
     assert list(lean.names) == list(naive)
     for name in lean.names:
         np.testing.assert_array_equal(lean[name], naive[name], err_msg=name)

@@ -42,6 +42,7 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 
 from .order import algebraic_loops, describe_loops, feedthrough_of
+from .program import Functions, Trace, compile_step, fmi_error
 from .results import Result
 from .slave import STATUS, LogSink, MasterError, Slave, SlavePool, Terminated, stderr_sink
 from .system import Connection, System
@@ -68,10 +69,12 @@ class _Port:
     after a set only the second part is fetched again.
     """
 
-    def __init__(self, slave: Slave):
+    def __init__(self, slave: Slave, tracer: _Tracer):
         self.slave = slave
         self.name = slave.name
         self.fmu = slave.fmu
+        self.functions = Functions(slave.fmu, slave.unzipdir)
+        self.tracer = tracer
         self.version = 0
         self.state_version = 0
         self._read = (-1, -1)  # (state_version, version) of the buffer
@@ -86,6 +89,7 @@ class _Port:
                     not any(d.valueReference in inputs for d in deps)):
                 self._state_only.add(out.variable.valueReference)
         self.out = None
+        self.offset = 0
 
     def need(self, vr: int) -> None:
         self._vrs.setdefault(vr, None)
@@ -94,66 +98,86 @@ class _Port:
         """True if a set may change ``vr`` (feed-through, undeclared, or not an output)."""
         return vr not in self._state_only
 
-    def freeze(self) -> None:
+    @property
+    def size(self) -> int:
+        return len(self._vrs)
+
+    def freeze(self, buffer, offset: int) -> None:
+        """Value references in their final order; the output buffer is ``buffer``'s
+        entries from ``offset`` (every port's outputs in one array, for the recorder)."""
         first = [vr for vr in self._vrs if not self.direct(vr)]
         rest = [vr for vr in self._vrs if self.direct(vr)]
         order = first + rest
         self.index = {vr: i for i, vr in enumerate(order)}
         n = len(order)
-        self.out = (ctypes.c_double * max(n, 1))()
+        self.offset = offset
+        self.out = (ctypes.c_double * max(n, 1)).from_buffer(buffer, 8 * offset)
         self._all_vr = (ctypes.c_uint * max(n, 1))(*order)
         self._n_all = n
         self._n_direct = len(rest)
         self._direct_vr = (ctypes.c_uint * max(len(rest), 1))(*rest)
         self._direct_out = (ctypes.c_double * len(rest)).from_buffer(
-            self.out, 8 * len(first)) if rest else None
-        self._get = self.fmu.dll.fmi2GetReal
-        self._set = self.fmu.dll.fmi2SetReal
-        self._c = self.fmu.component
+            buffer, 8 * (offset + len(first))) if rest else None
+        self._get = self.functions.get
+        self._set = self.functions.set
+        self._c = self.functions.component
 
     def read(self):
         """The output buffer, up to date (fetched again only what may have changed)."""
         seen_state, seen = self._read
         if seen_state != self.state_version:
             if self._n_all:
-                status = self._get(self._c, self._all_vr, self._n_all, self.out)
-                if status > 1:
-                    self._raise("fmi2GetReal", status)
+                self._call("get", self._get, self._all_vr, self._n_all, self.out)
         elif seen != self.version:
             if self._n_direct:
-                status = self._get(self._c, self._direct_vr, self._n_direct,
-                                   self._direct_out)
-                if status > 1:
-                    self._raise("fmi2GetReal", status)
+                self._call("get", self._get, self._direct_vr, self._n_direct,
+                           self._direct_out)
         else:
             return self.out
         self._read = (self.state_version, self.version)
         return self.out
 
     def set(self, vr_array, n: int, values) -> None:
-        status = self._set(self._c, vr_array, n, values)
         self.version += 1
+        self._call("set", self._set, vr_array, n, values)
+
+    def _call(self, kind: str, fn, vr_array, n: int, values) -> None:
+        op = (kind, self, vr_array, n, values)
+        trace = self.tracer.trace
+        if trace is not None:
+            trace.add(*op)
+        status = fn(self._c, vr_array, n, values)
         if status > 1:
-            self._raise("fmi2SetReal", status)
+            fmi_error(op, status)
 
     def step(self, t: float, h: float) -> None:
         self.version += 1
         self.state_version += 1
-        try:
-            self.fmu.doStep(t, h)
-        except FMICallException as e:
-            e.instance = self.name
-            raise
+        trace = self.tracer.trace
+        if trace is not None:
+            trace.add("step", self)
+        fn = self.functions.do_step()
+        if fn is None:  # fmpy's doStep (replaced by a test)
+            try:
+                self.fmu.doStep(t, h)
+            except FMICallException as e:
+                e.instance = self.name
+                raise
+            return
+        status = fn(self._c, t, h, 1)
+        if status > 1:
+            fmi_error(("step", self), status)
 
     def touch(self) -> None:
         """The instance changed as a whole (its FMU state was restored)."""
         self.version += 1
         self.state_version += 1
 
-    def _raise(self, function: str, status: int):
-        e = FMICallException(function=function, status=status)
-        e.instance = self.name
-        raise e
+
+class _Tracer:
+    """Where the ports and the exchange write the calls they make (None: nowhere)."""
+
+    trace: Trace | None = None
 
 
 class _Inputs:
@@ -195,6 +219,7 @@ class _Inputs:
     def update(self) -> None:
         buf = self.buffer
         changed = False
+        trace = self.dst.tracer.trace
         for entry in self.sources:
             src = entry[0]
             version = src.version if entry[3] else src.state_version
@@ -202,6 +227,8 @@ class _Inputs:
                 out = src.read()
                 for i, j in entry[1]:
                     buf[j] = out[i]
+                    if trace is not None:
+                        trace.add("copy", buf, j, out, i)
                 entry[2] = version
                 changed = True
         if changed:
@@ -215,7 +242,8 @@ class _Network:
 
     def __init__(self, system: System, slaves: dict[str, Slave],
                  stream: Callable[[np.ndarray], None] | None = None):
-        self.ports = {name: _Port(s) for name, s in slaves.items()}
+        self.tracer = _Tracer()
+        self.ports = {name: _Port(s, self.tracer) for name, s in slaves.items()}
         grouped: dict[str, dict[str, list[tuple[int, int, str]]]] = {}
         fed: dict[str, str] = {}
         for c in system.connections:
@@ -267,21 +295,29 @@ class _Network:
             value = (ctypes.c_double * 1).from_buffer(self.values, 8 * (offset + k))
             self.driven.append((self.ports[inst], (ctypes.c_uint * 1)(vr), value, offset + k,
                                 f, by_port.get(inst)))
-        self.recorder = _Recorder(system.recorded(), slaves, self.ports, stream)
+        self.recorder = _Recorder(system.recorded(), slaves, self.ports, self.tracer, stream)
         self.loops = algebraic_loops(system.connections,
                                      {n: feedthrough_of(s.md)[0] for n, s in slaves.items()})
+        # every port's outputs in one buffer, so that the recorder copies a row at once
+        self.n_outputs = sum(port.size for port in self.ports.values())
+        self.outputs = (ctypes.c_double * max(self.n_outputs, 1))()
+        offset = 0
         for port in self.ports.values():
-            port.freeze()
+            port.freeze(self.outputs, offset)
+            offset += port.size
         for i in self.inputs:
             i.freeze()
-        self.recorder.freeze()
+        self.recorder.freeze(self.outputs, self.n_outputs)
 
     def propagate(self, t: float) -> None:
         """Inputs at the communication point ``t``, in stepping order, so that chains of
         direct feed-through resolve and every recorded output is consistent."""
         values = self.values
+        trace = self.tracer.trace
         for port, vr, ptr, k, f, inputs in self.driven:
             values[k] = float(f(t))
+            if trace is not None:
+                trace.add("drive", values, k, f)
             port.set(vr, 1, ptr)
             if inputs is not None:  # a link into the same input must be written again
                 inputs.invalidate()
@@ -351,63 +387,65 @@ CHUNK_BYTES = 4 * 2**20  # recorder chunk size: memory grows with what is record
 
 
 class _Recorder:
-    """The recorded signals, filled from the instances' shared output buffers (one
-    ``fmi2GetReal`` per changed instance per row), in chunks of :data:`CHUNK_BYTES`:
-    nothing is allocated up front for the whole run, and with a ``stream`` each full chunk
-    is handed to it (in the declared column order) instead of being kept, so memory stays
-    bounded by one chunk whatever the run length."""
+    """The recorded signals, in chunks of :data:`CHUNK_BYTES`: nothing is allocated up
+    front for the whole run, and with a ``stream`` each full chunk is handed to it (in the
+    declared column order) instead of being kept, so memory stays bounded by one chunk
+    whatever the run length. A row is the time and the ports' output buffer (every port's
+    outputs in one array, read once per change, see :class:`_Port`) copied at once; the
+    declared columns are picked from it when a chunk is done."""
 
     def __init__(self, refs: list[str], slaves: dict[str, Slave], ports: dict[str, _Port],
-                 stream: Callable[[np.ndarray], None] | None = None):
+                 tracer: _Tracer, stream: Callable[[np.ndarray], None] | None = None):
         self.names = refs
-        by_inst: dict[str, tuple[list[int], list[int]]] = {}
-        for col, ref in enumerate(refs):
+        self.tracer = tracer
+        self._refs: list[tuple[_Port, int]] = []
+        readers: dict[str, _Port] = {}
+        for ref in refs:
             inst, var = Connection.split(ref)
             if inst not in slaves:
                 raise MasterError(f"recorded signal {ref}: unknown instance {inst!r}")
             v = slaves[inst].variable(var)
             if v.type != "Real":
                 raise MasterError(f"recorded signal {ref}: only Real signals are recorded")
-            vrs, cols = by_inst.setdefault(inst, ([], []))
             ports[inst].need(v.valueReference)
-            vrs.append(v.valueReference)
-            cols.append(col + 1)
-        # (port, value references, columns), the columns of one instance contiguous in the
-        # internal table and put back in the declared order when a chunk is done.
-        self._pending = []
-        perm = [0]
-        start = 1
-        for inst, (vrs, cols) in by_inst.items():
-            self._pending.append((ports[inst], vrs, start, start + len(vrs)))
-            perm += cols
-            start += len(vrs)
-        self.groups: list = []
-        self._inverse = np.argsort(np.asarray(perm))
+            self._refs.append((ports[inst], v.valueReference))
+            readers.setdefault(inst, ports[inst])
+        self.readers = list(readers.values())  # read before each row, in this order
+        self._row = self.row  # one bound method: the traced op refers to it
         self._stream = stream
         self._done: list[np.ndarray] = []  # finished chunks, declared column order
-        self.chunk_rows = max(16, CHUNK_BYTES // (8 * (len(refs) + 1)))
-        self.table = np.full((self.chunk_rows, len(refs) + 1), np.nan)
-        self.n = 0  # rows in the current chunk
         self.rows = 0  # rows recorded in all
+        self.n = 0  # rows in the current chunk
 
-    def freeze(self) -> None:
-        """After the ports' freeze: positions in their buffers."""
-        self.groups = [(port, [port.index[vr] for vr in vrs], a, b)
-                       for port, vrs, a, b in self._pending]
+    def freeze(self, buffer, n: int) -> None:
+        """After the ports' freeze: the output buffer and each column's place in it."""
+        self._buffer = np.frombuffer(buffer, count=n) if n else np.zeros(0)
+        self._columns = np.array([0] + [1 + port.offset + port.index[vr]
+                                        for port, vr in self._refs], dtype=np.intp)
+        self.chunk_rows = max(16, CHUNK_BYTES // (8 * (n + 1)))
+        self.table = np.full((self.chunk_rows, n + 1), np.nan)
+        self._width = n
 
     def record(self, t: float) -> None:
+        for port in self.readers:
+            port.read()
+        trace = self.tracer.trace
+        if trace is not None:
+            trace.add("record", self._row)
+        self._row(t)
+
+    def row(self, t: float) -> None:
+        """A row from the output buffer as it is (every recorded port read)."""
         if self.n == self.chunk_rows:
             self._finish_chunk()
         row = self.table[self.n]
         row[0] = t
-        for port, idx, a, b in self.groups:
-            out = port.read()
-            row[a:b] = [out[i] for i in idx]
+        row[1:] = self._buffer
         self.n += 1
         self.rows += 1
 
     def _finish_chunk(self) -> None:
-        chunk = self.table[: self.n][:, self._inverse]
+        chunk = self.table[: self.n][:, self._columns]
         if self._stream is not None:
             self._stream(chunk)
         else:
@@ -417,7 +455,7 @@ class _Recorder:
     def result(self, metadata: dict) -> Result:
         """The recorded rows (with a ``stream``: only those not streamed yet, which the
         caller hands to the stream itself; ``metadata["rows"]`` counts them all)."""
-        tail = self.table[: self.n][:, self._inverse]
+        tail = self.table[: self.n][:, self._columns]
         table = np.concatenate(self._done + [tail]) if self._done else tail
         metadata = dict(metadata, rows=self.rows)
         return Result.from_table(self.names, table, metadata)
@@ -569,18 +607,45 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
         propagate(t)
         record(t)
         jacobi = algorithm in ("jacobi", "omsimulator")
-        for k in range(n_steps):
+
+        def advance(t: float, h: float, t_next: float) -> None:
             for port, inputs in plan:
                 # Gauss-Seidel: sources stepped earlier in this step are at t + h
                 if inputs is not None and not jacobi:
                     inputs.update()
-                port.step(t, step)
-            t = start_time + (k + 1) * step
+                port.step(t, h)
+
+        def finish(t: float, h: float, t_next: float) -> None:
+            propagate(t_next)
+            record(t_next)
+
+        # Every step makes the same calls (module program.py): steps 1 and 2 traced, and
+        # if alike, replayed as straight code from step 3 on.
+        traceable = every == 1 and not net.loops
+        traces: list[tuple[Trace, Trace]] = []
+        for k in range(n_steps):
+            t_next = start_time + (k + 1) * step
+            tracing = traceable and k in (1, 2)
+            if tracing:
+                traces.append((Trace(), Trace()))
+                net.tracer.trace = traces[-1][0]
+            advance(t, step, t_next)
+            net.tracer.trace = None
+            t = t_next
             if interrupted:
                 raise_signal(interrupted)
-            propagate(t)
-            if (k + 1) % every == 0 or k + 1 == n_steps:
-                record(t)
+            if tracing:
+                net.tracer.trace = traces[-1][1]
+            if every == 1 or (k + 1) % every == 0 or k + 1 == n_steps:
+                finish(t - step, step, t)
+            else:
+                propagate(t)
+            net.tracer.trace = None
+            if k == 2 and tracing and all(a.key() == b.key() for a, b in zip(*traces)):
+                advance = compile_step(traces[1][0].ops, fmi_error, "advance")
+                finish = compile_step(traces[1][1].ops, fmi_error, "finish")
+                meta["fmi_calls_per_step"] = sum(op[0] in ("get", "set", "step")
+                                                 for tr in traces[1] for op in tr.ops)
             if progress is not None:
                 progress(t - start_time, stop_time - start_time)
         meta["complete"] = True
