@@ -201,6 +201,26 @@ def _stage(spec: FmuSpec, pkg: str, stage: Path, guid: str) -> Path:
     return script
 
 
+def _bytecode(entries: dict[str, bytes]) -> dict[str, bytes]:
+    """``__pycache__`` entries for the bundled Python sources: checked-hash ``.pyc`` files
+    (PEP 552) of the building Python, which the FMU's Python (the same one, see
+    ``python-runtime.txt``) loads after comparing the source's hash instead of compiling
+    every module again in every freshly unpacked FMU (~0.1 s per process of five FMUs).
+    Another Python ignores them (the tag is in the name); an edited source is compiled."""
+    import importlib.util
+
+    out = {}
+    for name, data in entries.items():
+        if not (name.startswith("resources/") and name.endswith(".py")):
+            continue
+        folder, _, file = name.rpartition("/")
+        code = compile(data, name, "exec", dont_inherit=True)
+        pyc = importlib._bootstrap_external._code_to_hash_pyc(  # the format py_compile writes
+            code, importlib.util.source_hash(data), checked=True)
+        out[f"{folder}/__pycache__/{file[:-3]}.{sys.implementation.cache_tag}.pyc"] = pyc
+    return out
+
+
 def _write_documentation(zout: zipfile.ZipFile, spec: FmuSpec, impl: type, dig: str) -> None:
     """model.png and documentation/ (FMI 2.0 section 2.3), from the FMU's declarations."""
     for name, data in documentation.entries(
@@ -261,6 +281,7 @@ def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False
                             or name.startswith("binaries/")):
                         continue  # other platforms' binaries: untested, not shipped
                     entries[name] = zin.read(name)
+                entries.update(_bytecode(entries))
                 for name in sorted(entries):
                     zi = zipfile.ZipInfo(name, _ZIP_DATE)
                     zi.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16

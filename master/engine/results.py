@@ -122,7 +122,9 @@ def check_writable(folder: Path) -> None:
 
 
 def _csv_rows(table: np.ndarray) -> str:
-    return "".join(",".join(repr(float(x)) for x in row) + "\n" for row in table)
+    # repr of each Python float: the shortest text that reads back to the same double
+    rows = np.asarray(table, dtype=float).tolist()
+    return "".join(",".join(map(repr, row)) + "\n" for row in rows)
 
 
 def to_csv_text(result: Result) -> str:
