@@ -1,10 +1,13 @@
 """Benchmark of the co-simulation masters on the 6 s bump system (LPV-FTC, alpha = 0.5).
 
-    .venv/bin/python benchmarks/bench_master.py [--reps 3] [--profile] [--out FILE.md]
+    .venv/bin/python benchmarks/bench_master.py [--reps 5] [--configs paper realistic]
+        [--synthesis] [--sweep] [--sweep-before DIR] [--profile] [--out FILE.md]
 
-Every measurement runs in its own fresh Python process (``--worker KIND``), ``--reps``
-times, interleaved, and the wall time is taken inside the worker around one whole run
-(load, instantiate, initialize, step, record, free; interpreter start excluded):
+Every measurement runs in its own fresh Python process, ``--reps`` times, interleaved
+(kind after kind, configuration after configuration, then the next repetition); the table
+gives the median and the minimum (ecospy is bimodal, see benchmarks/README.md). In-process
+kinds (``--worker KIND``) take the wall time inside the worker around one whole run (load,
+instantiate, initialize, step, record, free; interpreter start excluded):
 
 * ``gs``, ``jacobi``: our fmpy master, ``master.engine.cosim.simulate`` at 1 ms;
 * ``floor``: the same pythonfmu slave classes (``fmus.slaves.*``) instantiated directly in
@@ -13,9 +16,22 @@ times, interleaved, and the wall time is taken inside the worker around one whol
   (no ctypes, no C++ pythonfmu layer, no fmpy);
 * ``libcosim``, ``ecospy``: the exported ``.ssp`` in libcosimpy and ecospy at 1 ms
   (``master.interop``), observing the same signals;
-* ``adaptive``: ``master.engine.adaptive.simulate_adaptive``, with its macro-step count.
+* ``adaptive``: ``master.engine.adaptive.simulate_adaptive``, with its macro-step count;
+* ``calls``: the cost of one FMI call: ``fmi2GetReal`` of the plant's outputs through the
+  master's own prototypes, less the same ``get_real`` called on the slave class directly
+  (the crossing: ctypes and pythonfmu's C++ layer), for the model of where the time goes.
 
-Accuracy of ``gs`` and ``adaptive`` against the monolithic reference at 0.1 ms
+Whole processes, timed by this script around the child (interpreter start, imports,
+writing the result CSV included): ``process``: ``semiactive-ftc simulate SYSTEM.ssp
+--quiet``; ``ecospy_process``: benchmarks/ecospy_run.py (a plain ecospy script writing the
+same signals with Ecos' CSV writer) on the same archive. Both with Python's bytecode cache
+on (``PYTHONDONTWRITEBYTECODE`` removed, one warm-up each), as on a user's machine.
+
+``--synthesis``: benchmarks/bench_synthesis.py once. ``--sweep``: ``semiactive-ftc sweep
+sweeps/smoke.toml --workers 2`` as a whole process, runs per second (and with
+``--sweep-before DIR`` the same from another checkout, e.g. ``git archive main``, alternated).
+
+Accuracy of the paper configuration against the monolithic reference at 0.1 ms
 (``master.app.convergence.reference``) is computed in the parent. Not a test.
 """
 
@@ -25,6 +41,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import statistics
 import subprocess
 import sys
@@ -56,18 +73,22 @@ def _adaptive(est: float) -> dict:
 
 
 ADAPTIVE = {"adaptive": _adaptive(0.25), "adaptive_max": _adaptive(1.0)}
-KINDS = ("gs", "jacobi", "floor", "libcosim", "ecospy", "adaptive", "adaptive_max")
+KINDS = ("floor", "gs", "jacobi", "libcosim", "ecospy", "adaptive", "adaptive_max", "calls",
+         "process", "ecospy_process")
+PAPER_ONLY = ("jacobi", "adaptive", "adaptive_max")  # accuracy study: the paper system
+PROCESS = ("process", "ecospy_process")
+CONFIGS = ("paper", "realistic")
 EQUAL = 1.05  # "equal accuracy": max errors at most 5 % above the 1 ms fixed step's
 ERR_KEYS = ("zs", "zdef", "alpha_hat")
 ERR_SIGNALS = (("zs", "plant.zs"), ("zdef", "plant.zdef"), ("alpha_hat", "estimator.alpha_hat"))
 
 
-def _system():
+def _system(config: str = "paper"):
     from fmus.build import DEFAULT_OUT, build_all
     from master.scenarios import bump_system
 
     build_all(DEFAULT_OUT)
-    return bump_system(DEFAULT_OUT, ALPHA, True, "bench")
+    return bump_system(DEFAULT_OUT, ALPHA, True, "bench", config)
 
 
 def floor_run(system) -> tuple[float, np.ndarray]:
@@ -191,6 +212,7 @@ def floor_run(system) -> tuple[float, np.ndarray]:
     t = 0.0
     propagate()
     record(0, t)
+    loop0 = time.perf_counter()
     for k in range(n):
         for p in plan:
             if p[1]:
@@ -203,22 +225,68 @@ def floor_run(system) -> tuple[float, np.ndarray]:
         t = (k + 1) * STEP
         propagate()
         record(k + 1, t)
+    floor_run.stepping = time.perf_counter() - loop0
+    floor_run.direct_get = _direct_get_cost(objs["plant"])
     for o in objs.values():
         o.terminate()
     return time.perf_counter() - wall0, table
 
 
-def worker(kind: str, out: Path) -> None:
+def _direct_get_cost(slave, n: int = 20000) -> float:
+    """Seconds per ``get_real`` of every plant output, called on the slave class."""
+    vrs = [k for k, v in slave.vars.items() if v.causality.name == "output"]
+    get = slave.get_real
+    t0 = time.perf_counter()
+    for _ in range(n):
+        get(vrs)
+    return (time.perf_counter() - t0) / n
+
+
+def _fmi_get_cost(system, n: int = 20000) -> float:
+    """Seconds per ``fmi2GetReal`` of every plant output through the master's prototypes
+    (master.engine.program.Functions), on an initialised and stepped plant."""
+    import ctypes
+
+    from master.engine.program import Functions
+    from master.engine.slave import Slave
+
+    inst = next(i for i in system.instances if i.name == "plant")
+    s = Slave(inst.name, inst.fmu, lambda *a: None)
+    try:
+        s.fmu.setupExperiment(startTime=0.0, stopTime=STOP)
+        s.fmu.enterInitializationMode()
+        s.initialized = True
+        s.fmu.exitInitializationMode()
+        s.fmu.doStep(0.0, STEP)
+        f = Functions(s.fmu, s.unzipdir)
+        vrs = [v.variable.valueReference for v in s.md.outputs]
+        vr = (ctypes.c_uint * len(vrs))(*vrs)
+        buf = (ctypes.c_double * len(vrs))()
+        get, c, k = f.get, f.component, len(vrs)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            get(c, vr, k, buf)
+        return (time.perf_counter() - t0) / n
+    finally:
+        s.free()
+
+
+def worker(kind: str, config: str, out: Path) -> None:
     """One measurement in this process; writes wall time (and signals) as JSON + npz."""
-    system = _system()
+    system = _system(config)
     signals = [ref for _, ref in ERR_SIGNALS]
     extra: dict = {}
+    if kind == "calls":
+        out.write_text(json.dumps({"kind": kind, "wall": _fmi_get_cost(system)}))
+        return
     if kind in ("gs", "jacobi"):
         from master.engine.cosim import simulate
 
         res = simulate(system, STOP, STEP, algorithm="gauss-seidel" if kind == "gs"
                        else "jacobi", sink=lambda *a: None)
         wall, data = res.metadata["wall_time"], res
+        extra = {k: res.metadata[k] for k in ("stepping_time", "fmi_calls_per_step")
+                 if k in res.metadata}
     elif kind in ADAPTIVE:
         from master.engine.adaptive import simulate_adaptive
 
@@ -229,6 +297,7 @@ def worker(kind: str, out: Path) -> None:
                                                "macro_steps")}
     elif kind == "floor":
         wall, table = floor_run(system)
+        extra = {"stepping_time": floor_run.stepping, "direct_get": floor_run.direct_get}
         refs = system.recorded()
         data = {"time": table[:, 0], **{r: table[:, refs.index(r) + 1] for r in signals}}
     else:
@@ -245,15 +314,57 @@ def worker(kind: str, out: Path) -> None:
     out.write_text(json.dumps({"kind": kind, "wall": wall, **extra}))
 
 
-def _spawn(kind: str, tmp: Path, rep: int) -> dict:
-    out = tmp / f"{kind}_{rep}.json"
+def _env(cache: bool = False) -> dict[str, str]:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT),
                                                                     os.environ.get("PYTHONPATH")])))
-    proc = subprocess.run([sys.executable, __file__, "--worker", kind, "--out", str(out)],
-                          capture_output=True, text=True, env=env, stdin=subprocess.DEVNULL)
+    if cache:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def _spawn(kind: str, config: str, tmp: Path, rep: int, ssp: dict[str, Path]) -> dict:
+    out = tmp / f"{kind}_{config}_{rep}.json"
+    if kind in PROCESS:
+        return _process(kind, ssp[config], tmp / f"{kind}_{config}_{rep}.csv")
+    proc = subprocess.run([sys.executable, __file__, "--worker", kind, "--config", config,
+                           "--out", str(out)],
+                          capture_output=True, text=True, env=_env(), stdin=subprocess.DEVNULL)
     if proc.returncode != 0 or not out.is_file():
         return {"kind": kind, "error": (proc.stderr or proc.stdout).strip()[-300:]}
-    return json.loads(out.read_text()) | {"npz": str(out.with_suffix(".npz"))}
+    r = json.loads(out.read_text())
+    npz = out.with_suffix(".npz")
+    return r | ({"npz": str(npz)} if npz.is_file() else {})
+
+
+def _process_command(kind: str, ssp: Path, csv: Path) -> list[str]:
+    if kind == "process":
+        return [sys.executable, "-m", "master.app.cli", "simulate", str(ssp), "--quiet",
+                "--out", str(csv)]
+    from master.interop import ssp as ssp_io
+
+    system, _ = ssp_io.read(ssp, Path(tempfile.mkdtemp(prefix="bench_sig_")))
+    return [sys.executable, str(ROOT / "benchmarks" / "ecospy_run.py"), str(ssp), str(csv),
+            "--stop", repr(STOP), "--step", repr(STEP), *system.recorded()]
+
+
+_COMMANDS: dict[tuple[str, Path], list[str]] = {}
+
+
+def _process(kind: str, ssp: Path, csv: Path) -> dict:
+    """One whole process, timed around the child."""
+    cmd = _COMMANDS.get((kind, ssp))
+    if cmd is None:
+        cmd = _COMMANDS[(kind, ssp)] = _process_command(kind, ssp, csv.with_name("x.csv"))
+    cmd = [str(csv) if c.endswith("x.csv") else c for c in cmd]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=_env(cache=True), cwd=ROOT,
+                          stdin=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0 or not csv.is_file():
+        return {"kind": kind, "error": (proc.stderr or proc.stdout).strip()[-300:]}
+    rows = sum(1 for _ in csv.open()) - 1
+    csv.unlink()
+    return {"kind": kind, "wall": wall, "rows": rows}
 
 
 def _errors(npz: str, ref: dict) -> dict[str, float]:
@@ -278,7 +389,7 @@ def machine() -> str:
             f"Python {platform.python_version()}, {platform.system()} {platform.release()}")
 
 
-def profile(top: int = 15) -> str:
+def profile(config: str = "paper", top: int = 15) -> str:
     """cProfile of one Gauss-Seidel run at 1 ms: top functions by tottime and cumtime."""
     import cProfile
     import io
@@ -286,7 +397,7 @@ def profile(top: int = 15) -> str:
 
     from master.engine.cosim import simulate
 
-    system = _system()
+    system = _system(config)
     pr = cProfile.Profile()
     pr.enable()
     simulate(system, STOP, STEP, sink=lambda *a: None)
@@ -297,93 +408,217 @@ def profile(top: int = 15) -> str:
     return buf.getvalue()
 
 
-def _targets(med: dict[str, float], runs: dict[str, list[dict]]) -> list[str]:
-    """The issue's targets, from the medians of this run."""
+def _stat(runs: list[dict], key: str = "wall") -> tuple[float, float] | None:
+    v = [r[key] for r in runs if key in r]
+    return (statistics.median(v), min(v)) if v else None
+
+
+def _targets(med: dict, runs: dict, configs: list[str]) -> list[str]:
+    """Issue 16's targets, from the medians of this run."""
     out = []
-    gs = med.get("gs")
-    for k, text, goal, ok in (("ecospy", "ecospy / ours GS", ">= 1", lambda r: r >= 1.0),
-                              ("libcosim", "libcosimpy / ours GS", ">= 2", lambda r: r >= 2.0),
-                              ("floor", "ours GS / floor", "<= 1.5", None)):
-        if gs and k in med:
-            r = med[k] / gs if k != "floor" else gs / med[k]
-            met = ok(r) if ok else r <= 1.5
-            out.append(f"- {text} = {r:.2f} (target {goal}: {'met' if met else 'not met'})")
-    for kind in ADAPTIVE:
-        good = [r for r in runs.get(kind, []) if "macro_steps" in r]
-        if not (good and runs.get("gs") and "errors" in runs["gs"][0]):
-            continue
-        a, f = good[0], runs["gs"][0]
-        # equal accuracy: every max error within 5 % of the 1 ms fixed step's
-        equal = all(a["errors"][k] <= EQUAL * f["errors"][k] for k in ERR_KEYS)
-        r = round(STOP / STEP) / a["macro_steps"]
-        out.append(f"- macro steps, 1 ms fixed / {kind} = {round(STOP / STEP)} / "
-                   f"{a['macro_steps']} = {r:.2f} at "
-                   f"{'equal' if equal else 'WORSE'} accuracy (every max error within "
-                   f"{100 * (EQUAL - 1):.0f} % of the fixed step's; target >= 3: "
-                   f"{'met' if r >= 3 and equal else 'not met'})")
+
+    def line(text: str, value: float, goal: str, ok: bool) -> None:
+        out.append(f"- {text} = {value:.3g} (target {goal}: {'met' if ok else 'NOT met'})")
+
+    for c in configs:
+        m = {k: v[0] for (k, cc), v in med.items() if cc == c}
+        mins = {k: v[1] for (k, cc), v in med.items() if cc == c}
+        if "floor" in m:
+            line(f"{c}: floor, s per 6 s run", m["floor"], "<= 0.10", m["floor"] <= 0.10)
+        if "gs" in m:
+            goal = 0.40 if c == "paper" else 0.50
+            line(f"{c}: ours GS, s per 6 s run", m["gs"], f"<= {goal:.2f}", m["gs"] <= goal)
+            for k, name, factor in (("ecospy", "ecospy", 1.0), ("libcosim", "libcosimpy", 0.5)):
+                if k in m:
+                    r = m["gs"] / m[k]
+                    out.append(f"- {c}: ours GS / {name} = {r:.2f} median, "
+                               f"{mins['gs'] / mins[k]:.2f} min (target <= {factor:g}: "
+                               f"{'met' if r <= factor else 'NOT met'})")
+        if "process" in m and "ecospy_process" in m:
+            r = m["process"] / m["ecospy_process"]
+            out.append(f"- {c}: whole process, simulate / ecospy script = {r:.2f} median "
+                       f"(target <= 1: {'met' if r <= 1 else 'NOT met'})")
+        model = _model(c, runs)
+        if model:
+            out.append(model)
+    if "paper" in configs:
+        for kind in ADAPTIVE:
+            good = [r for r in runs.get((kind, "paper"), []) if "macro_steps" in r]
+            fixed = [r for r in runs.get(("gs", "paper"), []) if "errors" in r]
+            if not (good and fixed):
+                continue
+            a, f = good[0], fixed[0]
+            equal = all(a["errors"][k] <= EQUAL * f["errors"][k] for k in ERR_KEYS)
+            r = round(STOP / STEP) / a["macro_steps"]
+            out.append(f"- paper: macro steps, 1 ms fixed / {kind} = {round(STOP / STEP)} / "
+                       f"{a['macro_steps']} = {r:.2f} at "
+                       f"{'equal' if equal else 'WORSE'} accuracy (every max error within "
+                       f"{100 * (EQUAL - 1):.0f} % of the fixed step's; target >= 3: "
+                       f"{'met' if r >= 3 and equal else 'NOT met'})")
     return out
+
+
+def _model(config: str, runs: dict) -> str:
+    """Where our master's stepping time goes (medians): FMI calls per step x crossing cost
+    per call, the FMUs' own Python (the floor's stepping loop), and the rest (master)."""
+    gs, fl, calls = (runs.get((k, config), []) for k in ("gs", "floor", "calls"))
+    loop = _stat(gs, "stepping_time")
+    floor = _stat(fl, "stepping_time")
+    fmi = _stat(calls)
+    direct = _stat(fl, "direct_get")
+    n = next((r["fmi_calls_per_step"] for r in gs if "fmi_calls_per_step" in r), None)
+    if not (loop and floor and fmi and direct and n):
+        return ""
+    steps = round(STOP / STEP)
+    per_call = max(fmi[0] - direct[0], 0.0)
+    crossing = n * steps * per_call
+    rest = loop[0] - floor[0] - crossing
+    return (f"- {config}: ours GS stepping {loop[0]:.3f} s = {n} FMI calls/step x {steps} x "
+            f"{per_call * 1e6:.2f} us crossing ({crossing:.3f} s; fmi2GetReal "
+            f"{fmi[0] * 1e6:.2f} us through ctypes, the slave's get_real {direct[0] * 1e6:.2f}"
+            f" us of it) + FMU Python (floor stepping) {floor[0]:.3f} s + master "
+            f"{rest:.3f} s ({100 * rest / loop[0]:.0f} %, target <= 20 %: "
+            f"{'met' if rest <= 0.2 * loop[0] else 'NOT met'})")
+
+
+LABEL = {"gs": "ours, Gauss-Seidel, 1 ms", "jacobi": "ours, Jacobi, 1 ms",
+         "floor": "floor: slave classes in-process, no FMI (GS, 1 ms)",
+         "libcosim": "libcosimpy, .ssp, 1 ms (Jacobi)",
+         "ecospy": "ecospy, .ssp, 1 ms (Jacobi)",
+         "adaptive": "ours, adaptive (GS, atol per input, h 1..16 ms)",
+         "adaptive_max": "ours, adaptive, estimator inputs 4x looser (h 1..16 ms)",
+         "process": "whole process: semiactive-ftc simulate X.ssp --quiet",
+         "ecospy_process": "whole process: ecospy script on X.ssp (CSV writer)"}
+
+
+def _synthesis() -> str:
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "bench_synthesis.py"),
+                           "--repeat", "3"], capture_output=True, text=True, env=_env(),
+                          cwd=ROOT, stdin=subprocess.DEVNULL)
+    return proc.stdout.strip() or f"synthesis benchmark failed: {proc.stderr[-300:]}"
+
+
+def _sweep(root: Path, tmp: Path, tag: str) -> float | None:
+    """Runs per second of ``sweep sweeps/smoke.toml --workers 2`` (whole process) run from
+    the checkout ``root``."""
+    import tomllib
+
+    spec = tomllib.loads((ROOT / "sweeps" / "smoke.toml").read_text())
+    runs = len(spec["sweep"]["modes"])
+    for ax in spec.get("axes", {}).values():
+        runs *= len(ax.get("values", ax.get("levels", [])))
+    out = tmp / f"sweep_{tag}"
+    shutil.rmtree(out, ignore_errors=True)
+    env = _env(cache=True)
+    env["PYTHONPATH"] = str(root)
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "master.app.cli", "sweep",
+                           str(root / "sweeps" / "smoke.toml"), "--workers", "2", "--quiet",
+                           "--out", str(out)], capture_output=True, text=True, env=env,
+                          cwd=root, stdin=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        print(f"sweep ({tag}) failed: {proc.stderr[-300:]}", file=sys.stderr)
+        return None
+    return runs / wall
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--reps", type=int, default=3)
+    p.add_argument("--reps", type=int, default=5)
     p.add_argument("--kinds", nargs="+", default=list(KINDS), choices=KINDS)
+    p.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=CONFIGS)
+    p.add_argument("--config", choices=CONFIGS, default="paper", help=argparse.SUPPRESS)
+    p.add_argument("--synthesis", action="store_true", help="also time the synthesis")
+    p.add_argument("--sweep", action="store_true",
+                   help="also the smoke sweep on 2 workers, runs per second (2 runs)")
+    p.add_argument("--sweep-before", type=Path, default=None,
+                   help="another checkout (e.g. of main) to run the smoke sweep from too")
     p.add_argument("--profile", action="store_true", help="also cProfile one GS run")
     p.add_argument("--out", type=Path, default=None, help="also write the table here")
     p.add_argument("--worker", choices=KINDS, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.worker:
-        worker(args.worker, args.out)
+        worker(args.worker, args.config, args.out)
         return 0
     from master.app.convergence import reference
+    from master.interop import ssp as ssp_io
 
     ref = reference(ALPHA, "ftc")
-    runs: dict[str, list[dict]] = {k: [] for k in args.kinds}
+    plan = [(k, c) for c in args.configs for k in args.kinds
+            if not (c != "paper" and k in PAPER_ONLY)]
+    runs: dict[tuple[str, str], list[dict]] = {kc: [] for kc in plan}
+    extra_lines = []
     with tempfile.TemporaryDirectory(prefix="bench_master_") as tmp:
+        tmp = Path(tmp)
+        ssp = {}
+        for c in args.configs:
+            ssp[c] = tmp / f"bump_ftc_{c}.ssp"
+            ssp_io.write(_system(c), ssp[c], STEP, STOP)
+        for kind, c in plan:  # warm-up of the whole processes (bytecode cache, page cache)
+            if kind in PROCESS:
+                _process(kind, ssp[c], tmp / "warm.csv")
         for rep in range(args.reps):
-            for kind in args.kinds:
-                r = _spawn(kind, Path(tmp), rep)
+            for kind, c in plan:
+                r = _spawn(kind, c, tmp, rep, ssp)
                 if "error" in r:
-                    print(f"{kind}: failed: {r['error']}", file=sys.stderr)
-                else:
-                    r["errors"] = _errors(r.pop("npz"), ref)
-                runs[kind].append(r)
-                print(f"  rep {rep + 1}/{args.reps} {kind}: {r.get('wall', float('nan')):.3f} s",
-                      file=sys.stderr)
-    med = {k: statistics.median(r["wall"] for r in rs if "wall" in r)
-           for k, rs in runs.items() if any("wall" in r for r in rs)}
-    label = {"gs": "ours, Gauss-Seidel, 1 ms", "jacobi": "ours, Jacobi, 1 ms",
-             "floor": "floor: slave classes in-process, no FMI (GS, 1 ms)",
-             "libcosim": "libcosimpy, .ssp, 1 ms (Jacobi)",
-             "ecospy": "ecospy, .ssp, 1 ms (Jacobi)",
-             "adaptive": "ours, adaptive (GS, atol per input, h 1..16 ms)",
-             "adaptive_max": "ours, adaptive, estimator inputs 4x looser (h 1..16 ms)"}
-    base = med.get("gs")
-    lines = [f"Bump 6 s, LPV-FTC, alpha = {ALPHA:g}; median of {args.reps} runs, each in its "
-             f"own process; {machine()}", "",
-             "| master | wall (s) | / ours GS | macro steps | max err zs (m) | "
-             "max err zdef (m) | max err alpha_hat | err alpha_hat at 6 s |",
-             "|---|---|---|---|---|---|---|---|"]
-    for k in args.kinds:
-        if k not in med:
-            lines.append(f"| {label[k]} | failed | | | | | | |")
+                    print(f"{kind} ({c}): failed: {r['error']}", file=sys.stderr)
+                elif "npz" in r:
+                    e = _errors(r.pop("npz"), ref)
+                    if c == "paper":
+                        r["errors"] = e
+                runs[(kind, c)].append(r)
+                print(f"  rep {rep + 1}/{args.reps} {kind} ({c}): "
+                      f"{r.get('wall', float('nan')):.4g} s", file=sys.stderr)
+        if args.sweep:
+            rates: dict[str, list[float]] = {"after": [], "before": []}
+            for _ in range(2):
+                for tag, root in (("after", ROOT), ("before", args.sweep_before)):
+                    if root is not None:
+                        r = _sweep(Path(root), tmp, tag)
+                        if r is not None:
+                            rates[tag].append(r)
+            for tag, v in rates.items():
+                if v:
+                    extra_lines.append(f"- smoke sweep (40 runs of 2 s, 2 workers, whole "
+                                       f"process incl. cluster start), {tag}: "
+                                       f"{statistics.median(v):.2f} runs/s (median of "
+                                       f"{len(v)}; max {max(v):.2f})")
+    if args.synthesis:
+        extra_lines.append(f"- {_synthesis()} (target < 5 s)")
+    med = {kc: _stat(rs) for kc, rs in runs.items() if _stat(rs)}
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    lines = [f"Bump 6 s, LPV-FTC, alpha = {ALPHA:g}; {args.reps} runs of each, each in its "
+             f"own process, alternated; {machine()}; load average at the end {load}", "",
+             "| master | config | median (s) | min (s) | / ours GS | macro steps | "
+             "max err zs (m) | max err zdef (m) | max err alpha_hat | err alpha_hat at 6 s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for kind, c in plan:
+        if kind == "calls":
             continue
-        ok = [r for r in runs[k] if "wall" in r]
-        e = ok[0]["errors"]
+        if (kind, c) not in med:
+            lines.append(f"| {LABEL[kind]} | {c} | failed | | | | | | | |")
+            continue
+        ok = [r for r in runs[(kind, c)] if "wall" in r]
+        base = med.get(("gs", c))
+        ratio = f"{med[(kind, c)][0] / base[0]:.2f}" if base else "-"
         steps = ok[0].get("macro_steps", round(STOP / STEP))
-        if k in ADAPTIVE:
+        if kind in ADAPTIVE:
             steps = (f"{ok[0]['steps_accepted']} + {ok[0]['steps_rejected']} rejected "
                      f"(h {ok[0]['step_min'] * 1e3:g}..{ok[0]['step_max'] * 1e3:g} ms)")
-        ratio = f"{med[k] / base:.2f}" if base else "-"
-        lines.append(f"| {label[k]} | {med[k]:.3f} | {ratio} | {steps} | {e['zs']:.2e} | "
-                     f"{e['zdef']:.2e} | {e['alpha_hat']:.3g} | {e['alpha_hat_end']:.2g} |")
-    lines += ["", *_targets(med, runs)]
+        e = ok[0].get("errors")
+        err = (f"{e['zs']:.2e} | {e['zdef']:.2e} | {e['alpha_hat']:.3g} | "
+               f"{e['alpha_hat_end']:.2g}" if e else "- | - | - | -")
+        lines.append(f"| {LABEL[kind]} | {c} | {med[(kind, c)][0]:.3f} | "
+                     f"{med[(kind, c)][1]:.3f} | {ratio} | {steps} | {err} |")
+    lines += ["", *_targets(med, runs, args.configs), *extra_lines]
     table = "\n".join(lines)
     print(table)
     if args.out:
         args.out.write_text(table + "\n")
     if args.profile:
-        print(profile())
+        for c in args.configs:
+            print(f"## profile, {c}\n" + profile(c))
     return 0
 
 

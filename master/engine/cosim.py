@@ -623,6 +623,7 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
         # if alike, replayed as straight code from step 3 on.
         traceable = every == 1 and not net.loops
         traces: list[tuple[Trace, Trace]] = []
+        loop0 = _time.perf_counter()
         for k in range(n_steps):
             t_next = start_time + (k + 1) * step
             tracing = traceable and k in (1, 2)
@@ -648,6 +649,7 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
                                                  for tr in traces[1] for op in tr.ops)
             if progress is not None:
                 progress(t - start_time, stop_time - start_time)
+        meta["stepping_time"] = _time.perf_counter() - loop0  # the loop alone
         meta["complete"] = True
     except (Exception, KeyboardInterrupt) as e:
         err = stopped(e, current, slaves, t, meta, lambda: _partial(recorder, meta, wall0))
