@@ -501,11 +501,16 @@ class FtcSlave(Fmi2Slave):
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         # Fast path: stepping, no pending error, a step size checked before, the FMU's own
-        # time, every input in its range (one comparison each; NaN and inf fail it). Any
-        # doubt: the checked path below, which logs why.
+        # time (within the checked path's tolerance: a master's t = k h differs from the
+        # sum of the steps by rounding in about one step in ten), every input in its range
+        # (one comparison each; NaN and inf fail it). Any doubt: the checked path below,
+        # which logs why.
         try:
+            now = self.time
             fast = (self._phase == "stepping" and self._error is None
-                    and step_size == self._step_ok and current_time == self.time)
+                    and step_size == self._step_ok
+                    and (current_time == now or abs(current_time - now)
+                         <= TIME_TOLERANCE * (now if now > 1.0 else 1.0)))
             if fast:
                 for name, lo, hi in self._input_bounds:
                     if not lo <= getattr(self, name) <= hi:
