@@ -72,10 +72,13 @@ def _adaptive(est: float) -> dict:
         "controller.alpha_hat": 4e-3}}
 
 
-ADAPTIVE = {"adaptive": _adaptive(0.25), "adaptive_max": _adaptive(1.0)}
-KINDS = ("floor", "gs", "jacobi", "libcosim", "ecospy", "adaptive", "adaptive_max", "calls",
-         "process", "ecospy_process")
-PAPER_ONLY = ("jacobi", "adaptive", "adaptive_max")  # accuracy study: the paper system
+ADAPTIVE = {"adaptive": _adaptive(0.25), "adaptive_max": _adaptive(1.0),
+            "adaptive_default": {}}  # the last: simulate_adaptive's default tolerances
+WINDOW = (1.0, 3.0)  # [s] alpha_hat is being identified: the estimator wants 1 kHz here
+KINDS = ("floor", "gs", "jacobi", "libcosim", "ecospy", "adaptive", "adaptive_max",
+         "adaptive_default", "calls", "process", "ecospy_process")
+# the accuracy study: the paper system only
+PAPER_ONLY = ("jacobi", "adaptive", "adaptive_max", "adaptive_default")
 PROCESS = ("process", "ecospy_process")
 CONFIGS = ("paper", "realistic")
 EQUAL = 1.05  # "equal accuracy": max errors at most 5 % above the 1 ms fixed step's
@@ -295,6 +298,8 @@ def worker(kind: str, config: str, out: Path) -> None:
         extra = {k: res.metadata[k] for k in ("steps_accepted", "steps_rejected",
                                                "steps_forced", "step_min", "step_max",
                                                "macro_steps")}
+        t = np.asarray(res["time"])
+        extra["window_steps"] = int(np.count_nonzero((t > WINDOW[0]) & (t <= WINDOW[1])))
     elif kind == "floor":
         wall, table = floor_run(system)
         extra = {"stepping_time": floor_run.stepping, "direct_get": floor_run.direct_get}
@@ -454,7 +459,8 @@ def _targets(med: dict, runs: dict, configs: list[str]) -> list[str]:
                        f"{a['macro_steps']} = {r:.2f} at "
                        f"{'equal' if equal else 'WORSE'} accuracy (every max error within "
                        f"{100 * (EQUAL - 1):.0f} % of the fixed step's; target >= 3: "
-                       f"{'met' if r >= 3 and equal else 'NOT met'})")
+                       f"{'met' if r >= 3 and equal else 'NOT met'}; "
+                       f"{a['window_steps']} of them in {WINDOW[0]:g}..{WINDOW[1]:g} s)")
     return out
 
 
@@ -487,6 +493,7 @@ LABEL = {"gs": "ours, Gauss-Seidel, 1 ms", "jacobi": "ours, Jacobi, 1 ms",
          "ecospy": "ecospy, .ssp, 1 ms (Jacobi)",
          "adaptive": "ours, adaptive (GS, atol per input, h 1..16 ms)",
          "adaptive_max": "ours, adaptive, estimator inputs 4x looser (h 1..16 ms)",
+         "adaptive_default": "ours, adaptive, default tolerances (rtol 1e-3, h 0.125..64 ms)",
          "process": "whole process: semiactive-ftc simulate X.ssp --quiet",
          "ecospy_process": "whole process: ecospy script on X.ssp (CSV writer)"}
 
@@ -523,6 +530,34 @@ def _sweep(root: Path, tmp: Path, tag: str) -> float | None:
     return runs / wall
 
 
+def passive_study() -> list[str]:
+    """The adaptive master where no sampled estimator sets the rate: the passive system
+    (plant, road, fault; c_min), max error of zs and zdef against 0.1 ms, macro steps."""
+    from fmus.build import DEFAULT_OUT, build_all
+    from master.engine.adaptive import simulate_adaptive
+    from master.engine.cosim import simulate
+    from master.scenarios import passive_system
+
+    build_all(DEFAULT_OUT)
+    system = passive_system(DEFAULT_OUT, ALPHA)
+    quiet = {"sink": lambda *a: None}
+    fine = simulate(system, STOP, 1e-4, **quiet)
+
+    def err(r) -> float:
+        return max(float(np.max(np.abs(r[c] - np.interp(r["time"], fine["time"], fine[c]))))
+                   for c in ("plant.zs", "plant.zdef"))
+
+    fixed = err(simulate(system, STOP, STEP, **quiet))
+    out = [f"- passive system, 1 ms fixed: 6000 steps, max err {fixed:.2g} m"]
+    for rtol in (1e-3, 1e-2):
+        r = simulate_adaptive(system, STOP, rtol=rtol, **quiet)
+        n = r.metadata["steps_accepted"] + r.metadata["steps_rejected"]
+        out.append(f"- passive system, adaptive rtol {rtol:g} (other settings default): {n} "
+                   f"macro steps ({round(STOP / STEP) / n:.2f}x fewer), max err "
+                   f"{err(r):.2g} m")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--reps", type=int, default=5)
@@ -534,6 +569,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="also the smoke sweep on 2 workers, runs per second (2 runs)")
     p.add_argument("--sweep-before", type=Path, default=None,
                    help="another checkout (e.g. of main) to run the smoke sweep from too")
+    p.add_argument("--passive", action="store_true",
+                   help="also the adaptive master on the passive system (no estimator)")
     p.add_argument("--profile", action="store_true", help="also cProfile one GS run")
     p.add_argument("--out", type=Path, default=None, help="also write the table here")
     p.add_argument("--worker", choices=KINDS, help=argparse.SUPPRESS)
@@ -584,6 +621,8 @@ def main(argv: list[str] | None = None) -> int:
                                        f"process incl. cluster start), {tag}: "
                                        f"{statistics.median(v):.2f} runs/s (median of "
                                        f"{len(v)}; max {max(v):.2f})")
+    if args.passive:
+        extra_lines += passive_study()
     if args.synthesis:
         extra_lines.append(f"- {_synthesis()} (target < 5 s)")
     med = {kc: _stat(rs) for kc, rs in runs.items() if _stat(rs)}
@@ -605,7 +644,7 @@ def main(argv: list[str] | None = None) -> int:
         steps = ok[0].get("macro_steps", round(STOP / STEP))
         if kind in ADAPTIVE:
             steps = (f"{ok[0]['steps_accepted']} + {ok[0]['steps_rejected']} rejected "
-                     f"(h {ok[0]['step_min'] * 1e3:g}..{ok[0]['step_max'] * 1e3:g} ms)")
+                     f"(h {ok[0]['step_min'] * 1e3:.3g}..{ok[0]['step_max'] * 1e3:.3g} ms)")
         e = ok[0].get("errors")
         err = (f"{e['zs']:.2e} | {e['zdef']:.2e} | {e['alpha_hat']:.3g} | "
                f"{e['alpha_hat_end']:.2g}" if e else "- | - | - | -")
