@@ -108,3 +108,31 @@ def test_state_roundtrip():
     np.testing.assert_array_equal(obs.update(1e-3, 0.02, 0.5, 1.0), a)
     with pytest.raises(ValueError, match="4 finite"):
         obs.set_state({"x": [0.0, float("nan"), 0.0, 0.0]})
+
+
+def _recursion_gain(h: float, tol: float = 1e-15, max_steps: int = 400000) -> np.ndarray:
+    """The Riccati recursion of the filter iterated until the gain stops moving."""
+    from fmus.core.suspension_observer import _noise
+
+    C = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+    F, Q, R = _noise(TABLE1, SIGMA, 1e-3, h, SuspensionObserver(TABLE1).leak)
+    P, L = Q.copy(), np.zeros((4, 2))
+    for _ in range(max_steps):
+        L_new = P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
+        P = F @ (np.eye(4) - L_new @ C) @ P @ F.T + Q
+        P = 0.5 * (P + P.T)
+        if np.max(np.abs(L_new - L)) < tol:
+            return L_new
+        L = L_new
+    raise AssertionError(f"the recursion did not converge at h = {h}")
+
+
+@pytest.mark.parametrize("h", [1e-3, 2e-3])
+def test_doubling_gain_is_the_fixed_point_of_the_recursion(h):
+    """The doubling solution equals the plain Riccati recursion run to convergence, to
+    1e-9 relative (seen: 1.7e-13 at 1 ms, 4e-14 at 2 ms; the former 20000-step recursion
+    was 1.7e-11 from the doubling gain at 1 ms, but had not converged at 0.5 ms, 1.7e-6,
+    nor at 0.1 ms, 11 %)."""
+    L = steady_gain(TABLE1, SIGMA, 1e-3, h)
+    ref = _recursion_gain(h)
+    assert np.max(np.abs(L - ref)) <= 1e-9 * np.max(np.abs(ref))

@@ -53,8 +53,7 @@ class ControllerEcu:
     def sample_sensors(self, h: float, zdef_m: float, zs_ddot_m: float, zus_ddot_m: float,
                        alpha_hat: float) -> None:
         """``sensors``: the observer's estimate from the three samples."""
-        self.x_hat = tuple(float(v) for v in self.observer.update(h, zdef_m, zs_ddot_m,
-                                                                 zus_ddot_m))
+        self.x_hat = self.observer.update(h, zdef_m, zs_ddot_m, zus_ddot_m)
         self.law.step(h, self.x_hat, zs_ddot_m, alpha_hat)
 
     def get_state(self) -> dict:

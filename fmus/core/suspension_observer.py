@@ -68,10 +68,10 @@ def model_matrices(h: float, leak: float = DEFAULT_LEAK) -> tuple[np.ndarray, np
     return zoh(A, _B, h)
 
 
-def steady_gain(p: QuarterCarParameters, sigma: tuple[float, float, float], q_road: float,
-                h: float, leak: float = DEFAULT_LEAK, iterations: int = 20000,
-                tol: float = 1e-13) -> np.ndarray:
-    """Steady-state Kalman gain L (4 x 2) of the kinematic model at step h."""
+def _noise(p: QuarterCarParameters, sigma: tuple[float, float, float], q_road: float,
+           h: float, leak: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(F, Q, R) of the kinematic model at step h: transition, process and measurement
+    noise covariances (module docstring)."""
     s_zdef, s_as, s_aus = sigma
     F, G = model_matrices(h, leak)
     k = H_REF / h
@@ -80,18 +80,45 @@ def steady_gain(p: QuarterCarParameters, sigma: tuple[float, float, float], q_ro
     Q[2, 2] += q_road * h
     s_zt = math.hypot(p.ms * s_as, p.mus * s_aus) / p.kt
     R = np.diag([s_zdef * s_zdef * k, s_zt * s_zt * k])
-    P = np.diag([R[0, 0], 1.0, R[1, 1], 1.0])
-    L = np.zeros((4, 2))
+    return F, Q, R
+
+
+def steady_gain(p: QuarterCarParameters, sigma: tuple[float, float, float], q_road: float,
+                h: float, leak: float = DEFAULT_LEAK, iterations: int = 64,
+                rtol: float = 1e-15) -> np.ndarray:
+    """Steady-state Kalman gain L (4 x 2) of the kinematic model at step h.
+
+    The prior covariance P solves the filter's algebraic Riccati equation
+    P = F P (I + C' R^-1 C P)^-1 F' + Q, solved by the structure-preserving doubling
+    algorithm (Chu, Fan, Lin 2005: A_k+1 = A_k W A_k, G_k+1 = G_k + A_k W G_k A_k',
+    H_k+1 = H_k + A_k' H_k W A_k, W = (I + G_k H_k)^-1, from A = F', G = C' R^-1 C, H = Q;
+    H_k is the Riccati recursion's iterate 2^k from P = 0), converged in ~15 doublings
+    where the plain recursion needs ~2 10^4 steps at 1 ms (its leak-slow mode) and more at
+    shorter steps. Then L = P C' (C P C' + R)^-1."""
+    F, Q, R = _noise(p, sigma, q_road, h, leak)
+    eye = np.eye(4)
+    A, G, H = F.T.copy(), _C.T @ np.linalg.inv(R) @ _C, Q.copy()
     for _ in range(iterations):
-        S = _C @ P @ _C.T + R
-        L_new = P @ _C.T @ np.linalg.inv(S)
-        Pc = (np.eye(4) - L_new @ _C) @ P
-        P = F @ Pc @ F.T + Q
-        P = 0.5 * (P + P.T)
-        if np.max(np.abs(L_new - L)) < tol:
-            return L_new
-        L = L_new
-    return L
+        W = np.linalg.inv(eye + G @ H)
+        AW = A @ W
+        H_next = H + A.T @ H @ W @ A
+        G = G + AW @ G @ A.T
+        A = AW @ A
+        H_next = 0.5 * (H_next + H_next.T)
+        G = 0.5 * (G + G.T)
+        done = np.max(np.abs(H_next - H)) <= rtol * np.max(np.abs(H_next))
+        H = H_next
+        if done:
+            break
+    else:
+        raise ValueError(f"the observer's Riccati equation did not converge at h = {h!r} s")
+    S = _C @ H @ _C.T + R
+    return H @ _C.T @ np.linalg.inv(S)
+
+
+# Gains by (p, sigma, q_road, h, leak), shared by the instances of a process (a sweep
+# worker re-instantiates the FMU for every run).
+_SHARED: dict[tuple, tuple] = {}
 
 
 class SuspensionObserver:
@@ -111,17 +138,26 @@ class SuspensionObserver:
         self.q_road = _check_positive("q_road", q_road, "m2/s")
         self.leak = _check_positive("leak", leak, "1/s")
         self.p = p
-        self.x = np.zeros(4)  # the last estimate x(t | t)
-        self._gains: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.x = (0.0, 0.0, 0.0, 0.0)  # the last estimate x(t | t)
+        self._gains: dict[float, tuple] = {}  # (F, G, L) rows per step (see _model)
 
     def _model(self, h: float):
+        """Per step h: the rows of F, G and L as tuples of floats (scalar code in update)."""
         hit = self._gains.get(h)
         if hit is None:
-            F, G = model_matrices(h, self.leak)
-            L = steady_gain(self.p, self.sigma, self.q_road, h, self.leak)
+            key = (self.p, self.sigma, self.q_road, h, self.leak)
+            hit = _SHARED.get(key)
+            if hit is None:
+                F, G = model_matrices(h, self.leak)
+                L = steady_gain(self.p, self.sigma, self.q_road, h, self.leak)
+                hit = (tuple(map(tuple, F.tolist())), tuple(map(tuple, G.tolist())),
+                       tuple(map(tuple, L.tolist())))
+                if len(_SHARED) >= _CACHE_SIZE:
+                    _SHARED.clear()
+                _SHARED[key] = hit
             if len(self._gains) >= _CACHE_SIZE:
                 self._gains.clear()
-            hit = self._gains[h] = (F, G, L)
+            self._gains[h] = hit
         return hit
 
     def tyre_deflection(self, zs_ddot: float, zus_ddot: float) -> float:
@@ -129,18 +165,22 @@ class SuspensionObserver:
         p = self.p
         return -(p.ms * zs_ddot + p.mus * zus_ddot) / p.kt
 
-    def update(self, h: float, zdef_m: float, zs_ddot_m: float, zus_ddot_m: float) -> np.ndarray:
+    def update(self, h: float, zdef_m: float, zs_ddot_m: float,
+               zus_ddot_m: float) -> tuple[float, float, float, float]:
         """Predict over the last step with the accelerations sampled now, correct with the
         samples; returns x(t | t) (module docstring)."""
         if not (math.isfinite(h) and h > 0.0):
             raise ValueError(f"h = {h!r} is not allowed: must be finite and > 0")
         F, G, L = self._model(float(h))
-        a = np.array([zs_ddot_m, zus_ddot_m])
-        xp = F @ self.x + G @ a
-        y = np.array([zdef_m, self.tyre_deflection(zs_ddot_m, zus_ddot_m)])
-        xc = xp + L @ (y - _C @ xp)
-        self.x = xc
-        return xc
+        x0, x1, x2, x3 = self.x
+        a0, a1 = float(zs_ddot_m), float(zus_ddot_m)
+        # xp = F x + G a, then x = xp + L (y - C xp), y = (zdef_m, zt_m), C xp = (xp0, xp2)
+        xp = [f0 * x0 + f1 * x1 + f2 * x2 + f3 * x3 + g0 * a0 + g1 * a1
+              for (f0, f1, f2, f3), (g0, g1) in zip(F, G)]
+        e0 = zdef_m - xp[0]
+        e1 = self.tyre_deflection(a0, a1) - xp[2]
+        self.x = tuple(v + l0 * e0 + l1 * e1 for v, (l0, l1) in zip(xp, L))
+        return self.x
 
     def get_state(self) -> dict:
         return {"x": [float(v) for v in self.x]}
@@ -149,4 +189,4 @@ class SuspensionObserver:
         x = [float(v) for v in d["x"]]
         if len(x) != 4 or not all(math.isfinite(v) for v in x):
             raise ValueError("observer state: x must be 4 finite numbers")
-        self.x = np.array(x)
+        self.x = tuple(x)

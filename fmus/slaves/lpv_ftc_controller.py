@@ -149,6 +149,11 @@ class LpvFtcControllerSlave(FtcSlave):
             ecu.sample_sensors(h, self.zdef_m, self.zs_ddot_m, self.zus_ddot_m,
                                self.alpha_hat)
 
+    def compute_outputs(self) -> tuple[float, ...]:
+        """Every output at once, in declaration order (F_req, u, rho, eps, kappa, x_hat)."""
+        ecu = self.core
+        return (*ecu.law.outputs(), ecu.law.kappa, *ecu.x_hat)
+
     def output(self, name: str) -> float:
         ecu = self.core
         if name in _LAW:
