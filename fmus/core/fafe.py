@@ -141,6 +141,22 @@ class FafeEstimator:
         self._Zx = np.empty((3, _NX))  # scratch: [z, Fc z, Fc^2 z, 1, y0, y1]
         self._Zx[:, 3 * _NZ] = 1.0
         self._Y = np.empty((3, _NY))  # scratch: the operator's output
+        # views and scratch of the step, made once (no array is allocated per step): the
+        # filters' rows Z are updated in place
+        Zx, Y = self._Zx, self._Y
+        self._Zx_poly = Zx[:, :3 * _NZ].reshape(3, 3, _NZ)
+        self._Zx_y = Zx[:, 3 * _NZ + 1:]
+        self._Z_poly = self._Z[:, None, :]
+        self._fc = np.ones((3, 1))  # (1, Fc, Fc^2)
+        self._Y_W = Y[:, _W].reshape(3, N, 2)
+        self._Y_EW = Y[:, _EW].reshape(3, 2, N + 1)
+        self._Y_z = Y[:, :_NZ]
+        self._sinv = np.empty((3, 2, 2))
+        self._sinv_flat = self._sinv.reshape(12)
+        self._M = np.empty((3, N, 2))
+        self._R2 = np.empty((3, N, N + 1))
+        self._R2_flat = self._R2.reshape(3, N * (N + 1))
+        self._R2_gathered = np.empty((3, _NZ))
         self.s = list(s0)  # the output filter's state (a list of floats)
         self.hold = 0.0  # [s] remaining time of the unknown-input flag
         self._cache: dict[tuple[float, bool | None], tuple] = {}
@@ -291,31 +307,34 @@ class FafeEstimator:
             a, d = p00 + r0, p11 + r1
             r = 1.0 / (a * d - p01 * p01)  # S = C P C' + R is 2 x 2: closed-form inverse
             i00, i01, i11 = d * r, -p01 * r, a * r
-            sinv.append((i00, i01, i01, i11))
+            sinv += (i00, i01, i01, i11)
             e0, e1 = zdef - s0, zdef_dot - s1
             alpha = sa + (p0a * i00 + p1a * i01) * e0 + (p0a * i01 + p1a * i11) * e1
             if not 0.0 <= alpha <= 1.0:  # the projection of alpha onto [0, 1]
                 clips.append((f, min(max(alpha, 0.0), 1.0) - alpha))
         Zx, Y = self._Zx, self._Y
-        np.multiply(Z[:, None, :], np.array((1.0, Fc, Fc * Fc))[:, None],
-                    out=Zx[:, :3 * _NZ].reshape(3, 3, _NZ))
-        Zx[:, 3 * _NZ + 1:] = (zdef, zdef_dot)
+        fc = self._fc
+        fc[1, 0] = Fc
+        fc[2, 0] = Fc * Fc
+        np.multiply(self._Z_poly, fc, out=self._Zx_poly)
+        self._Zx_y[:] = (zdef, zdef_dot)
         np.matmul(Zx[:2], L_flat, out=Y[:2])
         np.matmul(Zx[2], L_smooth, out=Y[2])
-        M = Y[:, _W].reshape(3, N, 2) @ np.array(sinv).reshape(3, 2, 2)  # W S^-1
-        # z' = Phi s + W S^-1 e, vech(Phi P Phi' + Q - W S^-1 W')
-        Znew = Y[:, :_NZ] - (M @ Y[:, _EW].reshape(3, 2, N + 1)).reshape(
-            3, N * (N + 1))[:, _GATHER]
+        self._sinv_flat[:] = sinv
+        M = np.matmul(self._Y_W, self._sinv, out=self._M)  # W S^-1
+        # z' = Phi s + W S^-1 e, vech(Phi P Phi' + Q - W S^-1 W'), into Z
+        np.matmul(M, self._Y_EW, out=self._R2)
+        np.take(self._R2_flat, _GATHER, axis=1, out=self._R2_gathered)
+        np.subtract(self._Y_z, self._R2_gathered, out=Z)
         for f, delta in clips:  # + delta Phi e_alpha = delta (Fc bFd, 1)
-            Znew[f, :N] += delta * Fc * (b_smooth if f == 2 else b_flat) + delta * _E_ALPHA
+            Z[f, :N] += delta * Fc * (b_smooth if f == 2 else b_flat) + delta * _E_ALPHA
         if self.hold > 0.0:  # unknown road: the smooth-road filter's estimate
-            Znew[1] = Znew[2]
+            Z[1] = Z[2]
         # (flat road: the exact model refines alpha from the free response)
         # Count the hold down; a remainder of rounding size is zero, so a host whose step
         # is off by an ulp (libcosim's integer-nanosecond clock) releases on the same step.
         self.hold = self.hold - h if self.hold - h > 1e-6 * h else 0.0
-        self._Z = Znew
-        self.s = Znew[1, :N].tolist()
+        self.s = Z[1, :N].tolist()
 
     def _filter(self, row: int) -> tuple[list[float], list[list[float]]]:
         z = np.empty(_NZ)
@@ -347,5 +366,6 @@ class FafeEstimator:
         hold = float(d["hold"])
         if not (math.isfinite(hold) and hold >= 0.0):
             raise ValueError(f"hold = {hold!r} is not allowed: must be finite and >= 0")
-        self._Z, self.hold = Z, hold
+        self._Z[:] = Z  # in place: the step's views refer to it
+        self.hold = hold
         self.s = Z[1, :N].tolist()
