@@ -30,11 +30,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import documentation, model_description
+from . import DEFAULT_OUT, documentation, model_description  # DEFAULT_OUT: re-exported
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-DEFAULT_OUT = ROOT / "build" / "fmus"
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 

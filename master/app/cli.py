@@ -364,7 +364,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from fmus.build import DEFAULT_OUT
+    from fmus import DEFAULT_OUT  # not fmus.build: simulate needs no build machinery
 
     ITERATE_HELP = ("resolve algebraic loops (cycles of direct feed-through, refused by "
                     "default) by fixed-point iteration of the connections at every "
