@@ -122,9 +122,10 @@ def check_writable(folder: Path) -> None:
 
 
 def _csv_rows(table: np.ndarray) -> str:
-    # repr of each Python float: the shortest text that reads back to the same double
+    # repr of each Python float (the shortest text that reads back to the same double), a
+    # row at once: str of a list of floats is their reprs joined by ", "
     rows = np.asarray(table, dtype=float).tolist()
-    return "".join(",".join(map(repr, row)) + "\n" for row in rows)
+    return "".join(str(row)[1:-1].replace(", ", ",") + "\n" for row in rows)
 
 
 def to_csv_text(result: Result) -> str:
