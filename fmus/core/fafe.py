@@ -161,6 +161,9 @@ class FafeEstimator:
         self.hold = 0.0  # [s] remaining time of the unknown-input flag
         self._cache: dict[tuple[float, bool | None], tuple] = {}
         self._ops: dict[float, tuple] = {}
+        # measurement noise at H_REF (R_d = R H_REF / h per sample; synthesis/estimator_design
+        # uses R for the continuous-time design check)
+        self.R = np.diag([t["r_zdef"] ** 2, t["r_zdef_dot"] ** 2])
         self._r2 = (t["r_zdef"] ** 2, t["r_zdef_dot"] ** 2)
         self._gamma, self._z_gate, self._t_hold = t["gamma"], t["z_gate"], t["t_hold"]
         self._r = (t["r_zdef"], t["r_zdef_dot"])
