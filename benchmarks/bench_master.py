@@ -19,7 +19,13 @@ instantiate, initialize, step, record, free; interpreter start excluded):
 * ``adaptive``: ``master.engine.adaptive.simulate_adaptive``, with its macro-step count;
 * ``calls``: the cost of one FMI call: ``fmi2GetReal`` of the plant's outputs through the
   master's own prototypes, less the same ``get_real`` called on the slave class directly
-  (the crossing: ctypes and pythonfmu's C++ layer), for the model of where the time goes.
+  (the crossing: ctypes and pythonfmu's C++ layer), for the model of where the time goes;
+* ``fmu_time``: the time spent inside the slave classes' ``do_step`` / ``get_real`` /
+  ``set_real`` during a floor run (timers around each call, their cost taken off): the
+  FMUs' own Python per run;
+* ``fmi_time``: our GS run with a timer around every FMI call (their cost taken off): the
+  time inside the FMUs (crossing + their Python); the stepping time outside it is the
+  master's own work.
 
 Whole processes, timed by this script around the child (interpreter start, imports,
 writing the result CSV included): ``process``: ``semiactive-ftc simulate SYSTEM.ssp
@@ -76,7 +82,7 @@ ADAPTIVE = {"adaptive": _adaptive(0.25), "adaptive_max": _adaptive(1.0),
             "adaptive_default": {}}  # the last: simulate_adaptive's default tolerances
 WINDOW = (1.0, 3.0)  # [s] alpha_hat is being identified: the estimator wants 1 kHz here
 KINDS = ("floor", "gs", "jacobi", "libcosim", "ecospy", "adaptive", "adaptive_max",
-         "adaptive_default", "calls", "process", "ecospy_process")
+         "adaptive_default", "calls", "fmu_time", "fmi_time", "process", "ecospy_process")
 # the accuracy study: the paper system only
 PAPER_ONLY = ("jacobi", "adaptive", "adaptive_max", "adaptive_default")
 PROCESS = ("process", "ecospy_process")
@@ -245,6 +251,82 @@ def _direct_get_cost(slave, n: int = 20000) -> float:
     return (time.perf_counter() - t0) / n
 
 
+def fmu_time(system) -> float:
+    """Seconds spent inside the slave classes' do_step / get_real / set_real during a floor
+    run (timers around every call, their own cost measured on a no-op and taken off)."""
+    import importlib
+
+    from fmus.build import SPECS
+
+    spent = [0.0, 0]
+    clock = time.perf_counter
+
+    def timed(f):
+        def call(self, *a):
+            t0 = clock()
+            r = f(self, *a)
+            spent[0] += clock() - t0
+            spent[1] += 1
+            return r
+        return call
+
+    for spec in SPECS:
+        cls = getattr(importlib.import_module(f"fmus.slaves.{spec.module}"), spec.cls)
+        for name in ("do_step", "get_real", "set_real"):
+            setattr(cls, name, timed(getattr(cls, name)))
+    floor_run(system)
+    total, calls = spent
+
+    class Probe:
+        @timed
+        def nothing(self):
+            return None
+
+    probe, n = Probe(), 100000
+    spent[:] = [0.0, 0]
+    for _ in range(n):
+        probe.nothing()
+    return total - calls * spent[0] / n
+
+
+def fmi_time(system) -> dict:
+    """Our master's GS run with a timer around every FMI call it makes (fmi2GetReal,
+    fmi2SetReal, fmi2DoStep through master.engine.program.Functions; the timers' own cost
+    measured on a no-op call and taken off): the stepping time, and the part of it spent
+    inside the FMUs (crossing + their Python); the rest is the master's own work."""
+    from master.engine import program
+    from master.engine.cosim import simulate
+
+    spent = [0.0, 0]
+    clock = time.perf_counter
+
+    def timed(f):
+        def call(*a):
+            t0 = clock()
+            r = f(*a)
+            spent[0] += clock() - t0
+            spent[1] += 1
+            return r
+        return call
+
+    base_init = program.Functions.__init__
+
+    def init(self, fmu, unzipdir):
+        base_init(self, fmu, unzipdir)
+        self.get, self.set, self._step = timed(self.get), timed(self.set), timed(self._step)
+
+    program.Functions.__init__ = init
+    res = simulate(system, STOP, STEP, sink=lambda *a: None)
+    total, calls = spent
+    probe, n = timed(lambda *a: 0), 100000
+    spent[:] = [0.0, 0]
+    for _ in range(n):
+        probe(1, 2, 3, 4)
+    inside = total - calls * spent[0] / n
+    return {"stepping": res.metadata["stepping_time"], "inside": inside,
+            "timer_cost": calls * spent[0] / n}
+
+
 def _fmi_get_cost(system, n: int = 20000) -> float:
     """Seconds per ``fmi2GetReal`` of every plant output through the master's prototypes
     (master.engine.program.Functions), on an initialised and stepped plant."""
@@ -281,6 +363,13 @@ def worker(kind: str, config: str, out: Path) -> None:
     extra: dict = {}
     if kind == "calls":
         out.write_text(json.dumps({"kind": kind, "wall": _fmi_get_cost(system)}))
+        return
+    if kind == "fmi_time":
+        r = fmi_time(system)
+        out.write_text(json.dumps({"kind": kind, "wall": r["inside"], **r}))
+        return
+    if kind == "fmu_time":
+        out.write_text(json.dumps({"kind": kind, "wall": fmu_time(system)}))
         return
     if kind in ("gs", "jacobi"):
         from master.engine.cosim import simulate
@@ -465,26 +554,28 @@ def _targets(med: dict, runs: dict, configs: list[str]) -> list[str]:
 
 
 def _model(config: str, runs: dict) -> str:
-    """Where our master's stepping time goes (medians): FMI calls per step x crossing cost
-    per call, the FMUs' own Python (the floor's stepping loop), and the rest (master)."""
-    gs, fl, calls = (runs.get((k, config), []) for k in ("gs", "floor", "calls"))
-    loop = _stat(gs, "stepping_time")
-    floor = _stat(fl, "stepping_time")
-    fmi = _stat(calls)
-    direct = _stat(fl, "direct_get")
+    """Where our master's stepping time goes (medians): inside the FMI calls (timed around
+    each call in a separate run: ``fmi_time``), of that the FMUs' own Python (``fmu_time``)
+    and the crossing (the rest; cross-checked with calls/step x the measured cost of one
+    call), and the master's own work (the stepping time outside the calls)."""
+    gs, calls, ft, fi = (runs.get((k, config), []) for k in ("gs", "calls", "fmu_time",
+                                                                 "fmi_time"))
+    loop, inside, stepping = _stat(gs, "stepping_time"), _stat(fi, "inside"), _stat(fi,
+                                                                                  "stepping")
+    fmu, fmi = _stat(ft), _stat(calls)
+    direct = _stat(runs.get(("floor", config), []), "direct_get")
     n = next((r["fmi_calls_per_step"] for r in gs if "fmi_calls_per_step" in r), None)
-    if not (loop and floor and fmi and direct and n):
+    if not (loop and inside and stepping and fmu and fmi and direct and n):
         return ""
     steps = round(STOP / STEP)
+    master = loop[0] - inside[0]
     per_call = max(fmi[0] - direct[0], 0.0)
-    crossing = n * steps * per_call
-    rest = loop[0] - floor[0] - crossing
-    return (f"- {config}: ours GS stepping {loop[0]:.3f} s = {n} FMI calls/step x {steps} x "
-            f"{per_call * 1e6:.2f} us crossing ({crossing:.3f} s; fmi2GetReal "
-            f"{fmi[0] * 1e6:.2f} us through ctypes, the slave's get_real {direct[0] * 1e6:.2f}"
-            f" us of it) + FMU Python (floor stepping) {floor[0]:.3f} s + master "
-            f"{rest:.3f} s ({100 * rest / loop[0]:.0f} %, target <= 20 %: "
-            f"{'met' if rest <= 0.2 * loop[0] else 'NOT met'})")
+    return (f"- {config}: ours GS stepping {loop[0]:.3f} s = inside the FMI calls "
+            f"{inside[0]:.3f} s (FMU Python {fmu[0]:.3f} s, crossing {inside[0] - fmu[0]:.3f}"
+            f" s; {n} calls/step x {steps} x {per_call * 1e6:.2f} us per call measured = "
+            f"{n * steps * per_call:.3f} s) + master {master:.3f} s "
+            f"({100 * master / loop[0]:.0f} %, target <= 20 %: "
+            f"{'met' if master <= 0.2 * loop[0] else 'NOT met'})")
 
 
 LABEL = {"gs": "ours, Gauss-Seidel, 1 ms", "jacobi": "ours, Jacobi, 1 ms",
@@ -633,7 +724,7 @@ def main(argv: list[str] | None = None) -> int:
              "max err zs (m) | max err zdef (m) | max err alpha_hat | err alpha_hat at 6 s |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for kind, c in plan:
-        if kind == "calls":
+        if kind in ("calls", "fmu_time", "fmi_time"):
             continue
         if (kind, c) not in med:
             lines.append(f"| {LABEL[kind]} | {c} | failed | | | | | | | |")
