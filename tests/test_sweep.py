@@ -145,6 +145,28 @@ def test_a_failing_run_is_a_row_not_the_end(tmp_path, fmu_dir):
     assert "6 runs: 2 run now, 4 reused, 2 failed" in r.stdout
 
 
+def test_a_second_sweep_into_the_same_folder_is_refused(tmp_path, fmu_dir):
+    """Two sweeps into one folder would each rewrite the table from their own view."""
+    import fcntl
+
+    spec = tmp_path / "one.toml"
+    spec.write_text('[sweep]\nstop = 0.1\nmodes = ["passive-c0"]\n')
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / ".sweep.lock", "a+") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running sweep holds it
+        r = _cli("sweep", str(spec), "--out", str(out), "--workers", "1", "--fmus",
+                 str(fmu_dir), "--quiet")
+    assert r.returncode == 1, r.stderr
+    assert "another sweep is writing into this folder" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not (out / "runs.parquet").exists()
+    r = _cli("sweep", str(spec), "--out", str(out), "--workers", "1", "--fmus", str(fmu_dir),
+             "--quiet")
+    assert r.returncode == 0, r.stderr  # released: the next sweep runs
+    assert (out / "runs.parquet").is_file()
+
+
 def test_traces_only_when_asked(tmp_path, fmu_dir):
     spec = tmp_path / "one.toml"
     spec.write_text('[sweep]\nstop = 0.5\nmodes = ["passive-c0"]\n')

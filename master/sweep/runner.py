@@ -10,9 +10,11 @@ interrupted sweep loses little.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +25,28 @@ from .plan import plan
 from .spec import SpecError, load, parse_only, points
 
 CHECKPOINT = 15.0  # [s]
+LOCK = ".sweep.lock"
+
+
+class SweepBusy(SpecError):
+    """Another sweep is writing into the same folder."""
+
+
+@contextlib.contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """Hold ``out/.sweep.lock`` (flock) for the whole sweep: two sweeps into one folder
+    would each rewrite the table from their own view and lose the other's rows."""
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / LOCK, "a+") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise SweepBusy(f"{out}: another sweep is writing into this folder (lock "
+                            f"{out / LOCK}); wait for it or choose another --out") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 @dataclass
@@ -47,8 +71,14 @@ def run_sweep(spec_path: Path, out: Path, fmu_dir: Path, *, workers: int | None 
     if not pts:
         raise SpecError(f"{spec_path}: no point to run" + (" with --only" if only else ""))
     tasks, bundle = plan(spec, pts, fmu_dir, traces=traces)
-    by_index = {p.index: p for p in pts}
     out = Path(out)
+    with _locked(out):
+        return _run(spec, pts, tasks, bundle, out, workers, scheduler, progress, log, t0)
+
+
+def _run(spec, pts, tasks, bundle, out: Path, workers, scheduler, progress, log,
+         t0: float) -> Outcome:
+    by_index = {p.index: p for p in pts}
     path = out / table.TABLE
     old, old_metrics = table.read(path)
     code = tasks[0].metrics
