@@ -20,6 +20,7 @@ from master.engine.results import Result
 from master.engine.slave import Slave
 from master.engine.system import Connection, System
 from master.scenarios import bump_system, passive_system
+from tests.joseph_kf import joseph_step
 
 QUIET = {"sink": lambda *a: None}
 
@@ -212,23 +213,7 @@ def test_estimator_equals_the_joseph_form_filters_one_by_one() -> None:
     est, ref = _estimator(), _estimator()
 
     def kf(s, P, y, R, h, Fc, smooth):
-        e = np.array([y[0] - s[0], y[1] - s[1]])
-        (a, b), (c, d) = (P[:2, :2] + R).tolist()
-        r = 1.0 / (a * d - b * c)
-        K = P[:, :2] @ np.array([[d * r, -b * r], [-c * r, a * r]])
-        s = s + K @ e
-        IKC = np.eye(N)
-        IKC[:, :2] -= K
-        P = IKC @ P @ IKC.T + K @ R @ K.T
-        s[N - 1] = min(max(s[N - 1], 0.0), 1.0)
-        Phi0, bFd, Q = ref._discrete(h, smooth)
-        Phi = Phi0.copy()
-        Phi[:N - 1, N - 1] = bFd * Fc
-        s = Phi @ s
-        P = Phi @ P @ Phi.T + Q
-        P = 0.5 * (P + P.T)
-        P[N - 1, N - 1] = min(P[N - 1, N - 1], ref.tuning["gamma"])
-        return s, P
+        return joseph_step(ref, s, P, y, R, h, Fc, smooth)
 
     t = ref.tuning
     st = ref.get_state()

@@ -24,6 +24,7 @@ from fmus.build import ARTIFACT
 from fmus.core import fafe
 from fmus.core.quarter_car import QuarterCar
 from synthesis import closed_loop
+from tests.joseph_kf import joseph_step
 
 N = fafe.N
 ART = json.loads(ARTIFACT.read_text())
@@ -51,22 +52,7 @@ class JosephEstimator(fafe.FafeEstimator):
             self.hold = t["t_hold"] + h
         out = []
         for k, (s, P) in enumerate(self.filters):
-            e = np.array([zdef - s[0], zdef_dot - s[1]])
-            (a, b), (c, d) = (P[:2, :2] + R).tolist()
-            r = 1.0 / (a * d - b * c)
-            K = P[:, :2] @ np.array([[d * r, -b * r], [-c * r, a * r]])
-            s = s + K @ e
-            IKC = np.eye(N)
-            IKC[:, :2] -= K
-            P = IKC @ P @ IKC.T + K @ R @ K.T
-            s[N - 1] = min(max(s[N - 1], 0.0), 1.0)
-            Phi0, bFd, Q = self._discrete(h, k == 1)
-            Phi = Phi0.copy()
-            Phi[:N - 1, N - 1] = bFd * Fc
-            s = Phi @ s
-            P = Phi @ P @ Phi.T + Q
-            P = 0.5 * (P + P.T)
-            P[N - 1, N - 1] = min(P[N - 1, N - 1], t["gamma"])
+            s, P = joseph_step(self, s, P, (zdef, zdef_dot), R, h, Fc, k == 1)
             out.append((s, P))
         if self.hold > 0.0:
             out[2] = out[1]

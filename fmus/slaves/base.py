@@ -520,6 +520,10 @@ class FtcSlave(Fmi2Slave):
             fast = False
         if not fast:
             return self._do_step_checked(current_time, step_size)
+        return self._commit_step(current_time, step_size)
+
+    def _commit_step(self, current_time: float, step_size: float) -> bool:
+        """Advance the core over a checked step; a failure is logged, never fmi2Fatal."""
         try:
             self._values = None
             self._advance(current_time, step_size)
@@ -563,14 +567,11 @@ class FtcSlave(Fmi2Slave):
                     self.log(f"{msg} (at t = {current_time:g} s)", Fmi2Status.error)
                 return False
             self._step_ok = step_size  # checked (and warned about, if outside VALID_STEP)
-            self._values = None
-            self._advance(current_time, step_size)
-            self.time = current_time + step_size
-            return True
         except Exception as e:  # never let an exception become fmi2Fatal
-            self.log(f"step from t = {current_time:g} s failed: {type(e).__name__}: {e}",
-                     Fmi2Status.error)
+            self.log(f"step check at t = {current_time:g} s failed: "
+                     f"{type(e).__name__}: {e}", Fmi2Status.error)
             return False
+        return self._commit_step(current_time, step_size)
 
     # -- FMU state (fmi2Get/SetFMUstate, fmi2(De)SerializeFMUstate) -------------------
     def _get_fmu_state(self) -> dict[str, Any]:
