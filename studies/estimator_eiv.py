@@ -25,6 +25,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from fmus.core.controller_ecu import ControllerEcu  # noqa: E402
 from fmus.core.damper_efficiency import force_posterior  # noqa: E402
 from fmus.core.deflection_rate import filtered_rate_error  # noqa: E402
 from fmus.core.fafe_sensors import SensorFafeEstimator  # noqa: E402
@@ -44,8 +45,10 @@ def collect(road: dict, alpha: float, seed: int, t_end: float = 4.5) -> dict:
     art = read()
     p = TABLE1
     plant = QuarterCar(p)
-    ctrl = LpvController(art["controller"], p, mu=DEFAULT_MU, rho_min=0.01, rho_max=1.0,
-                         fault_tolerant=True)
+    c = art["controller"]
+    # LPV-FTC on the sensors through its own observer, as in the realistic configuration
+    ecu = ControllerEcu(LpvController(c, p, mu=DEFAULT_MU, rho_min=c["rho_min"],
+                                      rho_max=c["rho_max"], fault_tolerant=True), p, "sensors")
     sens = sensors_core({"seed": seed})
     # learning off: a gate no suspension reaches
     est = SensorFafeEstimator(art["observer"]["sensors"], p, zdef_gate=1.0)
@@ -53,9 +56,8 @@ def collect(road: dict, alpha: float, seed: int, t_end: float = 4.5) -> dict:
     f_c = est.tuning["f_regression"]
     var, var_f = filtered_rate_error(est.rate, H, LowPass(f_c, 1).coefficients(H))
     rho = var_f / var
-    o = est.outputs(0.0)
     x = plant.x
-    F = ctrl.outputs((o[2], o[3], o[4], o[5]), o[7], o[1])[0]
+    F = ecu.law.outputs()[0]
     keys = ("y", "z", "true", "plug", "post", "slope2", "var_v")
     out = {k: [] for k in keys}
     for k in range(round(t_end / H)):
@@ -72,10 +74,8 @@ def collect(road: dict, alpha: float, seed: int, t_end: float = 4.5) -> dict:
                                    project(F, x[1] - x[3], p), project(F, v_hat, p), post,
                                    slope2, var_v)):
             out[key].append(val)
-        o = est.outputs(F)
-        xh = (o[2], o[3], o[4], o[5])
-        ctrl.step(H, xh, o[7], o[1])
-        F = ctrl.outputs(xh, o[7], o[1])[0]
+        ecu.sample_sensors(H, y[0], y[1], y[2], est.outputs(F)[1])
+        F = ecu.law.outputs()[0]
     res = {k: np.array(v) for k, v in out.items()}
     res["rho"], res["f_c"] = rho, f_c
     return res
