@@ -34,7 +34,11 @@ from fmus.core.lpv_controller import DEFAULT_MU, LpvController  # noqa: E402
 from fmus.core.model import TABLE1, project  # noqa: E402
 from fmus.core.quarter_car import QuarterCar  # noqa: E402
 from synthesis.artifact import read  # noqa: E402
-from synthesis.closed_loop import road_function, sensors_core  # noqa: E402
+from synthesis.closed_loop import (  # noqa: E402
+    road_function,
+    sensors_core,
+    step_and_measure,
+)
 
 H = 1e-3
 ROADS = {"1 cm bump, 10 km/h": {"profile": 1, "bump_height": 0.01, "speed": 10.0},
@@ -62,11 +66,8 @@ def collect(road: dict, alpha: float, seed: int, t_end: float = 4.5) -> dict:
     out = {k: [] for k in keys}
     for k in range(round(t_end / H)):
         zr, zr_dot = at(k * H)
-        plant.step(H, zr, zr_dot, F, alpha)
+        y = step_and_measure(plant, sens, H, zr, zr_dot, F, alpha)
         x = plant.x
-        acc = plant.accelerations(plant.road_now(zr, zr_dot), F, alpha)
-        sens.step(H)
-        y = sens.measure((x[0] - x[2], acc[0], acc[1]))
         est.step(H, y[0], y[1], y[2], F)
         v_hat, var_v = est.rate.rate, est.rate.var_rate
         post, slope2 = force_posterior(F, v_hat, var_v, p)

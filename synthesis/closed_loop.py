@@ -125,13 +125,8 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
             "u", "rho", "eps", "alpha_hat", "f_hat", "F_tire", "alpha")
     out = {k: np.empty(n + 1) for k in keys}
 
-    def ctrl_out(x):
-        if passive_c is not None:
-            return passive_c * (x[1] - x[3]), 0.0, float("nan"), float("nan")
-        return ecu.law.outputs()
-
     x = plant.x
-    F_req, u, rho, eps = ctrl_out(x)
+    F_req, u, rho, eps = _controller_outputs(ecu, passive_c, x)
     for k in range(n + 1):
         t = k * h
         zr, zr_dot = road_at(t)
@@ -155,7 +150,7 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
         ah = est.outputs(zdef, zdd, F_req)[1]
         if passive_c is None:
             ecu.sample_state(h, x[0], x[1], x[2], x[3], zr, ah)
-        F_req, u, rho, eps = ctrl_out(x)
+        F_req, u, rho, eps = _controller_outputs(ecu, passive_c, x)
     return out
 
 
@@ -166,6 +161,26 @@ REALISTIC_KEYS = ("t", "zs", "zs_dot", "zus", "zus_dot", "zdef", "zdef_dot", "zs
                   "zs_dot_ctrl", "zt_ctrl", "zus_dot_ctrl")
 
 
+def step_and_measure(plant: QuarterCar, sens: Sensors, h: float, zr: float, zr_dot: float,
+                     F_req: float, alpha: float) -> tuple[float, float, float]:
+    """Step the plant over h, then measure it as the Sensors FMU does after the plant's
+    doStep: at t + h with the inputs the plant still holds (the road extrapolated over the
+    step, QuarterCar.road_now). Returns (zdef_m, zs_ddot_m, zus_ddot_m)."""
+    plant.step(h, zr, zr_dot, F_req, alpha)
+    x = plant.x
+    acc = plant.accelerations(plant.road_now(zr, zr_dot), F_req, alpha)
+    sens.step(h)
+    return sens.measure((x[0] - x[2], acc[0], acc[1]))
+
+
+def _controller_outputs(ecu: ControllerEcu, passive_c: float | None, x):
+    """(F_req, u, rho, eps): a passive damper c (x[1] - x[3]) with ``passive_c``, else the
+    request the controller holds."""
+    if passive_c is not None:
+        return passive_c * (x[1] - x[3]), 0.0, float("nan"), float("nan")
+    return ecu.law.outputs()
+
+
 def _realistic(artifact, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuning,
                sensors) -> dict:
     """The realistic configuration: plant -> sensors -> estimator -> controller."""
@@ -174,13 +189,8 @@ def _realistic(artifact, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuni
     kt = plant.p.kt
     out = {k: np.empty(n + 1) for k in REALISTIC_KEYS}
 
-    def ctrl_out(x):
-        if passive_c is not None:
-            return passive_c * (x[1] - x[3]), 0.0, float("nan"), float("nan")
-        return ecu.law.outputs()
-
     x = plant.x
-    F_req, u, rho, eps = ctrl_out(x)
+    F_req, u, rho, eps = _controller_outputs(ecu, passive_c, x)
     for k in range(n + 1):
         t = k * h
         zr, zr_dot = road_at(t)
@@ -203,17 +213,12 @@ def _realistic(artifact, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuni
             row[key][k] = v
         if k == n:
             break
-        plant.step(h, zr, zr_dot, F_req, a_true)
+        y = step_and_measure(plant, sens, h, zr, zr_dot, F_req, a_true)
         x = plant.x
-        # the sensors read the plant at t + h with the inputs it still holds (the road
-        # extrapolated over the step, QuarterCar.road_now)
-        acc = plant.accelerations(plant.road_now(zr, zr_dot), F_req, a_true)
-        sens.step(h)
-        y = sens.measure((x[0] - x[2], acc[0], acc[1]))
         est.step(h, y[0], y[1], y[2], F_req)
         if passive_c is None:
             ecu.sample_sensors(h, y[0], y[1], y[2], est.outputs(F_req)[1])
-        F_req, u, rho, eps = ctrl_out(x)
+        F_req, u, rho, eps = _controller_outputs(ecu, passive_c, x)
     return out
 
 

@@ -69,7 +69,7 @@ import math
 import numpy as np
 
 from .lpv_controller import expm
-from .model import QuarterCarParameters, project
+from .model import QuarterCarParameters, project, resolve_tuning
 
 H_REF = 1e-3  # [s] sampling period at which r_zdef, r_zdef_dot are standard deviations
 ROAD_LEAK = 50.0  # [1/s] decay of the road-rate states v, a in the flat-road model
@@ -109,20 +109,7 @@ class FafeEstimator:
         problems = p.problems()
         if problems:
             raise ValueError("; ".join(problems))
-        unknown = sorted(set(tuning) - set(TUNING))
-        if unknown:
-            raise ValueError(f"unknown tuning parameter(s) {unknown}; allowed: {list(TUNING)}")
-        t = {k: float(design["tuning"][k]) for k in TUNING}
-        t.update({k: float(v) for k, v in tuning.items()})
-        for k, v in t.items():
-            if k == "alpha0":
-                if not (math.isfinite(v) and 0.0 <= v <= 1.0):
-                    raise ValueError(f"alpha0 = {v!r} is not allowed: must be in [0, 1]")
-            elif k == "t_hold":
-                if not (math.isfinite(v) and v >= 0.0):
-                    raise ValueError(f"t_hold = {v!r} is not allowed: must be finite and >= 0")
-            elif not (math.isfinite(v) and v > 0.0):
-                raise ValueError(f"{k} = {v!r} is not allowed: must be finite and > 0")
+        t = resolve_tuning(design["tuning"], tuning, TUNING, nonnegative=("t_hold",))
         self.tuning = t
         self.p = p
         ms, mus, ks, kt = p.ms, p.mus, p.ks, p.kt

@@ -30,7 +30,7 @@ import math
 from . import damper_efficiency
 from .damper_efficiency import DamperEfficiencyEstimator
 from .deflection_rate import DeflectionRateFilter, filtered_rate_error
-from .model import QuarterCarParameters, project
+from .model import QuarterCarParameters, project, resolve_tuning
 from .washout import Washout
 
 # Tuning keys of the sensors mode and their meaning (defaults: artifact observer.sensors).
@@ -47,20 +47,7 @@ class SensorFafeEstimator:
         problems = p.problems()
         if problems:
             raise ValueError("; ".join(problems))
-        unknown = sorted(set(tuning) - set(TUNING))
-        if unknown:
-            raise ValueError(f"unknown tuning parameter(s) {unknown}; allowed: {list(TUNING)}")
-        t = {k: float(design["tuning"][k]) for k in TUNING}
-        t.update({k: float(v) for k, v in tuning.items()})
-        for k, v in t.items():
-            if k == "alpha0":
-                if not (math.isfinite(v) and 0.0 <= v <= 1.0):
-                    raise ValueError(f"alpha0 = {v!r} is not allowed: must be in [0, 1]")
-            elif k == "q_acc_bias":
-                if not (math.isfinite(v) and v >= 0.0):
-                    raise ValueError(f"{k} = {v!r} is not allowed: must be finite and >= 0")
-            elif not (math.isfinite(v) and v > 0.0):
-                raise ValueError(f"{k} = {v!r} is not allowed: must be finite and > 0")
+        t = resolve_tuning(design["tuning"], tuning, TUNING, nonnegative=("q_acc_bias",))
         self.tuning, self.p = t, p
         self.rate = DeflectionRateFilter(t["r_zdef_m"], math.hypot(t["r_zs_ddot_m"],
                                                                      t["r_zus_ddot_m"]),

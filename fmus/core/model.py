@@ -9,6 +9,7 @@ Plain Python and numpy only: this package is bundled into every FMU.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -122,3 +123,25 @@ def mechanical_energy(x, zr: float = 0.0, p: QuarterCarParameters = TABLE1) -> f
         + p.ks * (zs - zus) ** 2
         + p.kt * (zus - zr) ** 2
     )
+
+
+def resolve_tuning(defaults: dict, tuning: dict, keys: tuple[str, ...],
+                   nonnegative: tuple[str, ...] = ()) -> dict[str, float]:
+    """An estimator's tuning: ``defaults`` (the artifact's design) overridden by
+    ``tuning``, every key checked: ``alpha0`` in [0, 1], the ``nonnegative`` ones finite and
+    >= 0, all others finite and > 0 (ValueError naming the key and the allowed range)."""
+    unknown = sorted(set(tuning) - set(keys))
+    if unknown:
+        raise ValueError(f"unknown tuning parameter(s) {unknown}; allowed: {list(keys)}")
+    t = {k: float(defaults[k]) for k in keys}
+    t.update({k: float(v) for k, v in tuning.items()})
+    for k, v in t.items():
+        if k == "alpha0":
+            if not (math.isfinite(v) and 0.0 <= v <= 1.0):
+                raise ValueError(f"alpha0 = {v!r} is not allowed: must be in [0, 1]")
+        elif k in nonnegative:
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"{k} = {v!r} is not allowed: must be finite and >= 0")
+        elif not (math.isfinite(v) and v > 0.0):
+            raise ValueError(f"{k} = {v!r} is not allowed: must be finite and > 0")
+    return t
