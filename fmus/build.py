@@ -62,6 +62,8 @@ SPECS: tuple[FmuSpec, ...] = (
 
 
 LOADER_SOURCE = HERE / "loader" / "sftc_loader.c"
+KERNELS_SOURCE = HERE / "core" / "_kernels.c"
+KERNELS_NAME = "_kernels" + (sysconfig.get_config_var("EXT_SUFFIX") or ".so")
 LOADER_CACHE = ROOT / "build" / "loader"
 PLATFORM = "linux64"  # the only platform shipped and tested
 REAL_LIBRARY_SUFFIX = ".pythonfmu.so"  # pythonfmu's library, renamed beside the loader
@@ -98,8 +100,9 @@ def _compiler() -> str:
     return os.environ.get("CC") or sysconfig.get_config_var("CC").split()[0] or "cc"
 
 
-def loader_library() -> Path:
-    """Compile the loader once per source/compiler/Python (cached under build/loader)."""
+def _compile(source: Path, stem: str, cmd_tail: list[str]) -> Path:
+    """Compile ``source`` into a shared library once per source/compiler/Python (cached
+    under build/loader); ``cmd_tail`` follows the common flags, ``{out}`` is the output."""
     include = sysconfig.get_paths()["include"]
     if not (Path(include) / "Python.h").is_file():
         raise LoaderBuildError(f"building the FMUs needs this Python's C headers: no Python.h "
@@ -109,22 +112,33 @@ def loader_library() -> Path:
         raise LoaderBuildError(f"building the FMUs needs a C compiler: {cc!r} is not on PATH "
                                "(Debian: apt-get install gcc; or set CC)")
     cmd = [cc, "-std=c11", "-O2", "-Wall", "-Wextra", "-Wno-format-truncation", "-fPIC",
-           "-shared", "-fvisibility=hidden", f"-I{include}", "-o", "{out}",
-           str(LOADER_SOURCE), "-ldl", "-lpthread"]
-    key = hashlib.sha256(LOADER_SOURCE.read_bytes() + " ".join(cmd).encode()
+           "-shared", "-fvisibility=hidden", f"-I{include}", "-o", "{out}", *cmd_tail]
+    key = hashlib.sha256(source.read_bytes() + " ".join(cmd).encode()
                          + sys.version.encode()).hexdigest()[:16]
-    out = LOADER_CACHE / f"sftc_loader-{key}.so"
+    out = LOADER_CACHE / f"{stem}-{key}.so"
     if out.is_file():
         return out
     LOADER_CACHE.mkdir(parents=True, exist_ok=True)
-    partial = out.with_suffix(".partial")
+    partial = out.with_suffix(f".{os.getpid()}.partial")
     proc = subprocess.run([c.replace("{out}", str(partial)) for c in cmd],
                           capture_output=True, text=True)
     if proc.returncode != 0:
-        raise LoaderBuildError(f"compiling {LOADER_SOURCE.name} failed ({cc}, exit "
+        raise LoaderBuildError(f"compiling {source.name} failed ({cc}, exit "
                                f"{proc.returncode}): {proc.stderr.strip()[-800:]}")
     os.replace(partial, out)
     return out
+
+
+def loader_library() -> Path:
+    """The FMUs' C loader (fmus/loader/sftc_loader.c), compiled once (cached)."""
+    return _compile(LOADER_SOURCE, "sftc_loader", [str(LOADER_SOURCE), "-ldl", "-lpthread"])
+
+
+def kernels_library() -> Path:
+    """The cores' compiled kernels (fmus/core/_kernels.c, a CPython extension module) for
+    this Python, compiled once (cached), with the flags of setup.py that matter for the
+    results (-ffp-contract=off: no fused multiply-add)."""
+    return _compile(KERNELS_SOURCE, "kernels", ["-ffp-contract=off", str(KERNELS_SOURCE)])
 
 
 def _package_version() -> str:
@@ -146,7 +160,7 @@ def digest(spec: FmuSpec) -> str:
 
     h = hashlib.sha256()
     h.update(f"{spec}|pythonfmu {pythonfmu.__version__}".encode())
-    for f in _sources() + list(spec.resources) + [LOADER_SOURCE, LICENSE]:
+    for f in _sources() + list(spec.resources) + [LOADER_SOURCE, KERNELS_SOURCE, LICENSE]:
         h.update(f.name.encode())
         h.update(f.read_bytes())
     h.update(runtime_config().encode())
@@ -178,6 +192,7 @@ def _stage(spec: FmuSpec, pkg: str, stage: Path, guid: str) -> Path:
         (pkg_dir / sub).mkdir()
         for f in sorted((HERE / sub).glob("*.py")):
             shutil.copy2(f, pkg_dir / sub / f.name)
+    shutil.copy2(kernels_library(), pkg_dir / "core" / KERNELS_NAME)  # fmus/core/native.py
     for res in spec.resources:
         if not res.is_file():
             raise FileNotFoundError(f"{spec.model} needs {res}; run `semiactive-ftc synthesize`")

@@ -165,13 +165,14 @@ def test_quarter_car_affine_steps_equal_the_rk4_stages_to_rounding() -> None:
     stage keeps one expression of the damper force (request, c_min or c_max edge), stage
     by stage otherwise: within 1e-12 of the state's scale of the stages, over runs of
     random requests held for random spans (so the maps are used, and checked), both
-    paths taken."""
+    paths taken. The Python code (the compiled kernel always takes the stages)."""
     rnd = random.Random(11)
     fast_steps = 0
     for _ in range(60):
         x0 = tuple(rnd.uniform(-0.05, 0.05) * rnd.choice([1.0, 1e-3]) for _ in range(4))
         sub = rnd.choice([2e-4, 1e-4, 3e-4])
         a, b = QuarterCar(TABLE1, sub, x0), QuarterCar(TABLE1, sub, x0)
+        a._k = b._k = None
         calls = []
         original = a.step_stages
         a.step_stages = lambda *args, c=calls, f=original: (c.append(1), f(*args))
@@ -328,3 +329,28 @@ def test_cli_algorithm_options_and_order_command(tmp_path, fmu_dir):
     assert o.returncode == 0, o.stderr
     assert "Gauss-Seidel order: plant, estimator, controller, road" in o.stdout
     assert "cycle broken here" in o.stdout and "run ftc: same connections" in o.stdout
+
+
+def test_sensor_noise_drawn_in_blocks_equals_draws_one_sample_at_a_time() -> None:
+    """The Sensors core draws its normals BLOCK samples at a time: the noise of every
+    sample, and the generator state it saves, are those of drawing three normals per
+    sample (the code before); a saved state restored mid-block continues identically."""
+    from fmus.core.sensors import BLOCK, Sensors
+
+    sigma, seed = (1e-4, 0.05, 0.5), 42
+    core = Sensors(sigma, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), seed)
+    ref = np.random.Generator(np.random.PCG64(seed))
+    rnd = random.Random(1)
+    for k in range(2 * BLOCK + 300):
+        h = 1e-3 if k < BLOCK else rnd.choice([5e-4, 1e-3, 2e-3])
+        if k:
+            core.step(h)
+        scale = math.sqrt(1e-3 / (1e-3 if k == 0 else h))
+        z = ref.standard_normal(3)
+        assert core.noise == tuple(s * scale * float(v) for s, v in zip(sigma, z)), k
+        if k in (5, BLOCK - 1, BLOCK, BLOCK + 77):
+            state = core.get_state()
+            assert state["rng"] == ref.bit_generator.state
+            other = Sensors(sigma, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 7)
+            other.set_state(state)
+            core = other

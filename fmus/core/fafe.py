@@ -68,6 +68,7 @@ import math
 
 import numpy as np
 
+from . import native
 from .lpv_controller import expm
 from .model import QuarterCarParameters, project, resolve_tuning
 
@@ -156,6 +157,10 @@ class FafeEstimator:
         self._r = (t["r_zdef"], t["r_zdef_dot"])
         self._c_min, self._c_max = p.c_min, p.c_max
         self._h: float | None = None  # the last step and its operators
+        # the compiled step (fmus/core/native.py): the three filters as full (s, P) rows
+        self._k = native.KERNELS
+        self._zf = np.tile(np.concatenate([s0, P0.ravel()]), (3, 1))
+        self._models: dict[float, tuple] = {}
 
     def _discrete(self, h: float, smooth: bool):
         """(Phi0, bFd, Qd) cached per (h, model): Phi0 the 7x7 transition with Ad and a zero
@@ -273,6 +278,9 @@ class FafeEstimator:
         if lo > hi:
             lo, hi = hi, lo
         Fc = lo if F_req < lo else hi if F_req > hi else F_req
+        if self._k is not None:
+            self._step_native(h, zdef, zdef_dot, Fc)
+            return
         if h == self._h:
             L_flat, L_smooth, b_flat, b_smooth, r0, r1 = self._ops_h
         else:
@@ -326,7 +334,33 @@ class FafeEstimator:
         self.hold = self.hold - h if self.hold - h > 1e-6 * h else 0.0
         self.s = Z[1, :N].tolist()
 
+    def _step_native(self, h: float, zdef: float, zdef_dot: float, Fc: float) -> None:
+        """:meth:`step` by ``fafe_step`` (_kernels.c): each filter's correction and
+        prediction written out on the full (s, P), the same algebra as the operators."""
+        m = self._models.get(h)
+        if m is None:
+            rows = []
+            for smooth in (False, True):
+                Phi0, bFd, Q = self._discrete(h, smooth)
+                rows.append(np.concatenate([Phi0.ravel(), bFd, [0.0], Q.ravel()]))
+            scale = H_REF / h
+            if len(self._models) > 16:
+                self._models.clear()
+            m = self._models[h] = (np.array(rows), self._r2[0] * scale,
+                                   self._r2[1] * scale)
+        models, r0, r1 = m
+        out = self._k.fafe_step(self._zf, models, zdef, zdef_dot, Fc, r0, r1, self._r[0],
+                                self._r[1], self._gamma, self._z_gate, self._t_hold,
+                                self.hold, h)
+        self.hold = out[0]
+        self.s = list(out[1:])
+
     def _filter(self, row: int) -> tuple[list[float], list[list[float]]]:
+        if self._k is not None:
+            zf = self._zf[row]
+            P = zf[N:].reshape(N, N).copy()
+            P[N - 1, N - 1] = min(P[N - 1, N - 1], self._gamma)  # capped (see step)
+            return zf[:N].tolist(), P.tolist()
         z = np.empty(_NZ)
         z[_ORDER] = self._Z[row]
         z[_ORDER[_IAA]] = min(z[_ORDER[_IAA]], self._gamma)  # capped (see step)
@@ -357,5 +391,9 @@ class FafeEstimator:
         if not (math.isfinite(hold) and hold >= 0.0):
             raise ValueError(f"hold = {hold!r} is not allowed: must be finite and >= 0")
         self._Z[:] = Z  # in place: the step's views refer to it
+        for (ks, kp), row in zip(_FILTERS, _ROWS):
+            P = np.array(d[kp], dtype=float)
+            P = np.triu(P) + np.triu(P, 1).T  # of each covariance its upper triangle
+            self._zf[row] = np.concatenate([np.array(d[ks], dtype=float), P.ravel()])
         self.hold = hold
         self.s = Z[1, :N].tolist()

@@ -40,6 +40,7 @@ import math
 
 import numpy as np
 
+from . import native
 from .model import QuarterCarParameters
 
 ALPHA_FLOOR = 0.2  # the request compensates at most a 5x loss of force
@@ -128,7 +129,25 @@ class LpvController:
         self.K_max = np.array(design["K_rho_max"], dtype=float).reshape(-1)
         self.n_eta = self.A_eta.shape[0]
         self._cache: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
+        self._k = native.KERNELS  # the compiled step (fmus/core/native.py), or None
+        self._cfg = self._native_config()
         self.reset()
+
+    def _native_config(self) -> np.ndarray | None:
+        """The constants of the compiled step (``law_step`` in _kernels.c, in the order of
+        its LAW_* enum), or None for a schedule it does not know (then Python runs)."""
+        sc = self.schedule
+        if type(sc) is CompensationSchedule:
+            kind, sp = 0.0, (1.0,) * 6 + (0.0,)
+        elif type(sc) is ExcitationSchedule:
+            kind, sp = 1.0, (sc.tau_short, sc.tau_long, sc.r0, sc.r1, sc.w_hp, sc.phi0,
+                             sc.phi1)
+        else:
+            return None
+        p = self.p
+        return np.array((float(self.fault_tolerant), kind, self.alpha_floor, self.c_b,
+                         self.fu, p.c_min, p.c_max, self.mu, self.rho_min, self.rho_max,
+                         *sp, ExcitationSchedule.V_FLOOR))
 
     def reset(self) -> None:
         self.eta = np.zeros(self.n_eta)
@@ -162,7 +181,7 @@ class LpvController:
             Acl = self.A_eta + self.b_v @ K[None, 4:]
             Bcl = self.B_eta.copy()
             Bcl[:, :4] += self.b_v @ K[None, :4]
-            hit = zoh(Acl, Bcl, h)
+            hit = tuple(np.ascontiguousarray(m) for m in zoh(Acl, Bcl, h))
             if len(self._cache) >= _CACHE_SIZE:
                 self._cache.clear()
             self._cache[key] = hit
@@ -175,6 +194,12 @@ class LpvController:
             raise ValueError(f"h = {h!r} is not allowed: must be finite and > 0")
         if not math.isfinite(alpha_hat):
             raise ValueError(f"alpha_hat = {alpha_hat!r} is not allowed: must be finite")
+        if self._k is not None and self._cfg is not None:  # the same step in C
+            Phi, Gam = self._discrete(float(h), self.rho)
+            self.F_req, self.u, self.rho, self.eps, self.kappa = self._k.law_step(
+                Phi, Gam, self.eta, self.schedule.state, self._cfg, self.n_eta, h,
+                x[0], x[1], x[2], x[3], zs_ddot, alpha_hat)
+            return
         x = [float(v) for v in x]
         Phi, Gam = self._discrete(float(h), self.rho)
         self.eta = Phi @ self.eta + Gam @ np.array(x + [float(zs_ddot)])
@@ -217,6 +242,8 @@ class LpvController:
 
 class CompensationSchedule:
     """The compensation exponent kappa of the FTC law: full compensation (kappa = 1)."""
+
+    state = np.zeros(5)  # none; the compiled step's argument (never written for this one)
 
     def reset(self) -> None:
         pass
@@ -265,30 +292,30 @@ class ExcitationSchedule(CompensationSchedule):
         self.w_hp, self.phi0, self.phi1 = 2.0 * math.pi * f_hp, phi0, phi1
         self.reset()
 
+    _KEYS = ("e_s", "e_l", "e_hp", "v_hp", "v_prev")  # the order of ``state``
+
     def reset(self) -> None:
-        self.e_s = self.e_l = self.e_hp = 0.0
-        self.v_hp = self.v_prev = 0.0
+        self.state = np.zeros(5)  # e_s, e_l, e_hp, v_hp, v_prev (the compiled step's too)
 
     def update(self, h: float, x, zs_ddot: float) -> tuple[float, float]:
+        e_s, e_l, e_hp, v_hp, v_prev = self.state.tolist()
         v = x[1] - x[3]
         a = 1.0 / (1.0 + self.w_hp * h)  # backward-Euler first-order high-pass
-        self.v_hp = a * (self.v_hp + v - self.v_prev)
-        self.v_prev = v
+        v_hp = a * (v_hp + v - v_prev)
         ks, kl = min(1.0, h / self.tau_short), min(1.0, h / self.tau_long)
-        self.e_s += (v * v - self.e_s) * ks
-        self.e_hp += (self.v_hp * self.v_hp - self.e_hp) * ks
-        self.e_l += (v * v - self.e_l) * kl
+        e_s += (v * v - e_s) * ks
+        e_hp += (v_hp * v_hp - e_hp) * ks
+        e_l += (v * v - e_l) * kl
+        self.state[:] = (e_s, e_l, e_hp, v_hp, v)
         floor = self.V_FLOOR * self.V_FLOOR
-        ratio = (self.e_l + floor) / (self.e_s + floor)
+        ratio = (e_l + floor) / (e_s + floor)
         sigma = min(max((ratio - self.r0) / (self.r1 - self.r0), 0.0), 1.0)
-        phi = self.e_hp / (self.e_s + floor)
+        phi = e_hp / (e_s + floor)
         s = min(max((phi - self.phi0) / (self.phi1 - self.phi0), 0.0), 1.0)
         return 1.0 - (1.0 - sigma) * s, 1.0 - sigma
 
     def get_state(self) -> dict:
-        return {"e_s": self.e_s, "e_l": self.e_l, "e_hp": self.e_hp, "v_hp": self.v_hp,
-                "v_prev": self.v_prev}
+        return dict(zip(self._KEYS, self.state.tolist()))
 
     def set_state(self, d: dict) -> None:
-        self.e_s, self.e_l, self.e_hp = float(d["e_s"]), float(d["e_l"]), float(d["e_hp"])
-        self.v_hp, self.v_prev = float(d["v_hp"]), float(d["v_prev"])
+        self.state[:] = [float(d[k]) for k in self._KEYS]

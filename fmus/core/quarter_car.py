@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 
+from . import native
 from .model import TABLE1, QuarterCarParameters, delivered_force
 
 DEFAULT_MAX_SUBSTEP = 2.0e-4  # [s]; the wheel-hop mode is ~12 Hz, RK4 error << 1e-6 m
@@ -56,6 +57,7 @@ class QuarterCar:
         self._seen: dict[tuple, int] = {}
         self._key: tuple | None = None  # the last map used, and itself
         self._map: tuple | None = None
+        self._k = native.KERNELS  # compiled step_stages (fmus/core/native.py), or None
 
     # -- physics --------------------------------------------------------------------
     def damper_force(self, zdef_dot: float, F_req: float, alpha: float) -> float:
@@ -90,6 +92,9 @@ class QuarterCar:
         """Advance the state by one communication step ``h`` (RK4 sub-steps): by the step's
         affine map when every stage stays in one expression of the damper force, else
         stage by stage (:meth:`step_stages`); the two agree to rounding."""
+        if self._k is not None:
+            self.step_stages(h, zr, zr_dot, F_req, alpha)
+            return
         if not (math.isfinite(F_req) and math.isfinite(alpha)):
             self.step_stages(h, zr, zr_dot, F_req, alpha)
             return
@@ -205,7 +210,16 @@ class QuarterCar:
         :meth:`derivative` written out inline (the damper force of
         :func:`~fmus.core.model.delivered_force` included), with the same floating-point
         operations in the same order: bit-identical to calling it, without the per-stage
-        function calls and tuples."""
+        function calls and tuples; the compiled kernel when there is one (the same code
+        in C, bit-identical)."""
+        k = self._k
+        if k is not None:
+            p = self.p
+            zs, vs, zus, vus = self.x
+            self.x = k.plant_rk4(zs, vs, zus, vus, h, self.max_substep, p.ms, p.mus, p.ks,
+                                 p.kt, p.c_min, p.c_max, zr, zr_dot, F_req, alpha)
+            self.road_age = h
+            return
         n = max(1, math.ceil(h / self.max_substep - 1e-9))
         dt = h / n
         p = self.p

@@ -14,6 +14,10 @@ measurement at a communication point is
 
 with one new noise sample per communication step, drawn from a PCG64 generator seeded by
 ``seed``: deterministic per seed, and the generator state is part of the saved state.
+
+Speed: the standard normals are drawn BLOCK samples at a time (numpy's Generator gives the
+same sequence and the same final state whether it draws one value or many at a time); the
+saved generator state is that after the samples used so far, as if drawn one by one.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ UNITS = {"zdef": "m", "zs_ddot": "m/s2", "zus_ddot": "m/s2"}
 # Defaults: a 0.1 mm height sensor, automotive MEMS accelerometers (body, wheel).
 DEFAULT_SIGMA = {"zdef": 1e-4, "zs_ddot": 0.05, "zus_ddot": 0.5}
 SEED_MAX = 2**31 - 1
+BLOCK = 1024  # samples (of the three channels) drawn at once
 
 
 class Sensors:
@@ -52,13 +57,39 @@ class Sensors:
         self.sigma = tuple(float(v) for v in sigma)
         self.bias = tuple(float(v) for v in bias)
         self.quantum = tuple(float(v) for v in quantum)
-        self.rng = np.random.Generator(np.random.PCG64(seed))
+        self._scale = (H_REF, 1.0)  # (h, sqrt(H_REF / h))
+        self._restart(np.random.PCG64(seed).state)
         self.noise = self._draw(H_REF)
 
+    def _restart(self, state: dict) -> None:
+        """The generator at ``state``, no block drawn yet."""
+        bg = np.random.PCG64()
+        bg.state = state
+        self.rng = np.random.Generator(bg)
+        self._start = bg.state  # the state before the current block
+        self._block: list[float] = []
+        self._used = 0
+
     def _draw(self, h: float) -> tuple[float, float, float]:
-        scale = math.sqrt(H_REF / h)
-        z = self.rng.standard_normal(3)
-        return tuple(s * scale * float(v) for s, v in zip(self.sigma, z))
+        if self._scale[0] != h:
+            self._scale = (h, math.sqrt(H_REF / h))
+        scale = self._scale[1]
+        i = self._used
+        if i + 3 > len(self._block):
+            self._start = self.rng.bit_generator.state
+            self._block = self.rng.standard_normal(3 * BLOCK).tolist()
+            i = 0
+        self._used = i + 3
+        z = self._block
+        s0, s1, s2 = self.sigma
+        return (s0 * scale * z[i], s1 * scale * z[i + 1], s2 * scale * z[i + 2])
+
+    def generator_state(self) -> dict:
+        """The PCG64 state after the normals used so far (as if drawn one at a time)."""
+        bg = np.random.PCG64()
+        bg.state = self._start
+        np.random.Generator(bg).standard_normal(self._used)
+        return bg.state
 
     def step(self, h: float) -> None:
         """A new noise sample for the communication point t + h."""
@@ -68,14 +99,17 @@ class Sensors:
 
     def measure(self, true: tuple[float, float, float]) -> tuple[float, float, float]:
         """The three measurements of the true signals (zdef, zs_ddot, zus_ddot) now."""
-        out = []
-        for v, b, n, q in zip(true, self.bias, self.noise, self.quantum):
-            y = v + b + n
-            out.append(q * math.floor(y / q + 0.5) if q > 0.0 else y)
-        return tuple(out)
+        v0, v1, v2 = true
+        b0, b1, b2 = self.bias
+        n0, n1, n2 = self.noise
+        y0, y1, y2 = v0 + b0 + n0, v1 + b1 + n1, v2 + b2 + n2
+        q0, q1, q2 = self.quantum
+        return (q0 * math.floor(y0 / q0 + 0.5) if q0 > 0.0 else y0,
+                q1 * math.floor(y1 / q1 + 0.5) if q1 > 0.0 else y1,
+                q2 * math.floor(y2 / q2 + 0.5) if q2 > 0.0 else y2)
 
     def get_state(self) -> dict:
-        return {"rng": self.rng.bit_generator.state, "noise": list(self.noise)}
+        return {"rng": self.generator_state(), "noise": list(self.noise)}
 
     def set_state(self, d: dict) -> None:
         noise = tuple(float(v) for v in d["noise"])
@@ -84,7 +118,5 @@ class Sensors:
         state = d["rng"]
         if not isinstance(state, dict) or state.get("bit_generator") != "PCG64":
             raise ValueError("sensor state: rng must be a PCG64 state")
-        bg = np.random.PCG64()
-        bg.state = state
-        self.rng = np.random.Generator(bg)
+        self._restart(state)
         self.noise = noise

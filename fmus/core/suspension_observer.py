@@ -44,6 +44,7 @@ import math
 
 import numpy as np
 
+from . import native
 from .lpv_controller import zoh
 from .model import QuarterCarParameters
 from .sensors import DEFAULT_SIGMA, H_REF
@@ -140,6 +141,8 @@ class SuspensionObserver:
         self.p = p
         self.x = (0.0, 0.0, 0.0, 0.0)  # the last estimate x(t | t)
         self._gains: dict[float, tuple] = {}  # (F, G, L) rows per step (see _model)
+        self._k = native.KERNELS  # the compiled update (fmus/core/native.py), or None
+        self._fgl: dict[float, np.ndarray] = {}  # F, G, L rows in one array per step
 
     def _model(self, h: float):
         """Per step h: the rows of F, G and L as tuples of floats (scalar code in update)."""
@@ -171,6 +174,18 @@ class SuspensionObserver:
         samples; returns x(t | t) (module docstring)."""
         if not (math.isfinite(h) and h > 0.0):
             raise ValueError(f"h = {h!r} is not allowed: must be finite and > 0")
+        if self._k is not None:  # the same operations in C (bit-identical)
+            fgl = self._fgl.get(h)
+            if fgl is None:
+                if len(self._fgl) >= _CACHE_SIZE:
+                    self._fgl.clear()
+                fgl = self._fgl[h] = np.array(
+                    [v for part in self._model(float(h)) for row in part for v in row])
+            p = self.p
+            x0, x1, x2, x3 = self.x
+            self.x = self._k.observer_step(fgl, x0, x1, x2, x3, zdef_m, zs_ddot_m,
+                                           zus_ddot_m, p.ms, p.mus, p.kt)
+            return self.x
         F, G, L = self._model(float(h))
         x0, x1, x2, x3 = self.x
         a0, a1 = float(zs_ddot_m), float(zus_ddot_m)

@@ -30,6 +30,8 @@ from typing import Any, ClassVar
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
+from ..core import native
+
 
 @dataclass(frozen=True)
 class Var:
@@ -215,6 +217,10 @@ class FtcSlave(Fmi2Slave):
         self._configure()
         if entry is not None:
             self._check_guid(getattr(entry, "_BUILD_GUID", None))
+            if native.KERNELS is None:  # the FMU ships them: say why they did not load
+                self.log(f"the compiled kernels did not load ({native.REASON}): running "
+                         "the Python reference code (same results, several times slower)",
+                         Fmi2Status.warning)
 
     def _check_guid(self, built: str | None) -> None:
         """pythonfmu never sees the GUID the host passes to fmi2Instantiate; what we can
