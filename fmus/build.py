@@ -183,6 +183,31 @@ def is_current(fmu: Path, spec: FmuSpec) -> bool:
     return name == module_name(spec, digest(spec)) + "_fmu"
 
 
+def bundled_modules(spec: FmuSpec) -> list[Path]:
+    """The modules of fmus/core and fmus/slaves the FMU's slave imports, directly or not
+    (relative imports anywhere in a module, read with ast): an FMU bundles only these, so a
+    host extracts and imports fewer files (the plant does not carry the estimator)."""
+    import ast
+
+    todo, seen = [HERE / "slaves" / f"{spec.module}.py"], set()
+    while todo:
+        f = todo.pop()
+        if f in seen or not f.is_file():
+            continue
+        seen.add(f)
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            if not (isinstance(node, ast.ImportFrom) and node.level > 0):
+                continue
+            base = f.parent if node.level == 1 else HERE  # ".x" here, "..x" in fmus/
+            parts = node.module.split(".") if node.module else []
+            target = base.joinpath(*parts)
+            if target.with_suffix(".py").is_file():
+                todo.append(target.with_suffix(".py"))
+            for alias in node.names:  # from . import x / from ..core import x
+                todo.append(target / f"{alias.name}.py")
+    return sorted(seen | {HERE / "core" / "__init__.py", HERE / "slaves" / "__init__.py"})
+
+
 def _stage(spec: FmuSpec, pkg: str, stage: Path, guid: str) -> Path:
     """Write the bundled package and the entry script; return the script path."""
     pkg_dir = stage / pkg
@@ -190,8 +215,8 @@ def _stage(spec: FmuSpec, pkg: str, stage: Path, guid: str) -> Path:
     (pkg_dir / "__init__.py").write_text(f'"""Bundled semiactive-ftc code of {spec.model}."""\n')
     for sub in ("core", "slaves"):
         (pkg_dir / sub).mkdir()
-        for f in sorted((HERE / sub).glob("*.py")):
-            shutil.copy2(f, pkg_dir / sub / f.name)
+    for f in bundled_modules(spec):
+        shutil.copy2(f, pkg_dir / f.parent.name / f.name)
     shutil.copy2(kernels_library(), pkg_dir / "core" / KERNELS_NAME)  # fmus/core/native.py
     for res in spec.resources:
         if not res.is_file():

@@ -43,6 +43,7 @@
 #include <errno.h>
 #include <limits.h>
 #include <link.h>
+#include <math.h>
 #include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -140,6 +141,9 @@ typedef struct {
     char** categories;
     int failed;                   /* the FMU logged a FAIL_CATEGORY error in this call */
     int lost;                     /* pythonfmu returned fmi2Fatal: its objects are gone */
+    struct Fast* fast;            /* the fast path of fmi2GetReal / fmi2SetReal, or NULL */
+    double last_time;             /* fmi2LastSuccessfulTime (NaN before the first step) */
+    int terminated;               /* fmi2Terminated: a step was discarded */
 } Instance;
 
 /* A message as a printf format without arguments: '%' doubled. */
@@ -545,6 +549,280 @@ static fmi2Status finish(Instance* in, fmi2Status st, const char* function) {
     }                                                                               \
     in->failed = 0
 
+
+/* ---- the fast path of fmi2GetReal and fmi2SetReal ----------------------------------- *
+ * pythonfmu serves every fmi2GetReal / fmi2SetReal by building Python lists and calling
+ * the slave's get_real / set_real by name (PyObject_CallMethod with a format string), then
+ * scanning the log queue: ~2 us a call, more than the FMU's own work on a step. At the end
+ * of its __init__ the slave (fmus/slaves/base.py, _offer_to_loader) offers this library
+ * what those methods do on their usual path: its __dict__, its _output_values method, the
+ * value references of its outputs and of its plain inputs. Then
+ *  - fmi2GetReal of outputs only: the cached _values tuple (computed by _output_values
+ *    when it is None), read in C;
+ *  - fmi2SetReal of plain inputs only: _values = None and each value stored in __dict__,
+ *    as base.py's set_real does (offered only by classes that keep that set_real);
+ *  - fmi2DoStep: do_step called directly, its log messages forwarded as pythonfmu does
+ *    (status, category, text), True -> fmi2OK, False -> fmi2Discard; the last successful
+ *    time and the terminate flag kept here as pythonfmu keeps them (fmi2.cpp), and
+ *    fmi2GetRealStatus / fmi2GetBooleanStatus answered from them for every step taken.
+ * Anything else (another value reference, an unexpected type, an exception, a log message)
+ * takes pythonfmu's path, which gives the same answer and reports what is wrong.
+ * SFTC_NO_FAST_PATH=1 in the environment (read at instantiation) switches it off. */
+typedef struct Fast {
+    PyObject* dict;       /* the slave's __dict__ */
+    PyObject* compute;    /* its bound _output_values */
+    PyObject* do_step;    /* its bound do_step */
+    PyObject* log_queue;  /* pythonfmu's log queue of the slave (a list) */
+    Py_ssize_t n_vr;      /* size of the two tables */
+    int* out_index;       /* value reference -> index in _values, or -1 */
+    PyObject** in_name;   /* value reference -> interned input name, or NULL */
+} Fast;
+
+static struct {
+    int ready;            /* 1: resolved; -1: unavailable */
+    PyGILState_STATE (*gil_ensure)(void);
+    void (*gil_release)(PyGILState_STATE);
+    PyObject* (*dict_get)(PyObject*, PyObject*);
+    int (*dict_set)(PyObject*, PyObject*, PyObject*);
+    int (*dict_next)(PyObject*, Py_ssize_t*, PyObject**, PyObject**);
+    PyObject* (*float_from)(double);
+    PyObject* (*call0)(PyObject*);
+    PyObject* (*call2)(PyObject*, ...);
+    int (*is_true)(PyObject*);
+    PyObject* (*get_attr)(PyObject*, const char*);
+    const char* (*as_utf8)(PyObject*);
+    int (*list_set_slice)(PyObject*, Py_ssize_t, Py_ssize_t, PyObject*);
+    void (*incref)(PyObject*);
+    void (*decref)(PyObject*);
+    void (*err_clear)(void);
+    long (*as_long)(PyObject*);
+    PyObject* (*intern)(const char*);
+    int (*is_initialized)(void);
+    PyTypeObject *float_type, *tuple_type, *dict_type, *list_type, *long_type, *unicode_type;
+    PyObject* none;
+    PyObject* key_values;
+} fa;
+
+static int fast_resolve(void) {
+    if (fa.ready) return fa.ready;
+#define FA(var, name)                                                        \
+    if ((*(void**)(&fa.var) = dlsym(RTLD_DEFAULT, name)) == NULL) {           \
+        fa.ready = -1;                                                      \
+        return -1;                                                          \
+    }
+    FA(gil_ensure, "PyGILState_Ensure") FA(gil_release, "PyGILState_Release")
+    FA(dict_get, "PyDict_GetItem") FA(dict_set, "PyDict_SetItem") FA(dict_next, "PyDict_Next")
+    FA(float_from, "PyFloat_FromDouble") FA(call0, "PyObject_CallNoArgs")
+    FA(call2, "PyObject_CallFunctionObjArgs") FA(is_true, "PyObject_IsTrue")
+    FA(get_attr, "PyObject_GetAttrString") FA(as_utf8, "PyUnicode_AsUTF8")
+    FA(list_set_slice, "PyList_SetSlice")
+    FA(incref, "Py_IncRef") FA(decref, "Py_DecRef") FA(err_clear, "PyErr_Clear")
+    FA(as_long, "PyLong_AsLong") FA(intern, "PyUnicode_InternFromString")
+    FA(is_initialized, "Py_IsInitialized") FA(float_type, "PyFloat_Type")
+    FA(tuple_type, "PyTuple_Type") FA(dict_type, "PyDict_Type") FA(list_type, "PyList_Type")
+    FA(long_type, "PyLong_Type") FA(unicode_type, "PyUnicode_Type") FA(none, "_Py_NoneStruct")
+#undef FA
+    fa.ready = 1;
+    return 1;
+}
+
+/* The offer of the instance being constructed in this thread (during real.Instantiate or
+ * real.Reset): a tuple (__dict__, _output_values, output value references, {value
+ * reference: plain input name}, log queue). Called by the slave through ctypes.PyDLL,
+ * with the GIL held. */
+static __thread PyObject* offered = NULL;
+
+EXPORT void sftc_offer_instance(PyObject* spec) {
+    if (fast_resolve() != 1) return;
+    if (fa.key_values == NULL && (fa.key_values = fa.intern("_values")) == NULL) {
+        fa.err_clear();
+        return;
+    }
+    if (offered) fa.decref(offered);
+    fa.incref(spec);
+    offered = spec;
+}
+
+static void fast_free(Fast* f) {  /* with the GIL */
+    if (f == NULL) return;
+    for (Py_ssize_t i = 0; i < f->n_vr; i++)
+        if (f->in_name[i]) fa.decref(f->in_name[i]);
+    if (f->dict) fa.decref(f->dict);
+    if (f->compute) fa.decref(f->compute);
+    if (f->do_step) fa.decref(f->do_step);
+    if (f->log_queue) fa.decref(f->log_queue);
+    free(f->out_index);
+    free(f->in_name);
+    free(f);
+}
+
+static Fast* fast_from(PyObject* spec) {  /* with the GIL; NULL if anything is unexpected */
+    if (Py_TYPE(spec) != fa.tuple_type || PyTuple_GET_SIZE(spec) != 6) return NULL;
+    PyObject *dict = PyTuple_GET_ITEM(spec, 0), *compute = PyTuple_GET_ITEM(spec, 1);
+    PyObject *outs = PyTuple_GET_ITEM(spec, 2), *ins = PyTuple_GET_ITEM(spec, 3);
+    PyObject* queue = PyTuple_GET_ITEM(spec, 4), *step = PyTuple_GET_ITEM(spec, 5);
+    if (Py_TYPE(dict) != fa.dict_type || Py_TYPE(outs) != fa.tuple_type
+        || Py_TYPE(ins) != fa.dict_type || Py_TYPE(queue) != fa.list_type)
+        return NULL;
+    long n = 0;
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(outs); i++) {
+        PyObject* o = PyTuple_GET_ITEM(outs, i);
+        long vr = Py_TYPE(o) == fa.long_type ? fa.as_long(o) : -1;
+        if (vr < 0 || vr > 100000) { fa.err_clear(); return NULL; }
+        if (vr + 1 > n) n = vr + 1;
+    }
+    Py_ssize_t pos = 0;
+    PyObject *k, *v;
+    while (fa.dict_next(ins, &pos, &k, &v)) {
+        long vr = Py_TYPE(k) == fa.long_type ? fa.as_long(k) : -1;
+        if (vr < 0 || vr > 100000 || Py_TYPE(v) != fa.unicode_type) {
+            fa.err_clear();
+            return NULL;
+        }
+        if (vr + 1 > n) n = vr + 1;
+    }
+    Fast* f = calloc(1, sizeof *f);
+    if (f == NULL) return NULL;
+    f->n_vr = n;
+    f->out_index = malloc((size_t)(n ? n : 1) * sizeof(int));
+    f->in_name = calloc((size_t)(n ? n : 1), sizeof(PyObject*));
+    if (f->out_index == NULL || f->in_name == NULL) { fast_free(f); return NULL; }
+    for (long i = 0; i < n; i++) f->out_index[i] = -1;
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(outs); i++)
+        f->out_index[fa.as_long(PyTuple_GET_ITEM(outs, i))] = (int)i;
+    pos = 0;
+    while (fa.dict_next(ins, &pos, &k, &v)) {
+        fa.incref(v);
+        f->in_name[fa.as_long(k)] = v;
+    }
+    fa.incref(dict); f->dict = dict;
+    fa.incref(compute); f->compute = compute;
+    fa.incref(queue); f->log_queue = queue;
+    fa.incref(step); f->do_step = step;
+    return f;
+}
+
+/* After real.Instantiate or real.Reset: drop the old offer's tables, take the new one. */
+static void fast_adopt(Instance* in) {
+    if (fa.ready != 1 || fa.key_values == NULL || (in->fast == NULL && offered == NULL))
+        return;
+    PyGILState_STATE g = fa.gil_ensure();
+    fast_free(in->fast);
+    in->fast = NULL;
+    const char* off = getenv("SFTC_NO_FAST_PATH");  /* debugging: pythonfmu's path only */
+    if (offered) {
+        if (!(off && off[0] && strcmp(off, "0") != 0)) in->fast = fast_from(offered);
+        fa.decref(offered);
+        offered = NULL;
+    }
+    fa.gil_release(g);
+}
+
+static void fast_drop(Instance* in) {
+    if (in->fast == NULL) return;
+    if (fa.is_initialized()) {  /* after Py_Finalize the references are gone anyway */
+        PyGILState_STATE g = fa.gil_ensure();
+        fast_free(in->fast);
+        fa.gil_release(g);
+    }
+    in->fast = NULL;
+}
+
+/* 1 if served, 0: take pythonfmu's path */
+static int fast_get(Instance* in, const fmi2ValueReference* vr, size_t nvr, fmi2Real* value) {
+    Fast* f = in->fast;
+    if (f == NULL || nvr == 0) return 0;
+    for (size_t i = 0; i < nvr; i++)
+        if ((Py_ssize_t)vr[i] >= f->n_vr || f->out_index[vr[i]] < 0) return 0;
+    PyGILState_STATE g = fa.gil_ensure();
+    PyObject* values = fa.dict_get(f->dict, fa.key_values);  /* borrowed */
+    PyObject* owned = NULL;
+    int ok = 1;
+    if (values == NULL || Py_TYPE(values) != fa.tuple_type) {
+        owned = fa.call0(f->compute);
+        if (owned == NULL) fa.err_clear();
+        values = owned;
+        ok = values != NULL && Py_TYPE(values) == fa.tuple_type
+             && PyList_GET_SIZE(f->log_queue) == 0;
+    }
+    for (size_t i = 0; ok && i < nvr; i++) {
+        Py_ssize_t k = f->out_index[vr[i]];
+        PyObject* o = k < PyTuple_GET_SIZE(values) ? PyTuple_GET_ITEM(values, k) : NULL;
+        if (o == NULL || Py_TYPE(o) != fa.float_type) ok = 0;
+        else value[i] = ((PyFloatObject*)o)->ob_fval;
+    }
+    if (owned) fa.decref(owned);
+    fa.gil_release(g);
+    return ok;
+}
+
+static int fast_set(Instance* in, const fmi2ValueReference* vr, size_t nvr,
+                    const fmi2Real* value) {
+    Fast* f = in->fast;
+    if (f == NULL || nvr == 0) return 0;
+    for (size_t i = 0; i < nvr; i++)
+        if ((Py_ssize_t)vr[i] >= f->n_vr || f->in_name[vr[i]] == NULL) return 0;
+    PyGILState_STATE g = fa.gil_ensure();
+    int ok = fa.dict_set(f->dict, fa.key_values, fa.none) == 0;
+    for (size_t i = 0; ok && i < nvr; i++) {
+        PyObject* v = fa.float_from(value[i]);
+        ok = v != NULL && fa.dict_set(f->dict, f->in_name[vr[i]], v) == 0;
+        if (v) fa.decref(v);
+    }
+    if (!ok) fa.err_clear();
+    fa.gil_release(g);
+    return ok;
+}
+
+/* pythonfmu's clearLogBuffer: each queued message to the logger, then the queue emptied.
+ * With the GIL. */
+static void fast_flush_log(Instance* in) {
+    PyObject* q = in->fast->log_queue;
+    Py_ssize_t n = PyList_GET_SIZE(q);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject* m = PyList_GET_ITEM(q, i);
+        PyObject* text = fa.get_attr(m, "msg");
+        PyObject* cat = fa.get_attr(m, "category");
+        PyObject* status = fa.get_attr(m, "status");
+        long st = status ? fa.as_long(status) : (long)fmi2Error;
+        const char* t = text ? fa.as_utf8(text) : NULL;
+        const char* c = cat && cat != fa.none ? fa.as_utf8(cat) : "";
+        if (t == NULL || c == NULL) fa.err_clear();
+        inner_logger(in, in->name, (fmi2Status)st, c ? c : "", t ? t : "(unreadable message)");
+        if (text) fa.decref(text);
+        if (cat) fa.decref(cat);
+        if (status) fa.decref(status);
+    }
+    if (n > 0 && fa.list_set_slice(q, 0, n, NULL) != 0) fa.err_clear();
+}
+
+/* 1 if served (status in *out), 0: take pythonfmu's path */
+static int fast_step(Instance* in, double t, double h, fmi2Status* out) {
+    Fast* f = in->fast;
+    if (f == NULL) return 0;
+    PyGILState_STATE g = fa.gil_ensure();
+    PyObject *pt = fa.float_from(t), *ph = fa.float_from(h), *r = NULL;
+    if (pt && ph) r = fa.call2(f->do_step, pt, ph, NULL);
+    if (pt) fa.decref(pt);
+    if (ph) fa.decref(ph);
+    int ok = 0;
+    if (r == NULL) {
+        fa.err_clear();
+        fast_flush_log(in);
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2DoStep: a Python exception escaped the FMU's "
+            "do_step at t = %g s (a bug: please report it)", t);
+        *out = fmi2Error;
+    } else {
+        ok = fa.is_true(r);
+        if (ok < 0) { fa.err_clear(); ok = 0; }
+        fa.decref(r);
+        fast_flush_log(in);
+        *out = ok ? fmi2OK : fmi2Discard;
+    }
+    fa.gil_release(g);
+    return 1;
+}
+
 /* ---- exported FMI functions -------------------------------------------------------- */
 EXPORT const char* fmi2GetTypesPlatform(void) { return "default"; }
 EXPORT const char* fmi2GetVersion(void) { return "2.0"; }
@@ -570,6 +848,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     Instance* in = calloc(1, sizeof *in);
     if (in == NULL) return NULL;
     in->name = dup_str(instanceName);
+    in->last_time = NAN;
     if (functions) in->host = *functions;
     in->logging_on = loggingOn;
     in->mine.logger = inner_logger;
@@ -592,7 +871,9 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     }
     in->inner = real.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation,
                                  &in->mine, visible, fmi2True);
+    fast_adopt(in);  /* the offer of the slave just constructed (or none) */
     if (in->inner == NULL) {
+        fast_drop(in);
         say(in, fmi2Error, FAIL_CATEGORY, "fmi2Instantiate failed in pythonfmu (see the "
             "messages above)");
         free_instance(in);
@@ -605,6 +886,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
 EXPORT void fmi2FreeInstance(fmi2Component c) {
     Instance* in = (Instance*)c;
     if (in == NULL) return;
+    fast_drop(in);
     if (in->inner && !in->lost) real.FreeInstance(in->inner);
     free_instance(in);
 }
@@ -642,7 +924,13 @@ EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefi
 FORWARD0(EnterInitializationMode)
 FORWARD0(ExitInitializationMode)
 FORWARD0(Terminate)
-FORWARD0(Reset)
+
+EXPORT fmi2Status fmi2Reset(fmi2Component c) {
+    BEGIN(c, fmi2Error);
+    fmi2Status st = finish(in, real.Reset(in->inner), "fmi2Reset");
+    fast_adopt(in);  /* pythonfmu constructed a new slave: its offer, or none */
+    return st;
+}
 
 #define FORWARD_VR(fn, type)                                                            \
     EXPORT fmi2Status fmi2##fn(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, \
@@ -655,11 +943,29 @@ FORWARD0(Reset)
         }                                                                               \
         return finish(in, real.fn(in->inner, vr, nvr, value), "fmi2" #fn);             \
     }
-FORWARD_VR(GetReal, fmi2Real)
+EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                              fmi2Real value[]) {
+    BEGIN(c, fmi2Error);
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2GetReal: %zu values but a NULL array", nvr);
+        return fmi2Error;
+    }
+    if (fast_get(in, vr, nvr, value)) return fmi2OK;
+    return finish(in, real.GetReal(in->inner, vr, nvr, value), "fmi2GetReal");
+}
 FORWARD_VR(GetInteger, fmi2Integer)
 FORWARD_VR(GetBoolean, fmi2Boolean)
 FORWARD_VR(GetString, fmi2String)
-FORWARD_VR(SetReal, const fmi2Real)
+EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                              const fmi2Real value[]) {
+    BEGIN(c, fmi2Error);
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2SetReal: %zu values but a NULL array", nvr);
+        return fmi2Error;
+    }
+    if (fast_set(in, vr, nvr, value)) return fmi2OK;
+    return finish(in, real.SetReal(in->inner, vr, nvr, value), "fmi2SetReal");
+}
 FORWARD_VR(SetInteger, const fmi2Integer)
 FORWARD_VR(SetBoolean, const fmi2Boolean)
 FORWARD_VR(SetString, const fmi2String)
@@ -781,8 +1087,17 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint
                              fmi2Real communicationStepSize,
                              fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     BEGIN(c, fmi2Error);
-    return finish(in, real.DoStep(in->inner, currentCommunicationPoint, communicationStepSize,
-                                  noSetFMUStatePriorToCurrentPoint), "fmi2DoStep");
+    fmi2Status st;
+    if (!fast_step(in, currentCommunicationPoint, communicationStepSize, &st))
+        st = real.DoStep(in->inner, currentCommunicationPoint, communicationStepSize,
+                         noSetFMUStatePriorToCurrentPoint);
+    if (st == fmi2OK) {  /* pythonfmu's bookkeeping (fmi2.cpp), for every step taken */
+        in->last_time = currentCommunicationPoint + communicationStepSize;
+    } else if (st == fmi2Discard) {
+        in->last_time = currentCommunicationPoint;
+        in->terminated = 1;
+    }
+    return finish(in, st, "fmi2DoStep");
 }
 EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {
     BEGIN(c, fmi2Error);
@@ -795,6 +1110,10 @@ EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Sta
 }
 EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value) {
     BEGIN(c, fmi2Error);
+    if (s == fmi2LastSuccessfulTime && value != NULL) {  /* kept here (see fmi2DoStep) */
+        *value = in->last_time;
+        return fmi2OK;
+    }
     return finish(in, real.GetRealStatus(in->inner, s, value), "fmi2GetRealStatus");
 }
 EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s,
@@ -805,6 +1124,10 @@ EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s,
 EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s,
                                        fmi2Boolean* value) {
     BEGIN(c, fmi2Error);
+    if (s == fmi2Terminated && value != NULL) {  /* kept here (see fmi2DoStep) */
+        *value = in->terminated ? fmi2True : fmi2False;
+        return fmi2OK;
+    }
     return real.GetBooleanStatus(in->inner, s, value);
 }
 EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s,

@@ -19,6 +19,7 @@ cannot; it changes nothing in the instance.
 
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import operator
@@ -217,10 +218,29 @@ class FtcSlave(Fmi2Slave):
         self._configure()
         if entry is not None:
             self._check_guid(getattr(entry, "_BUILD_GUID", None))
+            self._offer_to_loader()
             if native.KERNELS is None:  # the FMU ships them: say why they did not load
                 self.log(f"the compiled kernels did not load ({native.REASON}): running "
                          "the Python reference code (same results, several times slower)",
                          Fmi2Status.warning)
+
+    def _offer_to_loader(self) -> None:
+        """Offer this instance to the FMU's C loader (fmus/loader/sftc_loader.c, "the fast
+        path"): it then serves fmi2GetReal of outputs and fmi2SetReal of plain inputs from
+        this object in C, as get_real and set_real below do on their usual path, and calls
+        do_step directly, without pythonfmu's per-call Python lists, method lookup by name
+        and log-queue scan. A loader that is not this
+        FMU's (a host that copied the library elsewhere) never gets the offer: pythonfmu's
+        path then serves every call, with the same results."""
+        lib = Path(self.resources).parent / "binaries" / "linux64" / f"{type(self).__name__}.so"
+        try:
+            offer = ctypes.PyDLL(str(lib)).sftc_offer_instance  # the host's copy, GIL held
+        except (OSError, AttributeError):
+            return
+        offer.argtypes, offer.restype = [ctypes.py_object], None
+        plain = self._plain_inputs if type(self).set_real is FtcSlave.set_real else {}
+        offer((self.__dict__, self._output_values, tuple(self._output_vrs), dict(plain),
+               self.log_queue, self.do_step))
 
     def _check_guid(self, built: str | None) -> None:
         """pythonfmu never sees the GUID the host passes to fmi2Instantiate; what we can
