@@ -10,6 +10,9 @@ kinds (``--worker KIND``) take the wall time inside the worker around one whole 
 instantiate, initialize, step, record, free; interpreter start excluded):
 
 * ``gs``, ``jacobi``: our fmpy master, ``master.engine.cosim.simulate`` at 1 ms;
+* ``cores``: the FMU cores alone (``fmus.core``, the compiled kernels and their Python
+  wrappers), in the one loop of ``synthesis.closed_loop.simulate`` (the monolithic
+  reference the FMUs are tested bit-identical against): no FMI, no slave classes;
 * ``floor``: the same pythonfmu slave classes (``fmus.slaves.*``) instantiated directly in
   the process and driven in the Gauss-Seidel order with their own ``get_real`` /
   ``set_real`` / ``do_step``, with the same links and recording: the master without FMI
@@ -81,7 +84,7 @@ def _adaptive(est: float) -> dict:
 ADAPTIVE = {"adaptive": _adaptive(0.25), "adaptive_max": _adaptive(1.0),
             "adaptive_default": {}}  # the last: simulate_adaptive's default tolerances
 WINDOW = (1.0, 3.0)  # [s] alpha_hat is being identified: the estimator wants 1 kHz here
-KINDS = ("floor", "gs", "jacobi", "libcosim", "ecospy", "adaptive", "adaptive_max",
+KINDS = ("cores", "floor", "gs", "jacobi", "libcosim", "ecospy", "adaptive", "adaptive_max",
          "adaptive_default", "calls", "fmu_time", "fmi_time", "process", "ecospy_process")
 # the accuracy study: the paper system only
 PAPER_ONLY = ("jacobi", "adaptive", "adaptive_max", "adaptive_default")
@@ -389,6 +392,16 @@ def worker(kind: str, config: str, out: Path) -> None:
                                                "macro_steps")}
         t = np.asarray(res["time"])
         extra["window_steps"] = int(np.count_nonzero((t > WINDOW[0]) & (t <= WINDOW[1])))
+    elif kind == "cores":
+        from fmus.build import ARTIFACT
+        from synthesis.closed_loop import simulate as loop
+
+        art = json.loads(ARTIFACT.read_text())
+        t0 = time.perf_counter()
+        r = loop(art, alpha=ALPHA, mode="ftc", config=config)
+        wall = time.perf_counter() - t0
+        data = {"time": r["t"], "plant.zs": r["zs"], "plant.zdef": r["zdef"],
+                "estimator.alpha_hat": r["alpha_hat"]}
     elif kind == "floor":
         wall, table = floor_run(system)
         extra = {"stepping_time": floor_run.stepping, "direct_get": floor_run.direct_get}
@@ -517,8 +530,13 @@ def _targets(med: dict, runs: dict, configs: list[str]) -> list[str]:
     for c in configs:
         m = {k: v[0] for (k, cc), v in med.items() if cc == c}
         mins = {k: v[1] for (k, cc), v in med.items() if cc == c}
+        if "cores" in m:
+            line(f"{c}: in-process floor (FMU cores, no FMI), s per 6 s run", m["cores"],
+                 "<= 0.10", m["cores"] <= 0.10)
         if "floor" in m:
-            line(f"{c}: floor, s per 6 s run", m["floor"], "<= 0.10", m["floor"] <= 0.10)
+            out.append(f"- {c}: the slave classes in-process (their Python get_real / "
+                       f"set_real / do_step, which the loader's fast path bypasses), s per "
+                       f"6 s run = {m['floor']:.3g}")
         if "gs" in m:
             goal = 0.40 if c == "paper" else 0.50
             line(f"{c}: ours GS, s per 6 s run", m["gs"], f"<= {goal:.2f}", m["gs"] <= goal)
@@ -579,7 +597,8 @@ def _model(config: str, runs: dict) -> str:
 
 
 LABEL = {"gs": "ours, Gauss-Seidel, 1 ms", "jacobi": "ours, Jacobi, 1 ms",
-         "floor": "floor: slave classes in-process, no FMI (GS, 1 ms)",
+         "cores": "floor: the FMU cores in one loop, no FMI, no slave classes",
+         "floor": "the slave classes in-process, no FMI (GS, 1 ms)",
          "libcosim": "libcosimpy, .ssp, 1 ms (Jacobi)",
          "ecospy": "ecospy, .ssp, 1 ms (Jacobi)",
          "adaptive": "ours, adaptive (GS, atol per input, h 1..16 ms)",

@@ -324,7 +324,12 @@ def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False
                 for name in sorted(entries):
                     zi = zipfile.ZipInfo(name, _ZIP_DATE)
                     zi.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
-                    zout.writestr(zi, entries[name], zipfile.ZIP_DEFLATED)
+                    # what a host extracts to run the FMU is stored, not deflated: no
+                    # inflating at every instantiation (~20 ms for five FMUs), ~2.5x
+                    # larger files (0.7-1.0 MB each)
+                    zout.writestr(zi, entries[name], zipfile.ZIP_STORED
+                                  if name.startswith(("binaries/", "resources/"))
+                                  else zipfile.ZIP_DEFLATED)
     os.replace(partial, target)
     return target, True
 

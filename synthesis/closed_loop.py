@@ -121,9 +121,8 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
     est = FafeEstimator(artifact["observer"], p, **(estimator_tuning or {}))
     kt = plant.p.kt
     keys = ("t", "zs", "zs_dot", "zus", "zus_dot", "zdef", "zs_ddot", "zus_ddot", "zr", "F_req",
-            "F_sa",
-            "u", "rho", "eps", "alpha_hat", "f_hat", "F_tire", "alpha")
-    out = {k: np.empty(n + 1) for k in keys}
+            "F_sa", "u", "rho", "eps", "alpha_hat", "f_hat", "F_tire", "alpha")
+    rows: list[tuple] = []  # one tuple a sample, the columns at the end
 
     x = plant.x
     F_req, u, rho, eps = _controller_outputs(ecu, passive_c, x)
@@ -134,13 +133,9 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
         zdef, zdd = x[0] - x[2], x[1] - x[3]
         f_hat, ah = est.outputs(zdef, zdd, F_req)[:2]
         acc = plant.accelerations(zr, F_req, a_true)
-        for key, v in (("t", t), ("zs", x[0]), ("zs_dot", x[1]), ("zus", x[2]),
-                       ("zus_dot", x[3]), ("zdef", zdef), ("zs_ddot", acc[0]),
-                       ("zus_ddot", acc[1]), ("zr", zr),
-                       ("F_req", F_req), ("F_sa", plant.damper_force(zdd, F_req, a_true)),
-                       ("u", u), ("rho", rho), ("eps", eps), ("alpha_hat", ah),
-                       ("f_hat", f_hat), ("F_tire", kt * (x[2] - zr)), ("alpha", a_true)):
-            out[key][k] = v
+        rows.append((t, x[0], x[1], x[2], x[3], zdef, acc[0], acc[1], zr, F_req,
+                     plant.damper_force(zdd, F_req, a_true), u, rho, eps, ah, f_hat,
+                     kt * (x[2] - zr), a_true))  # the order of keys
         if k == n:
             break
         plant.step(h, zr, zr_dot, F_req, a_true)
@@ -151,7 +146,13 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
         if passive_c is None:
             ecu.sample_state(h, x[0], x[1], x[2], x[3], zr, ah)
         F_req, u, rho, eps = _controller_outputs(ecu, passive_c, x)
-    return out
+    return _columns(keys, rows)
+
+
+def _columns(keys: tuple[str, ...], rows: list[tuple]) -> dict:
+    """The recorded samples as one float array per key."""
+    table = np.array(rows, dtype=float)
+    return {k: np.ascontiguousarray(table[:, i]) for i, k in enumerate(keys)}
 
 
 REALISTIC_KEYS = ("t", "zs", "zs_dot", "zus", "zus_dot", "zdef", "zdef_dot", "zs_ddot",
@@ -187,7 +188,7 @@ def _realistic(artifact, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuni
     sens = sensors_core(sensors)
     est = SensorFafeEstimator(artifact["observer"]["sensors"], p, **(tuning or {}))
     kt = plant.p.kt
-    out = {k: np.empty(n + 1) for k in REALISTIC_KEYS}
+    rows: list[tuple] = []  # one tuple a sample (REALISTIC_KEYS), the columns at the end
 
     x = plant.x
     F_req, u, rho, eps = _controller_outputs(ecu, passive_c, x)
@@ -198,19 +199,10 @@ def _realistic(artifact, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuni
         o = est.outputs(F_req)
         zdd = x[1] - x[3]
         acc = plant.accelerations(zr, F_req, a_true)
-        row = out
-        for key, v in (("t", t), ("zs", x[0]), ("zs_dot", x[1]), ("zus", x[2]),
-                       ("zus_dot", x[3]), ("zdef", x[0] - x[2]), ("zdef_dot", zdd),
-                       ("zs_ddot", acc[0]), ("zus_ddot", acc[1]), ("zr", zr),
-                       ("F_req", F_req), ("F_sa", plant.damper_force(zdd, F_req, a_true)),
-                       ("u", u), ("rho", rho), ("eps", eps), ("alpha_hat", o[1]),
-                       ("f_hat", o[0]), ("F_tire", kt * (x[2] - zr)), ("alpha", a_true),
-                       ("zs_hat", o[2]), ("zs_dot_hat", o[3]), ("zus_hat", o[4]),
-                       ("zus_dot_hat", o[5]), ("zdef_hat", o[6]), ("zdef_dot_hat", o[7]),
-                       ("zt_hat", o[8]), ("ms_hat", o[9]), ("learning", o[10]),
-                       *zip(("zdef_ctrl", "zs_dot_ctrl", "zt_ctrl", "zus_dot_ctrl"),
-                            ecu.x_hat)):
-            row[key][k] = v
+        rows.append((t, x[0], x[1], x[2], x[3], x[0] - x[2], zdd, acc[0], acc[1], zr, F_req,
+                     plant.damper_force(zdd, F_req, a_true), u, rho, eps, o[1], o[0],
+                     kt * (x[2] - zr), a_true, o[2], o[3], o[4], o[5], o[6], o[7], o[8],
+                     o[9], o[10], *ecu.x_hat))
         if k == n:
             break
         y = step_and_measure(plant, sens, h, zr, zr_dot, F_req, a_true)
@@ -219,7 +211,7 @@ def _realistic(artifact, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuni
         if passive_c is None:
             ecu.sample_sensors(h, y[0], y[1], y[2], est.outputs(F_req)[1])
         F_req, u, rho, eps = _controller_outputs(ecu, passive_c, x)
-    return out
+    return _columns(REALISTIC_KEYS, rows)
 
 
 def metrics(r: dict, alpha: float | None = None) -> dict:

@@ -58,8 +58,8 @@ def test_fast_path_results_equal_pythonfmus_path_bit_for_bit(system, monkeypatch
 
 def test_fast_path_serves_the_output_gets_and_input_sets(system, monkeypatch) -> None:
     """With the fast path, pythonfmu calls the slaves' get_real / set_real only where the
-    fast path does not apply (the plant's own set_real, start values, parameters): far
-    fewer than once per exchange; without it, on every exchange."""
+    fast path does not apply (start values, parameters): a few times a run; without it, on
+    every exchange."""
     _run(system, monkeypatch, fast=True)  # the FMUs' modules are loaded now
     calls = _count_python_calls(monkeypatch)
     _run(system, monkeypatch, fast=False)
@@ -69,7 +69,7 @@ def test_fast_path_serves_the_output_gets_and_input_sets(system, monkeypatch) ->
     steps = 1500
     assert slow["get_real"] > 5 * steps and slow["set_real"] > 4 * steps, slow
     assert calls["get_real"] < 50, calls  # outputs: served in C
-    assert calls["set_real"] <= steps + 50, calls  # the plant's set_real only
+    assert calls["set_real"] < 50, calls  # the plant's too (its road hook in C)
 
 
 def _session(fmu, monkeypatch, fast: bool) -> list:

@@ -218,3 +218,23 @@ def test_an_fmu_says_when_its_kernels_did_not_load(tmp_path) -> None:
         said = "compiled kernels did not load (SFTC_PURE_PYTHON is set)" in out.stdout
         assert said == expected, out.stdout + out.stderr
 
+
+
+def test_expm_kernel_equals_the_numpy_taylor_series(pure) -> None:
+    """The matrix exponential behind every ZOH (the LPV law's at each new rho): the same
+    scaling, squaring and degree-18 Taylor series in C; within 1e-12 of the numpy code's
+    scale over norms from 1e-2 to 30 (the squarings amplify the summation order's
+    rounding: 1.2e-13 seen at 30 x 11); and exp(M) exp(-M) = I where that product is well
+    conditioned (entries up to 0.3)."""
+    from fmus.core import lpv_controller
+
+    rng = np.random.default_rng(4)
+    for scale in (0.01, 0.3, 3.0, 30.0):
+        for n in (1, 5, 11):
+            M = rng.normal(size=(n, n)) * scale
+            a = lpv_controller.expm(M)
+            b = pure(lpv_controller.expm, M)
+            assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b)), (scale, n)
+            if scale <= 0.3:
+                ident = a @ lpv_controller.expm(-M)
+                assert np.max(np.abs(ident - np.eye(n))) < 1e-12

@@ -10,6 +10,7 @@
  * Compiled with -ffp-contract=off (no fused multiply-add): the results are those of
  * IEEE double arithmetic in the written order, whatever the optimisation level.
  *
+ *   expm        lpv_controller.expm         (scaling and squaring, Taylor degree 18)
  *   plant_rk4   QuarterCar.step_stages     (quarter_car.py, eq. 1-3)
  *   law_step    LpvController.step          (lpv_controller.py, eq. 13, 14, 19)
  *   fafe_step   FafeEstimator.step          (fafe.py, the three Kalman filters)
@@ -60,7 +61,94 @@ static double *f64(PyObject *obj, Py_buffer *view, Py_ssize_t n, int writable,
     return (double *)view->buf;
 }
 
+/* ---- lpv_controller.expm ----------------------------------------------------------- */
+
+#define EXPM_MAX 32
+
+/* expm(M, E, n): E = exp(M) for the n x n M, the algorithm of lpv_controller.expm:
+ * scaled by 2^-s to a max row sum <= 0.25, Taylor polynomial of degree 18, squared s
+ * times. (The ZOH of the LPV filter at every new rho: ~10 us instead of ~100 us.) */
+static PyObject *expm_k(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs_is("expm", nargs, 3))
+        return NULL;
+    Py_ssize_t n = PyLong_AsSsize_t(args[2]);
+    if (n == -1 && PyErr_Occurred())
+        return NULL;
+    if (n < 1 || n > EXPM_MAX) {
+        PyErr_Format(PyExc_ValueError, "expm: n = %zd must be in [1, %d]", n, EXPM_MAX);
+        return NULL;
+    }
+    Py_buffer vm, ve;
+    const double *M = f64(args[0], &vm, n * n, 0, "M");
+    if (!M)
+        return NULL;
+    double *E = f64(args[1], &ve, n * n, 1, "E");
+    if (!E) {
+        PyBuffer_Release(&vm);
+        return NULL;
+    }
+    double nrm = 0.0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double r = 0.0;
+        for (Py_ssize_t j = 0; j < n; j++)
+            r += fabs(M[i * n + j]);
+        nrm = r > nrm ? r : nrm;
+    }
+    int sq = nrm > 0.25 ? (int)ceil(log2(nrm / 0.25)) : 0;
+    if (sq < 0) sq = 0;
+    double scale = pow(2.0, (double)sq);
+    double A[EXPM_MAX * EXPM_MAX], T[EXPM_MAX * EXPM_MAX], W[EXPM_MAX * EXPM_MAX];
+    for (Py_ssize_t i = 0; i < n * n; i++) {
+        A[i] = M[i] / scale;
+        E[i] = T[i] = 0.0;
+    }
+    for (Py_ssize_t i = 0; i < n; i++)
+        E[i * n + i] = T[i * n + i] = 1.0;
+    for (int k = 1; k <= 18; k++) {
+        for (Py_ssize_t i = 0; i < n; i++)
+            for (Py_ssize_t j = 0; j < n; j++) {
+                double acc = 0.0;
+                for (Py_ssize_t l = 0; l < n; l++)
+                    acc += T[i * n + l] * A[l * n + j];
+                W[i * n + j] = acc;
+            }
+        for (Py_ssize_t i = 0; i < n * n; i++) {
+            T[i] = W[i] / (double)k;
+            E[i] += T[i];
+        }
+    }
+    for (int q = 0; q < sq; q++) {
+        for (Py_ssize_t i = 0; i < n; i++)
+            for (Py_ssize_t j = 0; j < n; j++) {
+                double acc = 0.0;
+                for (Py_ssize_t l = 0; l < n; l++)
+                    acc += E[i * n + l] * E[l * n + j];
+                W[i * n + j] = acc;
+            }
+        memcpy(E, W, (size_t)(n * n) * sizeof(double));
+    }
+    PyBuffer_Release(&vm);
+    PyBuffer_Release(&ve);
+    Py_RETURN_NONE;
+}
+
 /* ---- plant: QuarterCar.step_stages ------------------------------------------------ */
+
+/* One RK4 stage of eq. (1) at y with the road at r: the derivative (a, b, c, d), the
+ * damper force alpha * proj_D(F_req) at y's deflection rate (model.delivered_force). */
+static inline void stage(double y0, double y1, double y2, double y3, double r,
+                         const double *q, double F_req, double alpha, double *k) {
+    /* q: ms, mus, ks, kt, c_min, c_max */
+    double v = y1 - y3, lo = q[4] * v, hi = q[5] * v, t;
+    if (lo > hi) { t = lo; lo = hi; hi = t; }
+    double F_sa = alpha * (F_req < lo ? lo : F_req > hi ? hi : F_req);
+    double F_spring = q[2] * (y0 - y2);
+    k[0] = y1;
+    k[1] = (-F_spring - F_sa) / q[0];
+    k[2] = y3;
+    k[3] = (F_spring + F_sa - q[3] * (y2 - r)) / q[1];
+}
 
 static PyObject *plant_rk4(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
@@ -68,50 +156,32 @@ static PyObject *plant_rk4(PyObject *self, PyObject *const *args, Py_ssize_t nar
     if (nargs_is("plant_rk4", nargs, 16) || doubles(args, 0, 16, a))
         return NULL;
     double zs = a[0], vs = a[1], zus = a[2], vus = a[3], h = a[4], max_substep = a[5];
-    double ms = a[6], mus = a[7], ks = a[8], kt = a[9], c_min = a[10], c_max = a[11];
+    const double *q = a + 6;  /* ms, mus, ks, kt, c_min, c_max */
     double zr = a[12], zr_dot = a[13], F_req = a[14], alpha = a[15];
-    double q = ceil(h / max_substep - 1e-9);
-    if (!(q < 1e9)) {
+    double steps = ceil(h / max_substep - 1e-9);
+    if (!(steps < 1e9)) {
         PyErr_SetString(PyExc_ValueError, "plant_rk4: h / max_substep must be < 1e9");
         return NULL;
     }
-    long n = q < 1.0 ? 1 : (long)q;
+    long n = steps < 1.0 ? 1 : (long)steps;
     double dt = h / (double)n, half = 0.5 * dt, sixth = dt / 6.0;
     for (long i = 0; i < n; i++) {
         double t0 = (double)i * dt;
         double r0 = zr + zr_dot * t0;
         double r1 = zr + zr_dot * (t0 + 0.5 * dt);
         double r2 = zr + zr_dot * (t0 + dt);
-        double v, lo, hi, tmp, F_sa, F_spring, y0, y1, y2, y3;
-#define DAMPER(vv)                                                  \
-        v = (vv);                                                   \
-        lo = c_min * v; hi = c_max * v;                             \
-        if (lo > hi) { tmp = lo; lo = hi; hi = tmp; }               \
-        F_sa = alpha * (F_req < lo ? lo : F_req > hi ? hi : F_req);
-        DAMPER(vs - vus)
-        F_spring = ks * (zs - zus);
-        double a1 = vs, b1 = (-F_spring - F_sa) / ms, c1 = vus;
-        double d1 = (F_spring + F_sa - kt * (zus - r0)) / mus;
-        y0 = zs + half * a1; y1 = vs + half * b1; y2 = zus + half * c1; y3 = vus + half * d1;
-        DAMPER(y1 - y3)
-        F_spring = ks * (y0 - y2);
-        double a2 = y1, b2 = (-F_spring - F_sa) / ms, c2 = y3;
-        double d2 = (F_spring + F_sa - kt * (y2 - r1)) / mus;
-        y0 = zs + half * a2; y1 = vs + half * b2; y2 = zus + half * c2; y3 = vus + half * d2;
-        DAMPER(y1 - y3)
-        F_spring = ks * (y0 - y2);
-        double a3 = y1, b3 = (-F_spring - F_sa) / ms, c3 = y3;
-        double d3 = (F_spring + F_sa - kt * (y2 - r1)) / mus;
-        y0 = zs + dt * a3; y1 = vs + dt * b3; y2 = zus + dt * c3; y3 = vus + dt * d3;
-        DAMPER(y1 - y3)
-        F_spring = ks * (y0 - y2);
-        double a4 = y1, b4 = (-F_spring - F_sa) / ms, c4 = y3;
-        double d4 = (F_spring + F_sa - kt * (y2 - r2)) / mus;
-#undef DAMPER
-        zs = zs + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
-        vs = vs + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4);
-        zus = zus + sixth * (c1 + 2.0 * c2 + 2.0 * c3 + c4);
-        vus = vus + sixth * (d1 + 2.0 * d2 + 2.0 * d3 + d4);
+        double k1[4], k2[4], k3[4], k4[4];
+        stage(zs, vs, zus, vus, r0, q, F_req, alpha, k1);
+        stage(zs + half * k1[0], vs + half * k1[1], zus + half * k1[2], vus + half * k1[3],
+              r1, q, F_req, alpha, k2);
+        stage(zs + half * k2[0], vs + half * k2[1], zus + half * k2[2], vus + half * k2[3],
+              r1, q, F_req, alpha, k3);
+        stage(zs + dt * k3[0], vs + dt * k3[1], zus + dt * k3[2], vus + dt * k3[3], r2, q,
+              F_req, alpha, k4);
+        zs = zs + sixth * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]);
+        vs = vs + sixth * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]);
+        zus = zus + sixth * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]);
+        vus = vus + sixth * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]);
     }
     return Py_BuildValue("(dddd)", zs, vs, zus, vus);
 }
@@ -630,6 +700,8 @@ static PyObject *sensors_step(PyObject *self, PyObject *const *args, Py_ssize_t 
 }
 
 static PyMethodDef methods[] = {
+    {"expm", (PyCFunction)(void (*)(void))expm_k, METH_FASTCALL,
+     "expm(M, E, n): E = exp(M), n x n, C-contiguous float64: lpv_controller.expm"},
     {"plant_rk4", (PyCFunction)(void (*)(void))plant_rk4, METH_FASTCALL,
      "plant_rk4(zs, zs_dot, zus, zus_dot, h, max_substep, ms, mus, ks, kt, c_min, c_max, "
      "zr, zr_dot, F_req, alpha) -> new state: QuarterCar.step_stages"},

@@ -87,35 +87,19 @@ class SensorFafeEstimator:
         if not self._live:
             self._unpack()
 
-    @property
-    def rate(self) -> DeflectionRateFilter:
-        self._parts()
-        return self._rate
+    def _part(name: str, doc: str) -> property:  # a helper of the class body, deleted below
+        def get(self):
+            self._parts()
+            return getattr(self, name)
+        return property(get, doc=doc)
 
-    @property
-    def eff(self) -> DamperEfficiencyEstimator:
-        self._parts()
-        return self._eff
-
-    @property
-    def vs(self) -> Washout:
-        self._parts()
-        return self._vs
-
-    @property
-    def zs(self) -> Washout:
-        self._parts()
-        return self._zs
-
-    @property
-    def zt(self) -> float:
-        self._parts()
-        return self._zt
-
-    @property
-    def F_prev(self) -> float | None:
-        self._parts()
-        return self._F_prev
+    rate = _part("_rate", "The deflection-rate filter (DeflectionRateFilter).")
+    eff = _part("_eff", "The damper-efficiency estimator (DamperEfficiencyEstimator).")
+    vs = _part("_vs", "The washout of zs_ddot_m: zs_dot_hat (Washout).")
+    zs = _part("_zs", "The washout of zs_dot_hat: zs_hat (Washout).")
+    zt = _part("_zt", "zt_hat [m] at the last sample.")
+    F_prev = _part("_F_prev", "The request of the previous sample [N] (None before).")
+    del _part
 
     def _pack(self) -> None:
         """The parts' state into ``_st`` (layout _ST_* = ST_* of _kernels.c)."""
@@ -162,12 +146,15 @@ class SensorFafeEstimator:
              F_req: float) -> None:
         """Take the next sample (h after the previous one) and the request it was taken
         with."""
-        if not (math.isfinite(h) and h > 0.0):
-            raise ValueError(f"h = {h!r} is not allowed: must be finite and > 0")
-        for name, v in (("zdef_m", zdef_m), ("zs_ddot_m", zs_ddot_m),
-                        ("zus_ddot_m", zus_ddot_m), ("F_req", F_req)):
-            if not math.isfinite(v):
-                raise ValueError(f"{name} = {v!r} is not allowed: must be finite")
+        isfinite = math.isfinite
+        if not (h > 0.0 and isfinite(h) and isfinite(zdef_m) and isfinite(zs_ddot_m)
+                and isfinite(zus_ddot_m) and isfinite(F_req)):
+            if not (isfinite(h) and h > 0.0):
+                raise ValueError(f"h = {h!r} is not allowed: must be finite and > 0")
+            for name, v in (("zdef_m", zdef_m), ("zs_ddot_m", zs_ddot_m),
+                            ("zus_ddot_m", zus_ddot_m), ("F_req", F_req)):
+                if not isfinite(v):
+                    raise ValueError(f"{name} = {v!r} is not allowed: must be finite")
         h = float(h)
         if self._k is not None:
             if self._live:

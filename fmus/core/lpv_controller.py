@@ -49,17 +49,26 @@ _CACHE_SIZE = 64
 
 
 def expm(M: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring with a degree-18 Taylor polynomial."""
+    """Matrix exponential by scaling and squaring with a degree-18 Taylor polynomial (the
+    compiled kernel's when there is one: the same algorithm, another summation order)."""
     M = np.asarray(M, dtype=float)
+    k = native.KERNELS
+    if k is not None and M.ndim == 2 and M.shape[0] == M.shape[1] and 0 < M.shape[0] <= 32:
+        M = np.ascontiguousarray(M)
+        E = np.empty_like(M)
+        k.expm(M, E, M.shape[0])
+        return E
     nrm = float(np.max(np.sum(np.abs(M), axis=1))) if M.size else 0.0
     s = max(0, int(math.ceil(math.log2(nrm / 0.25)))) if nrm > 0.25 else 0
     A = M / (2.0**s)
     n = M.shape[0]
     E = np.eye(n)
     term = np.eye(n)
-    for k in range(1, 19):
-        term = term @ A / k
-        E = E + term
+    tmp = np.empty((n, n))
+    for k in range(1, 19):  # term = term @ A / k, E = E + term, without temporaries
+        np.matmul(term, A, out=tmp)
+        np.divide(tmp, k, out=term)
+        np.add(E, term, out=E)
     for _ in range(s):
         E = E @ E
     return E

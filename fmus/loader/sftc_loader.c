@@ -560,7 +560,8 @@ static fmi2Status finish(Instance* in, fmi2Status st, const char* function) {
  *  - fmi2GetReal of outputs only: the cached _values tuple (computed by _output_values
  *    when it is None), read in C;
  *  - fmi2SetReal of plain inputs only: _values = None and each value stored in __dict__,
- *    as base.py's set_real does (offered only by classes that keep that set_real);
+ *    as base.py's set_real does (offered by classes that keep that set_real, or whose
+ *    set_real adds one call when some inputs are set: the offer's hook, called here);
  *  - fmi2DoStep: do_step called directly, its log messages forwarded as pythonfmu does
  *    (status, category, text), True -> fmi2OK, False -> fmi2Discard; the last successful
  *    time and the terminate flag kept here as pythonfmu keeps them (fmi2.cpp), and
@@ -572,6 +573,8 @@ typedef struct Fast {
     PyObject* dict;       /* the slave's __dict__ */
     PyObject* compute;    /* its bound _output_values */
     PyObject* do_step;    /* its bound do_step */
+    PyObject* hook;       /* called after a set of one of the hook inputs, or NULL */
+    unsigned char* hooked; /* value reference -> 1 if setting it calls hook */
     PyObject* log_queue;  /* pythonfmu's log queue of the slave (a list) */
     Py_ssize_t n_vr;      /* size of the two tables */
     int* out_index;       /* value reference -> index in _values, or -1 */
@@ -650,6 +653,8 @@ static void fast_free(Fast* f) {  /* with the GIL */
     if (f->dict) fa.decref(f->dict);
     if (f->compute) fa.decref(f->compute);
     if (f->do_step) fa.decref(f->do_step);
+    if (f->hook) fa.decref(f->hook);
+    free(f->hooked);
     if (f->log_queue) fa.decref(f->log_queue);
     free(f->out_index);
     free(f->in_name);
@@ -657,10 +662,12 @@ static void fast_free(Fast* f) {  /* with the GIL */
 }
 
 static Fast* fast_from(PyObject* spec) {  /* with the GIL; NULL if anything is unexpected */
-    if (Py_TYPE(spec) != fa.tuple_type || PyTuple_GET_SIZE(spec) != 6) return NULL;
+    if (Py_TYPE(spec) != fa.tuple_type || PyTuple_GET_SIZE(spec) != 8) return NULL;
     PyObject *dict = PyTuple_GET_ITEM(spec, 0), *compute = PyTuple_GET_ITEM(spec, 1);
     PyObject *outs = PyTuple_GET_ITEM(spec, 2), *ins = PyTuple_GET_ITEM(spec, 3);
     PyObject* queue = PyTuple_GET_ITEM(spec, 4), *step = PyTuple_GET_ITEM(spec, 5);
+    PyObject *hook = PyTuple_GET_ITEM(spec, 6), *hook_vrs = PyTuple_GET_ITEM(spec, 7);
+    if (Py_TYPE(hook_vrs) != fa.tuple_type) return NULL;
     if (Py_TYPE(dict) != fa.dict_type || Py_TYPE(outs) != fa.tuple_type
         || Py_TYPE(ins) != fa.dict_type || Py_TYPE(queue) != fa.list_type)
         return NULL;
@@ -686,7 +693,17 @@ static Fast* fast_from(PyObject* spec) {  /* with the GIL; NULL if anything is u
     f->n_vr = n;
     f->out_index = malloc((size_t)(n ? n : 1) * sizeof(int));
     f->in_name = calloc((size_t)(n ? n : 1), sizeof(PyObject*));
-    if (f->out_index == NULL || f->in_name == NULL) { fast_free(f); return NULL; }
+    f->hooked = calloc((size_t)(n ? n : 1), 1);
+    if (f->out_index == NULL || f->in_name == NULL || f->hooked == NULL) {
+        fast_free(f);
+        return NULL;
+    }
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(hook_vrs); i++) {
+        PyObject* o = PyTuple_GET_ITEM(hook_vrs, i);
+        long vr = Py_TYPE(o) == fa.long_type ? fa.as_long(o) : -1;
+        if (vr < 0 || vr >= n) { fa.err_clear(); fast_free(f); return NULL; }
+        f->hooked[vr] = 1;
+    }
     for (long i = 0; i < n; i++) f->out_index[i] = -1;
     for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(outs); i++)
         f->out_index[fa.as_long(PyTuple_GET_ITEM(outs, i))] = (int)i;
@@ -699,6 +716,7 @@ static Fast* fast_from(PyObject* spec) {  /* with the GIL; NULL if anything is u
     fa.incref(compute); f->compute = compute;
     fa.incref(queue); f->log_queue = queue;
     fa.incref(step); f->do_step = step;
+    if (hook != fa.none) { fa.incref(hook); f->hook = hook; }
     return f;
 }
 
@@ -763,11 +781,17 @@ static int fast_set(Instance* in, const fmi2ValueReference* vr, size_t nvr,
     for (size_t i = 0; i < nvr; i++)
         if ((Py_ssize_t)vr[i] >= f->n_vr || f->in_name[vr[i]] == NULL) return 0;
     PyGILState_STATE g = fa.gil_ensure();
-    int ok = fa.dict_set(f->dict, fa.key_values, fa.none) == 0;
+    int ok = fa.dict_set(f->dict, fa.key_values, fa.none) == 0, hooked = 0;
     for (size_t i = 0; ok && i < nvr; i++) {
         PyObject* v = fa.float_from(value[i]);
         ok = v != NULL && fa.dict_set(f->dict, f->in_name[vr[i]], v) == 0;
         if (v) fa.decref(v);
+        hooked |= f->hooked[vr[i]];
+    }
+    if (ok && hooked && f->hook) {  /* the class's set_real: the base one + this call */
+        PyObject* r = fa.call0(f->hook);
+        if (r) fa.decref(r);
+        ok = r != NULL && PyList_GET_SIZE(f->log_queue) == 0;
     }
     if (!ok) fa.err_clear();
     fa.gil_release(g);

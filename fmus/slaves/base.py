@@ -238,9 +238,18 @@ class FtcSlave(Fmi2Slave):
         except (OSError, AttributeError):
             return
         offer.argtypes, offer.restype = [ctypes.py_object], None
-        plain = self._plain_inputs if type(self).set_real is FtcSlave.set_real else {}
+        hook = self._set_hook()
+        own = type(self).set_real is FtcSlave.set_real
+        plain = self._plain_inputs if own or hook is not None else {}
+        hook_fn, hook_vrs = hook if hook is not None else (None, ())
         offer((self.__dict__, self._output_values, tuple(self._output_vrs), dict(plain),
-               self.log_queue, self.do_step))
+               self.log_queue, self.do_step, hook_fn, tuple(hook_vrs)))
+
+    def _set_hook(self):
+        """A class whose set_real is this one's plus a call when some inputs are set
+        returns (that call, those value references): the loader's fast path then makes the
+        call after setting them. None: set_real is this one's, or unknown to the loader."""
+        return None
 
     def _check_guid(self, built: str | None) -> None:
         """pythonfmu never sees the GUID the host passes to fmi2Instantiate; what we can
@@ -537,9 +546,10 @@ class FtcSlave(Fmi2Slave):
                     and step_size == self._step_ok
                     and (current_time == now or abs(current_time - now)
                          <= TIME_TOLERANCE * (now if now > 1.0 else 1.0)))
-            if fast:
+            if fast:  # the inputs are attributes in __dict__ (a missing one: checked path)
+                d = self.__dict__
                 for name, lo, hi in self._input_bounds:
-                    if not lo <= getattr(self, name) <= hi:
+                    if not lo <= d[name] <= hi:
                         fast = False
                         break
         except Exception:

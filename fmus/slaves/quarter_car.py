@@ -63,10 +63,19 @@ class QuarterCarSlave(FtcSlave):
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         super().set_real(vrs, values)
-        if not self._road_vrs.isdisjoint(vrs):  # a new road sample: the road is the input
-            core = getattr(self, "core", None)
-            if core is not None:
-                core.road_age = 0.0
+        if not self._road_vrs.isdisjoint(vrs):
+            self._road_set()
+
+    def _road_set(self) -> None:
+        """A new road sample: the road is the input again (not the extrapolation)."""
+        core = getattr(self, "core", None)
+        if core is not None:
+            core.road_age = 0.0
+
+    def _set_hook(self):
+        """For the loader's fast path: set_real is the base one plus _road_set when a road
+        input is among those set."""
+        return self._road_set, tuple(sorted(self._road_vrs))
 
     def _advance(self, t: float, h: float) -> None:
         self.core.step(h, self.zr, self.zr_dot, self.F_req, self.alpha)
@@ -79,8 +88,15 @@ class QuarterCarSlave(FtcSlave):
         p = core.p
         zs, vs, zus, vus = core.x
         v = vs - vus
-        F_sa = core.damper_force(v, self.F_req, self.alpha)
+        # F_sa = core.damper_force(v, F_req, alpha) written out (model.delivered_force: the
+        # same operations; 1.0 * c v in model.domain is c v exactly)
+        F_req = self.F_req
+        lo, hi = p.c_min * v, p.c_max * v
+        if not lo <= hi:
+            lo, hi = hi, lo
+        F_sa = self.alpha * (lo if F_req < lo else hi if F_req > hi else F_req)
         F_spring = p.ks * (zs - zus)
-        F_tire = p.kt * (zus - core.road_now(self.zr, self.zr_dot))
+        age = core.road_age
+        F_tire = p.kt * (zus - (self.zr + self.zr_dot * age if age else self.zr))
         return (zs, vs, zus, vus, (-F_spring - F_sa) / p.ms,
                 (F_spring + F_sa - F_tire) / p.mus, zs - zus, v, F_sa, F_tire)
