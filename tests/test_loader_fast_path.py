@@ -87,7 +87,8 @@ def _session(fmu, monkeypatch, fast: bool) -> list:
 
     def call(f, *a, **kw):
         try:
-            seen.append(("ok", f(*a, **kw)))
+            r = f(*a, **kw)
+            seen.append(("ok", "nan" if isinstance(r, float) and r != r else r))
         except FMICallException as e:
             seen.append(("status", e.status))
 
@@ -104,6 +105,17 @@ def _session(fmu, monkeypatch, fast: bool) -> list:
         call(d.fmu.getBooleanStatus, 3)  # fmi2Terminated
         call(d.get, "zs", "F_sa")
         call(d.fmu.reset)
+        call(d.fmu.getRealStatus, 2)  # NaN again: as just instantiated
+        call(d.fmu.getBooleanStatus, 3)
+        # the new slave pythonfmu made at the reset serves the calls now
+        call(d.fmu.setupExperiment, startTime=0.0)
+        call(d.fmu.enterInitializationMode)
+        call(d.fmu.exitInitializationMode)
+        d.t = 0.0
+        for k in range(3):
+            call(d.set, zr=0.02, zr_dot=0.0, F_req=-200.0 * k, alpha=0.7)
+            call(d.step, 1e-3)
+            call(d.get, "zs", "zdef_dot", "F_sa", "F_tire")
         call(d.fmu.getRealStatus, 2)
         seen.append(("log", [(s, m) for _, s, m in d.log]))
     return seen
@@ -111,10 +123,44 @@ def _session(fmu, monkeypatch, fast: bool) -> list:
 
 def test_fast_path_calls_equal_pythonfmus_path_including_errors(monkeypatch) -> None:
     """Values, statuses (a discarded step), the status inquiries and the log lines of a
-    session are those of pythonfmu's path, in the same order."""
+    session are those of pythonfmu's path, in the same order; after fmi2Reset the new
+    slave is served (and the status inquiries are those of a fresh instance)."""
     fmu = build_all(DEFAULT_OUT, models=["QuarterCar"])["QuarterCar"]
     fast = _session(fmu, monkeypatch, True)
     slow = _session(fmu, monkeypatch, False)
     assert fast == slow
     log = fast[-1][1]
     assert any("alpha" in m for _, m in log), log  # the rejected input was reported
+    assert ("ok", "nan") in fast and ("ok", False) in fast  # the status after the reset
+    assert fast[-2] == ("ok", 0.003), fast[-8:]  # three steps after the reset
+
+
+def test_an_exception_escaping_do_step_is_an_error_with_its_text(monkeypatch) -> None:
+    """do_step never lets an Exception out; a BaseException (here SystemExit) still
+    could. On the fast path it is fmi2Error with the exception's text in the log, and the
+    instance stays usable (its Python objects are intact); pythonfmu's path would return
+    fmi2Fatal and lose the instance (README, FMI hardening)."""
+    from fmpy.fmi1 import FMICallException
+
+    from tests.fmu_driver import Driver
+
+    monkeypatch.delenv("SFTC_NO_FAST_PATH", raising=False)
+    fmu = build_all(DEFAULT_OUT, models=["QuarterCar"])["QuarterCar"]
+    with Driver(fmu) as d:
+        d.set(zr=0.0, zr_dot=0.0, F_req=0.0, alpha=1.0)
+        d.step(1e-3)
+        bases = [m for name, m in sys.modules.items()
+                 if name.startswith("sftc_quartercar_") and name.endswith(".slaves.base")]
+        assert bases
+
+        def explode(self, t, h):
+            raise SystemExit("injected")
+        for m in bases:
+            monkeypatch.setattr(m.FtcSlave, "_commit_step", explode)
+        with pytest.raises(FMICallException) as e:
+            d.fmu.doStep(d.t, 1e-3)
+        assert e.value.status == 3  # fmi2Error, not fmi2Fatal
+        assert any("injected" in msg and "do_step" in msg for _, _, msg in d.log), d.log
+        monkeypatch.undo()
+        d.step(1e-3)  # usable again
+        assert d.get("zs")[0] == 0.0

@@ -93,7 +93,13 @@ static PyObject *expm_k(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         double r = 0.0;
         for (Py_ssize_t j = 0; j < n; j++)
             r += fabs(M[i * n + j]);
-        nrm = r > nrm ? r : nrm;
+        if (!(r <= nrm)) nrm = r;  /* a NaN row sum propagates */
+    }
+    if (!isfinite(nrm)) {  /* the Python code raises too (math.log2 of inf / nan) */
+        PyBuffer_Release(&vm);
+        PyBuffer_Release(&ve);
+        PyErr_SetString(PyExc_ValueError, "expm: M must be finite");
+        return NULL;
     }
     int sq = nrm > 0.25 ? (int)ceil(log2(nrm / 0.25)) : 0;
     if (sq < 0) sq = 0;

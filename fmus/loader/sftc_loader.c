@@ -578,7 +578,7 @@ typedef struct Fast {
     PyObject* log_queue;  /* pythonfmu's log queue of the slave (a list) */
     Py_ssize_t n_vr;      /* size of the two tables */
     int* out_index;       /* value reference -> index in _values, or -1 */
-    PyObject** in_name;   /* value reference -> interned input name, or NULL */
+    PyObject** in_name;   /* value reference -> input name (the key in __dict__), or NULL */
 } Fast;
 
 static struct {
@@ -595,6 +595,9 @@ static struct {
     PyObject* (*get_attr)(PyObject*, const char*);
     const char* (*as_utf8)(PyObject*);
     int (*list_set_slice)(PyObject*, Py_ssize_t, Py_ssize_t, PyObject*);
+    void (*err_fetch)(PyObject**, PyObject**, PyObject**);
+    PyObject* (*repr)(PyObject*);
+    const char* (*version)(void);
     void (*incref)(PyObject*);
     void (*decref)(PyObject*);
     void (*err_clear)(void);
@@ -618,21 +621,31 @@ static int fast_resolve(void) {
     FA(float_from, "PyFloat_FromDouble") FA(call0, "PyObject_CallNoArgs")
     FA(call2, "PyObject_CallFunctionObjArgs") FA(is_true, "PyObject_IsTrue")
     FA(get_attr, "PyObject_GetAttrString") FA(as_utf8, "PyUnicode_AsUTF8")
-    FA(list_set_slice, "PyList_SetSlice")
+    FA(list_set_slice, "PyList_SetSlice") FA(err_fetch, "PyErr_Fetch")
+    FA(repr, "PyObject_Repr") FA(version, "Py_GetVersion")
     FA(incref, "Py_IncRef") FA(decref, "Py_DecRef") FA(err_clear, "PyErr_Clear")
     FA(as_long, "PyLong_AsLong") FA(intern, "PyUnicode_InternFromString")
     FA(is_initialized, "Py_IsInitialized") FA(float_type, "PyFloat_Type")
     FA(tuple_type, "PyTuple_Type") FA(dict_type, "PyDict_Type") FA(list_type, "PyList_Type")
     FA(long_type, "PyLong_Type") FA(unicode_type, "PyUnicode_Type") FA(none, "_Py_NoneStruct")
 #undef FA
+    /* the fast path reads tuples, lists and floats with this build's struct layouts: only
+     * in the Python version it was compiled against */
+    char compiled[16];
+    snprintf(compiled, sizeof compiled, "%d.%d.", PY_MAJOR_VERSION, PY_MINOR_VERSION);
+    if (strncmp(fa.version(), compiled, strlen(compiled)) != 0) {
+        fa.ready = -1;
+        return -1;
+    }
     fa.ready = 1;
     return 1;
 }
 
 /* The offer of the instance being constructed in this thread (during real.Instantiate or
  * real.Reset): a tuple (__dict__, _output_values, output value references, {value
- * reference: plain input name}, log queue). Called by the slave through ctypes.PyDLL,
- * with the GIL held. */
+ * reference: plain input name}, log queue, do_step, set hook or None, the hook's value
+ * references). Called by the slave through ctypes.PyDLL, with the GIL held. An offer
+ * not taken by the next instantiation or reset in this thread is dropped before it. */
 static __thread PyObject* offered = NULL;
 
 EXPORT void sftc_offer_instance(PyObject* spec) {
@@ -736,6 +749,15 @@ static void fast_adopt(Instance* in) {
     fa.gil_release(g);
 }
 
+/* Before real.Instantiate / real.Reset: an offer nobody took is not this instance's. */
+static void fast_discard_offer(void) {
+    if (offered == NULL || fa.ready != 1) return;
+    PyGILState_STATE g = fa.gil_ensure();
+    fa.decref(offered);
+    offered = NULL;
+    fa.gil_release(g);
+}
+
 static void fast_drop(Instance* in) {
     if (in->fast == NULL) return;
     if (fa.is_initialized()) {  /* after Py_Finalize the references are gone anyway */
@@ -808,10 +830,11 @@ static void fast_flush_log(Instance* in) {
         PyObject* text = fa.get_attr(m, "msg");
         PyObject* cat = fa.get_attr(m, "category");
         PyObject* status = fa.get_attr(m, "status");
-        long st = status ? fa.as_long(status) : (long)fmi2Error;
+        long st = status ? fa.as_long(status) : -1;
+        if (st < (long)fmi2OK || st > (long)fmi2Pending) st = (long)fmi2Error;
         const char* t = text ? fa.as_utf8(text) : NULL;
         const char* c = cat && cat != fa.none ? fa.as_utf8(cat) : "";
-        if (t == NULL || c == NULL) fa.err_clear();
+        fa.err_clear();  /* whatever failed above: no exception left set for the host */
         inner_logger(in, in->name, (fmi2Status)st, c ? c : "", t ? t : "(unreadable message)");
         if (text) fa.decref(text);
         if (cat) fa.decref(cat);
@@ -831,10 +854,22 @@ static int fast_step(Instance* in, double t, double h, fmi2Status* out) {
     if (ph) fa.decref(ph);
     int ok = 0;
     if (r == NULL) {
+        char what[512] = "?";
+        PyObject *et = NULL, *ev = NULL, *tb = NULL;
+        fa.err_fetch(&et, &ev, &tb);
+        PyObject* rep = ev ? fa.repr(ev) : et ? fa.repr(et) : NULL;
+        const char* text = rep ? fa.as_utf8(rep) : NULL;
+        if (text) snprintf(what, sizeof what, "%s", text);
+        if (rep) fa.decref(rep);
+        if (et) fa.decref(et);
+        if (ev) fa.decref(ev);
+        if (tb) fa.decref(tb);
         fa.err_clear();
         fast_flush_log(in);
+        /* pythonfmu would return fmi2Fatal and release the instance's objects; here they
+         * are intact (this library holds them), so the instance stays usable */
         say(in, fmi2Error, FAIL_CATEGORY, "fmi2DoStep: a Python exception escaped the FMU's "
-            "do_step at t = %g s (a bug: please report it)", t);
+            "do_step at t = %g s: %s (a bug: please report it)", t, what);
         *out = fmi2Error;
     } else {
         ok = fa.is_true(r);
@@ -893,6 +928,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
         free_instance(in);
         return NULL;
     }
+    fast_discard_offer();
     in->inner = real.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation,
                                  &in->mine, visible, fmi2True);
     fast_adopt(in);  /* the offer of the slave just constructed (or none) */
@@ -951,8 +987,13 @@ FORWARD0(Terminate)
 
 EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     BEGIN(c, fmi2Error);
+    fast_discard_offer();
     fmi2Status st = finish(in, real.Reset(in->inner), "fmi2Reset");
     fast_adopt(in);  /* pythonfmu constructed a new slave: its offer, or none */
+    if (st < fmi2Error) {  /* as just instantiated (FMI 2.0; pythonfmu keeps them) */
+        in->last_time = NAN;
+        in->terminated = 0;
+    }
     return st;
 }
 
@@ -1134,7 +1175,11 @@ EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Sta
 }
 EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value) {
     BEGIN(c, fmi2Error);
-    if (s == fmi2LastSuccessfulTime && value != NULL) {  /* kept here (see fmi2DoStep) */
+    if (value == NULL) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2GetRealStatus: value is NULL");
+        return fmi2Error;
+    }
+    if (s == fmi2LastSuccessfulTime) {  /* kept here (see fmi2DoStep) */
         *value = in->last_time;
         return fmi2OK;
     }
@@ -1148,7 +1193,11 @@ EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s,
 EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s,
                                        fmi2Boolean* value) {
     BEGIN(c, fmi2Error);
-    if (s == fmi2Terminated && value != NULL) {  /* kept here (see fmi2DoStep) */
+    if (value == NULL) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2GetBooleanStatus: value is NULL");
+        return fmi2Error;
+    }
+    if (s == fmi2Terminated) {  /* kept here (see fmi2DoStep) */
         *value = in->terminated ? fmi2True : fmi2False;
         return fmi2OK;
     }
