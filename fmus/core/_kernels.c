@@ -61,24 +61,31 @@ static double *f64(PyObject *obj, Py_buffer *view, Py_ssize_t n, int writable,
     return (double *)view->buf;
 }
 
+/* n from a Python int, in [1, max] (0), or -1 with the exception set */
+static int size_arg(const char *name, PyObject *o, Py_ssize_t max, Py_ssize_t *n) {
+    *n = PyLong_AsSsize_t(o);
+    if (*n == -1 && PyErr_Occurred())
+        return -1;
+    if (*n < 1 || *n > max) {
+        PyErr_Format(PyExc_ValueError, "%s: n = %zd must be in [1, %zd]", name, *n, max);
+        return -1;
+    }
+    return 0;
+}
+
 /* ---- lpv_controller.expm ----------------------------------------------------------- */
 
 #define EXPM_MAX 32
 
 /* expm(M, E, n): E = exp(M) for the n x n M, the algorithm of lpv_controller.expm:
  * scaled by 2^-s to a max row sum <= 0.25, Taylor polynomial of degree 18, squared s
- * times. (The ZOH of the LPV filter at every new rho: ~10 us instead of ~100 us.) */
+ * times. (The ZOH of the LPV filter at every new rho, 11 x 11: ~40 us with its Python
+ * wrapper instead of ~100 us.) */
 static PyObject *expm_k(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs_is("expm", nargs, 3))
+    Py_ssize_t n;
+    if (nargs_is("expm", nargs, 3) || size_arg("expm", args[2], EXPM_MAX, &n))
         return NULL;
-    Py_ssize_t n = PyLong_AsSsize_t(args[2]);
-    if (n == -1 && PyErr_Occurred())
-        return NULL;
-    if (n < 1 || n > EXPM_MAX) {
-        PyErr_Format(PyExc_ValueError, "expm: n = %zd must be in [1, %d]", n, EXPM_MAX);
-        return NULL;
-    }
     Py_buffer vm, ve;
     const double *M = f64(args[0], &vm, n * n, 0, "M");
     if (!M)
@@ -206,15 +213,9 @@ enum { LAW_FT, LAW_SCHED, LAW_FLOOR, LAW_CB, LAW_FU, LAW_CMIN, LAW_CMAX, LAW_MU,
  *   kappa). */
 static PyObject *law_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs_is("law_step", nargs, 13))
+    Py_ssize_t n;
+    if (nargs_is("law_step", nargs, 13) || size_arg("law_step", args[5], ETA_MAX, &n))
         return NULL;
-    Py_ssize_t n = PyLong_AsSsize_t(args[5]);
-    if (n == -1 && PyErr_Occurred())
-        return NULL;
-    if (n < 1 || n > ETA_MAX) {
-        PyErr_Format(PyExc_ValueError, "law_step: n = %zd must be in [1, %d]", n, ETA_MAX);
-        return NULL;
-    }
     double a[7];
     if (doubles(args, 6, 7, a))
         return NULL;
