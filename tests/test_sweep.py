@@ -248,17 +248,17 @@ def test_smoke_on_a_cluster_with_a_worker_killed_mid_sweep(cluster, smoke_one_wo
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              cwd=Path(__file__).resolve().parents[1])
     try:
-        victim, first_busy = None, None
+        victim, seen = None, set()
         deadline = time.monotonic() + 300
         while victim is None and time.monotonic() < deadline and sweep.poll() is None:
-            busy = [w for w, keys in client.processing().items()
-                    if any(str(k).startswith("sftc-run-") for k in keys)]
-            if busy:
-                first_busy = first_busy or time.monotonic()
-                if time.monotonic() - first_busy > 2.0:  # a few runs in, one running
-                    victim = busy[0]
-                    os.kill(pids[victim], signal.SIGKILL)
-            time.sleep(0.1)
+            running = {w: [k for k in keys if str(k).startswith("sftc-run-")]
+                       for w, keys in client.processing().items()}
+            seen.update(k for keys in running.values() for k in keys)
+            busy = [w for w, keys in running.items() if keys]
+            if busy and len(seen) >= 4:  # a few runs in (a run takes ~0.1 s now), one running
+                victim = busy[0]
+                os.kill(pids[victim], signal.SIGKILL)
+            time.sleep(0.01)
         assert victim is not None, "the sweep ended before a worker could be killed"
         stdout, stderr = sweep.communicate(timeout=600)
     finally:
