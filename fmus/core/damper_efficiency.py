@@ -208,6 +208,11 @@ class DamperEfficiencyEstimator:
     def mass(self) -> float:
         return self.ks / self.theta[0]
 
+    def sample_noise(self, h: float) -> tuple[float, float]:
+        """(variance of the low-passed zdef_m noise, variance of one zs_ddot_m sample) at
+        step h (the sensors' per-sample variances scaled with the rate, H_REF)."""
+        return self.r_zdef2 * (H_REF / h) * self.lowpass_gain(h), self.r_acc2 * (H_REF / h)
+
     def _coefficients(self, h: float) -> tuple:
         c = self._coef.get(h)
         if c is None:
@@ -234,14 +239,14 @@ class DamperEfficiencyEstimator:
             return
         f0, f1 = -z, -x
         gain = self.lowpass_gain(h)
-        cz = self.r_zdef2 * (H_REF / h) * gain  # var of filtered n_z
+        cz, r_acc_h = self.sample_noise(h)  # var of filtered n_z, of one n_s sample
         cx = g2 * rho_v * var_v  # var of the filtered regressor error L[g e]
         th0, th1, th2 = self.theta
         # weight: 1 / the residual's noise density per sample. n_s is white (the filter
         # keeps its density); theta_2 L[g e] is correlated over the filter's memory, about
         # 1 / gain samples, so its variance counts 1 / gain times: on a weak excitation it,
         # not the accelerometer, is what limits how fast alpha may be learned.
-        iR = 1.0 / (self.r_acc2 * (H_REF / h) + th1 * th1 * cx / gain)
+        iR = 1.0 / (r_acc_h + th1 * th1 * cx / gain)
         m00, m01, m02, m11, m12, m22 = self.M
         d11 = (f1 * f1 - cx) * iR
         d12 = f1 * iR

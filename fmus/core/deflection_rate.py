@@ -73,6 +73,10 @@ class DeflectionRateFilter:
         """Posterior variance of zdef_dot [m^2/s^2]."""
         return self.P[3]
 
+    def sample_variance(self, h: float) -> float:
+        """Variance of one zdef_m sample at step h [m^2] (scaled with the rate, H_REF)."""
+        return self.r_zdef**2 * (H_REF / h)
+
     def step(self, h: float, zdef_m: float, a_m: float, jump: float = 0.0) -> None:
         """Predict from the previous sample to this one (h later), then correct with zdef_m.
 
@@ -109,7 +113,7 @@ class DeflectionRateFilter:
         n12 += -qb * hh / 2.0
         n22 += qb * h
         # correct with zdef_m (per-sample variance scaled with the rate)
-        S = n00 + self.r_zdef**2 * (H_REF / h)
+        S = n00 + self.sample_variance(h)
         k0, k1, k2 = n00 / S, n01 / S, n02 / S
         self.gain_rate = k1  # weight of this sample's zdef_m noise in the rate estimate
         e = zdef_m - z
@@ -147,7 +151,7 @@ def filtered_rate_error(f: DeflectionRateFilter, h: float,
     Q += qb * np.array([[hh * hh * h / 20.0, hh * hh / 8.0, -hh * h / 6.0],
                         [hh * hh / 8.0, hh * h / 3.0, -hh / 2.0],
                         [-hh * h / 6.0, -hh / 2.0, h]])
-    R = f.r_zdef**2 * (H_REF / h)
+    R = f.sample_variance(h)
     # stationary prior covariance: the filter Riccati equation P = F P F^T - F P H^T
     # (H P H^T + R)^-1 H P F^T + Q by the structure-preserving doubling algorithm
     Hm = np.array([[1.0, 0.0, 0.0]])

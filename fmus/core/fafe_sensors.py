@@ -35,7 +35,7 @@ import math
 import numpy as np
 
 from . import damper_efficiency, native
-from .damper_efficiency import ALPHA_BOX, H_REF, DamperEfficiencyEstimator
+from .damper_efficiency import ALPHA_BOX, DamperEfficiencyEstimator
 from .deflection_rate import DeflectionRateFilter, filtered_rate_error
 from .model import QuarterCarParameters, project, resolve_tuning
 from .washout import Washout
@@ -132,11 +132,9 @@ class SensorFafeEstimator:
         if c is None:
             e = self._eff
             w, forget = e._coefficients(h)
-            gain = e.lowpass_gain(h)
-            vs_d, zs_d = (math.exp(-h / part.tau) for part in (self._vs, self._zs))
-            c = np.array((self._rate.r_zdef**2 * (H_REF / h), w, *forget,
-                          *e.lowpass.coefficients(h), gain, e.r_zdef2 * (H_REF / h) * gain,
-                          e.r_acc2 * (H_REF / h), self._rho_v(h), vs_d, zs_d))
+            c = np.array((self._rate.sample_variance(h), w, *forget,
+                          *e.lowpass.coefficients(h), e.lowpass_gain(h), *e.sample_noise(h),
+                          self._rho_v(h), self._vs.decay(h), self._zs.decay(h)))
             if len(self._ch) > 16:
                 self._ch.clear()
             self._ch[h] = c

@@ -103,8 +103,13 @@ def domain(zdef_dot: float, p: QuarterCarParameters = TABLE1, alpha: float = 1.0
 
 
 def project(F: float, zdef_dot: float, p: QuarterCarParameters = TABLE1, alpha: float = 1.0):
-    """Orthogonal projection of the force ``F`` onto alpha * D(zdef_dot), eq. (12)."""
-    lo, hi = domain(zdef_dot, p, alpha)
+    """Orthogonal projection of the force ``F`` onto alpha * D(zdef_dot), eq. (12).
+
+    The bounds of :func:`domain` written out (the same operations): this runs several
+    times a step in the plant and the estimators."""
+    a = alpha * p.c_min * zdef_dot
+    b = alpha * p.c_max * zdef_dot
+    lo, hi = (a, b) if a <= b else (b, a)
     return lo if F < lo else hi if F > hi else F
 
 

@@ -22,11 +22,15 @@ class Washout:
         self.u_prev: float | None = None
         self._decay: tuple[float, float] = (math.nan, math.nan)  # (h, exp(-h / tau))
 
-    def step(self, h: float, u: float) -> float:
-        """Advance by h to the new sample ``u``; returns the new value."""
+    def decay(self, h: float) -> float:
+        """exp(-h / tau), cached for the last h."""
         if self._decay[0] != h:
             self._decay = (h, math.exp(-h / self.tau))
-        d = self._decay[1]
+        return self._decay[1]
+
+    def step(self, h: float, u: float) -> float:
+        """Advance by h to the new sample ``u``; returns the new value."""
+        d = self.decay(h)
         u0 = u if self.u_prev is None else self.u_prev
         self.x = d * self.x + 0.5 * h * (d * u0 + u)
         self.u_prev = float(u)

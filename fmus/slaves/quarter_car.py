@@ -88,15 +88,8 @@ class QuarterCarSlave(FtcSlave):
         p = core.p
         zs, vs, zus, vus = core.x
         v = vs - vus
-        # F_sa = core.damper_force(v, F_req, alpha) written out (model.delivered_force: the
-        # same operations; 1.0 * c v in model.domain is c v exactly)
-        F_req = self.F_req
-        lo, hi = p.c_min * v, p.c_max * v
-        if not lo <= hi:
-            lo, hi = hi, lo
-        F_sa = self.alpha * (lo if F_req < lo else hi if F_req > hi else F_req)
+        F_sa = core.damper_force(v, self.F_req, self.alpha)
         F_spring = p.ks * (zs - zus)
-        age = core.road_age
-        F_tire = p.kt * (zus - (self.zr + self.zr_dot * age if age else self.zr))
+        F_tire = p.kt * (zus - core.road_now(self.zr, self.zr_dot))
         return (zs, vs, zus, vus, (-F_spring - F_sa) / p.ms,
                 (F_spring + F_sa - F_tire) / p.mus, zs - zus, v, F_sa, F_tire)
