@@ -146,7 +146,7 @@ def design_for(weights=None, **changes) -> dict:
     from synthesis.weights import DEFAULT_WEIGHTS
 
     w = replace(weights or DEFAULT_WEIGHTS, **changes)
-    g, passive, scan, K0, K1, gam, status = pipeline.design_lmi(P, w, caps=())
-    d = pipeline.controller_design(P, w, K0, K1, gam)
+    lmi = pipeline.design_lmi(P, w, caps=())
+    d = pipeline.controller_design(P, w, lmi.K0, lmi.K1, lmi.gamma)
     return {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v)
             for k, v in d.items()}

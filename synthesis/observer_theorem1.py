@@ -35,6 +35,25 @@ def invariant_zeros(A, B, C, tol: float = 1e-7) -> list[complex]:
     return sorted(out, key=lambda z: (round(z.real, 6), round(z.imag, 6)))
 
 
+# eigenvalues closer than this [1/s] are one mode: a multiple eigenvalue of a defective
+# matrix splits by about (machine epsilon x norm)^(1/k) in floating point (T1 A has a
+# triple eigenvalue at 0 that LAPACK returns as a ~5e-5 triangle, oriented differently by
+# different numpy builds)
+MODE_TOL = 1e-3
+
+
+def _distinct_modes(eigenvalues) -> list[complex]:
+    """The distinct modes of a spectrum: parts within MODE_TOL of 0 snapped to 0, values
+    within MODE_TOL of one another merged, rounded to 6 decimals, sorted."""
+    out: list[complex] = []
+    for lam in eigenvalues:
+        z = complex(0.0 if abs(lam.real) < MODE_TOL else round(float(lam.real), 6),
+                    0.0 if abs(lam.imag) < MODE_TOL else round(float(lam.imag), 6))
+        if all(abs(z - o) >= MODE_TOL for o in out):
+            out.append(z)
+    return sorted(out, key=lambda z: (z.real, z.imag))
+
+
 def structural_analysis(p: QuarterCarParameters) -> dict:
     ss = state_space(p)
     A, B1, E, C = ss.A, ss.B1, ss.E, ss.C
@@ -44,14 +63,13 @@ def structural_analysis(p: QuarterCarParameters) -> dict:
     T2 = B1 @ np.linalg.pinv(CB1)  # solves T1 B1 = (I - T2 C) B1 = 0 when rank CB1 = rank B1
     T1 = np.eye(n) - T2 @ C
     T1A = T1 @ A
-    # detectability of (T1 A, C): PBH on the closed right half plane
+    # detectability of (T1 A, C): PBH at each distinct closed-right-half-plane eigenvalue
     undetect = []
-    for lam in np.linalg.eigvals(T1A):
-        if lam.real >= -1e-9:
+    for lam in _distinct_modes(np.linalg.eigvals(T1A)):
+        if lam.real >= 0.0:
             r = np.linalg.matrix_rank(np.vstack([lam * np.eye(n) - T1A, C]), tol=1e-8)
             if r < n:
-                undetect.append(complex(0.0 if abs(lam.real) < 1e-3 else round(lam.real, 6),
-                                        0.0 if abs(lam.imag) < 1e-3 else round(lam.imag, 6)))
+                undetect.append(lam)
     CT1E = C @ T1 @ E
     z_b1 = invariant_zeros(A, B1, C)
     z_e = invariant_zeros(A, E, C)

@@ -7,10 +7,12 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from fmus import provenance
 from fmus.core.model import TABLE1, QuarterCarParameters
 
 from . import artifact as art_io
@@ -112,10 +114,23 @@ class Stages:
 _QUIET = Stages(0, enabled=False)
 
 
+@dataclass(frozen=True)
+class LmiDesign:
+    """LMI (18) at the two rho vertices with a common P, and the level scan around it."""
+
+    plant: gp.GeneralizedPlant
+    passive_level: float  # H-inf level of the K = 0 loop at rho_max
+    scan: list[dict]  # the rho_min level for each rho_max level cap
+    K0: np.ndarray  # gain at rho_min, shape (1, N_XI)
+    K1: np.ndarray  # gain at rho_max
+    gamma: tuple[float, float]  # the certified levels at (rho_min, rho_max)
+    status: str  # the solver's status of the chosen design
+
+
 def design_lmi(p: QuarterCarParameters, w: Weights, caps=SCAN_CAPS,
-               stages: Stages = _QUIET):
+               stages: Stages = _QUIET) -> LmiDesign:
     """LMI (18) at the two rho vertices with a common P: the level scan and the chosen
-    design. Returns (generalized plant, passive level, scan, K0, K1, gammas, status)."""
+    design (the rho_max level capped at LEVEL_CAP x the passive level)."""
     g = gp.build(p, w)
     passive_level = hinf_norm(*gp.closed_loop(g, np.zeros((1, gp.N_XI)), w.rho_max)[:3])[0]
     lmi = VertexLmi([(g, w.rho_min), (g, w.rho_max)], [False, True], POLE_RADIUS)
@@ -126,20 +141,18 @@ def design_lmi(p: QuarterCarParameters, w: Weights, caps=SCAN_CAPS,
         scan.append({"cap_factor": cap, "gamma_rho_min": gam[0], "gamma_rho_max": gam[1]})
     stages.stage(f"LMI (18), the design (cap {LEVEL_CAP:g} x passive)")
     (K0, K1), gam, status = lmi.solve([0.0, LEVEL_CAP * passive_level])
-    return g, passive_level, scan, K0, K1, gam, status
+    return LmiDesign(g, passive_level, scan, K0, K1, (float(gam[0]), float(gam[1])), status)
 
 
-N_STAGES = len(SCAN_CAPS) + 5  # scan, design, grid, frequency, Theorem 1, estimator
-
-
-def build_artifact(p: QuarterCarParameters = TABLE1, w: Weights = DEFAULT_WEIGHTS,
-                   stages: Stages = _QUIET) -> dict:
-    """Run every design step and check; returns the artifact dict (not yet rounded)."""
-    t0 = time.perf_counter()
-    g, passive_level, scan, K0, K1, gam, status = design_lmi(p, w, stages=stages)
+def design_figures(p: QuarterCarParameters, w: Weights, K0: np.ndarray, K1: np.ndarray,
+                   gam, stages: Stages = _QUIET) -> dict:
+    """What a design certifies and how it compares with passive c0, computed from its
+    gains and levels alone (the H-inf norms by Hamiltonian bisection, independent of the
+    LMI solver): the frozen-rho grid, the vertex norms, grid_max_ratio / grid_stable, the
+    body-mode reduction and the frequency-domain figures."""
+    g = gp.build(p, w)
     stages.stage(f"H-inf norms and poles on {N_GRID} frozen rho")
     grid = verification_grid(g, K0, K1, gam, w.rho_min, w.rho_max)
-    vertex_hinf = [grid[0]["hinf"], grid[-1]["hinf"]]
     stages.stage("frequency responses")
     # frequency-domain comparison with passive c0 (zr [m] -> zs_ddot, zus, zdef)
     Ap, Bp, Cp, Dp = gp.passive_channels(p, p.c0)
@@ -147,7 +160,6 @@ def build_artifact(p: QuarterCarParameters = TABLE1, w: Weights = DEFAULT_WEIGHT
     cl0 = gp.physical_channels(p, w, K0)
     cl1 = gp.physical_channels(p, w, K1)
     pas = (Ap, Bp, Cp, Dp)
-    bmr = 1.0 - _gain_at(*cl0, w_body) / _gain_at(*pas, w_body)
     freq = {
         "body_mode_rad_s": w_body,
         "zs_ddot_at_body_mode": {"rho_min": _gain_at(*cl0, w_body),
@@ -163,26 +175,38 @@ def build_artifact(p: QuarterCarParameters = TABLE1, w: Weights = DEFAULT_WEIGHT
                           "rho_max": _gain_at(*cl1, 2 * np.pi * 0.1, 2),
                           "passive_c0": _gain_at(*pas, 2 * np.pi * 0.1, 2)},
     }
+    return {"vertex_bound": [float(gam[0]), float(gam[1])],
+            "vertex_hinf": [grid[0]["hinf"], grid[-1]["hinf"]],
+            "grid": grid, **grid_summary(grid),
+            "body_mode_reduction": 1.0 - _gain_at(*cl0, w_body) / _gain_at(*pas, w_body),
+            "frequency": freq}
+
+
+N_STAGES = len(SCAN_CAPS) + 5  # scan, design, grid, frequency, Theorem 1, estimator
+
+
+def build_artifact(p: QuarterCarParameters = TABLE1, w: Weights = DEFAULT_WEIGHTS,
+                   stages: Stages = _QUIET) -> dict:
+    """Run every design step and check; returns the artifact dict (not yet rounded), with
+    the environment that computed it (``fmus.provenance``)."""
+    t0 = time.perf_counter()
+    d = design_lmi(p, w, stages=stages)
+    figures = design_figures(p, w, d.K0, d.K1, d.gamma, stages)
     stages.stage("observer, Theorem 1")
     th1 = observer_theorem1.analyse(p)
     stages.stage("estimator design")
     obs = estimator_design.design(p)
-    controller = controller_design(p, w, K0, K1, gam)
-    verification = {
-        "passive_level": passive_level, "level_cap_factor": LEVEL_CAP,
-        "level_scan": scan,
-        "vertex_bound": [float(gam[0]), float(gam[1])], "vertex_hinf": vertex_hinf,
-        "grid": grid, **grid_summary(grid),
-        "body_mode_reduction": bmr, "frequency": freq,
-        "theorem1": th1,
-    }
+    controller = controller_design(p, w, d.K0, d.K1, d.gamma)
+    verification = {"passive_level": d.passive_level, "level_cap_factor": LEVEL_CAP,
+                    "level_scan": d.scan, **figures, "theorem1": th1}
     wall = time.perf_counter() - t0
     return {
         "schema_version": art_io.SCHEMA_VERSION,
         "parameters": p.as_dict(), "weights": w.as_dict(),
         "controller": controller, "observer": obs, "verification": verification,
-        "solver": {"name": "CLARABEL", "status": status,
+        "solver": {"name": "CLARABEL", "status": d.status,
                    "pole_radius": POLE_RADIUS},
+        "environment": provenance.environment().as_dict(),
         "_wall_time_s": wall,
     }
 
@@ -236,12 +260,21 @@ def _write(a: dict, out: Path, plots: bool) -> None:
                         out.with_name("level_scan.png"))
 
 
+# where `semiactive-ftc synthesize` writes unless told otherwise: never over the committed
+# artifact that the FMUs are built from (synthesis/artifact.json) by accident
+DEFAULT_OUT = Path("results/synthesis/artifact.json")
+
+
 def main_synthesize(argv: list[str] | None = None) -> int:
     """CLI: semiactive-ftc synthesize [--out FILE] [--json]."""
-    ap = argparse.ArgumentParser(prog="semiactive-ftc synthesize",
-                                 description="Run the LMI designs and their checks.")
-    ap.add_argument("--out", type=Path, default=art_io.DEFAULT_PATH,
-                    help="artifact JSON path (Bode plots go beside it as bode.png)")
+    ap = argparse.ArgumentParser(
+        prog="semiactive-ftc synthesize",
+        description="Run the LMI designs and their checks; write the artifact with the Bode "
+        "plots and the level scan beside it. The FMUs are built from the committed "
+        "synthesis/artifact.json: replace it only with --out synthesis/artifact.json.")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                    help="artifact JSON path (default %(default)s; bode.png and "
+                    "level_scan.png go beside it)")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ns = ap.parse_args(argv)
     try:
@@ -254,4 +287,5 @@ def main_synthesize(argv: list[str] | None = None) -> int:
     else:
         for k, v in s.items():
             print(f"{k}: {v}")
+        print(f"artifact: {ns.out}", file=sys.stderr)
     return 0

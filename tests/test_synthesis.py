@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import copy
+import json
+
 import cvxpy as cp
 import numpy as np
 import pytest
 
+from fmus import provenance
 from fmus.core.model import TABLE1
 from synthesis import artifact as art_io
-from synthesis import build_artifact, pipeline
+from synthesis import build_artifact, certificate, pipeline
 from synthesis import generalized_plant as gp
 from synthesis.lpv_hinf import SynthesisError, solve_checked
 from synthesis.observer_theorem1 import structural_analysis
@@ -124,6 +128,7 @@ def test_structural_findings():
     assert s["observable_A_C"] and s["T2_exists"]
     assert s["C_T1_E_is_zero"]
     assert not s["detectable_T1A_C"]
+    assert s["undetectable_modes_T1A_C"] == [[0.0, 0.0]]  # one mode, however LAPACK splits it
     zb = np.array(s["zeros_A_B1_C"])
     assert len(zb) == 2 and np.allclose(zb, 0.0)
     ze = np.array(s["zeros_A_E_C"])
@@ -144,5 +149,106 @@ def test_artifact_reproducible(art, tmp_path):
     assert art_io.read(path)["schema_version"] == 1
 
 
-def test_committed_artifact_is_current(art):
+# -- the committed artifact, judged by what it certifies ----------------------------------
+@pytest.fixture(scope="module")
+def committed() -> dict:
+    return art_io.read()
+
+
+def test_committed_artifact_certifies(committed):
+    """Its gains give what it claims: every frozen rho stable within its bound, the stored
+    figures those of the gains, the structural analysis that of the model."""
+    assert certificate.certify(committed) == []
+
+
+def test_fresh_synthesis_is_the_committed_design(art, committed):
+    """A synthesis in this environment (any solver release) certifies and gives the same
+    design: certified figures and closed-loop bump metrics within the stated tolerances."""
+    fresh = json.loads(art_io.dumps(art))
+    assert certificate.certify(fresh) == []
+    assert certificate.compare(committed, fresh) == []
+    assert certificate.compare_bump(certificate.bump_metrics(committed),
+                                    certificate.bump_metrics(fresh)) == []
+
+
+def test_committed_artifact_is_current_in_the_locked_environment(art, committed):
+    """In the environment of constraints.txt the synthesis gives the committed bytes."""
+    env = provenance.environment()
+    if not env.locked:
+        pytest.skip("exact comparison only in the locked environment; this one differs: "
+                    + "; ".join(env.lock_mismatches))
+    assert committed["environment"]["lock_sha256"] == env.lock_sha256, (
+        "constraints.txt changed since the artifact was made: semiactive-ftc synthesize "
+        "--out synthesis/artifact.json")
     assert art_io.dumps(art) == art_io.DEFAULT_PATH.read_text()
+
+
+def test_certificate_names_a_planted_figure(committed):
+    planted = copy.deepcopy(committed)
+    planted["verification"]["vertex_bound"][0] = 4.0  # below the gain's norm 4.218
+    planted["controller"]["gamma_bound"][0] = 4.0
+    found = certificate.certify(planted)
+    assert any("vertex rho_min" in f and "vertex_bound = 4" in f for f in found), found
+    assert any(f.startswith("grid:") for f in found)
+    assert any("vertex_bound[0]" in f for f in certificate.compare(committed, planted))
+    planted = copy.deepcopy(committed)
+    planted["verification"]["passive_level"] *= 1.01
+    assert [f for f in certificate.compare(committed, planted)
+            if f.startswith("passive_level")], "a 1 % passive level change passed"
+    planted = copy.deepcopy(committed)
+    planted["verification"]["grid_max_ratio"] = 0.9
+    assert any(f.startswith("grid_max_ratio") for f in certificate.certify(planted))
+    planted = copy.deepcopy(committed)
+    planted["solver"]["status"] = "optimal_inaccurate"
+    assert any("solver status" in f for f in certificate.certify(planted))
+
+
+def _with_gains(art: dict, scale0: np.ndarray, scale1: np.ndarray) -> dict:
+    """``art`` with its gains multiplied elementwise and its figures recomputed from them,
+    as a synthesis that returned these gains would store them."""
+    out = copy.deepcopy(art)
+    c = out["controller"]
+    c["K_rho_min"] = (np.asarray(c["K_rho_min"]) * scale0).tolist()
+    c["K_rho_max"] = (np.asarray(c["K_rho_max"]) * scale1).tolist()
+    f = certificate.recomputed_figures(out)
+    out["verification"].update({k: f[k] for k in ("vertex_hinf", "grid", "grid_max_ratio",
+                                                  "grid_stable", "body_mode_reduction")})
+    return json.loads(art_io.dumps(out))
+
+
+def test_gains_perturbed_like_another_solver_release_pass(committed):
+    """Gains 0.5 % off in every component (another optimum of the same LMI would differ by
+    that much in its small components) still certify and give the same closed loop."""
+    rng = np.random.default_rng(20261222)
+    n = len(committed["controller"]["K_rho_min"])
+    other = _with_gains(committed, 1 + 5e-3 * rng.uniform(-1, 1, n),
+                        1 + 5e-3 * rng.uniform(-1, 1, n))
+    assert certificate.certify(other) == []
+    assert certificate.compare(committed, other) == []
+    assert certificate.compare_bump(certificate.bump_metrics(committed),
+                                    certificate.bump_metrics(other)) == []
+
+
+def test_gains_that_change_the_closed_loop_fail_with_the_figure(committed):
+    n = len(committed["controller"]["K_rho_min"])
+    other = _with_gains(committed, np.full(n, 0.7), np.ones(n))
+    found = certificate.compare_bump(certificate.bump_metrics(committed),
+                                     certificate.bump_metrics(other))
+    assert any(f.startswith("bump nominal ") for f in found), found
+    assert certificate.compare(committed, other) + certificate.certify(other)
+
+
+def test_artifact_records_its_environment(committed):
+    env = committed["environment"]
+    assert env["python"].count(".") == 2 and env["lock_sha256"]
+    for name in ("cvxpy", "clarabel", "numpy", "scipy"):
+        assert env["packages"][name], name
+
+
+def test_synthesize_writes_a_new_file_by_default(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    before = art_io.DEFAULT_PATH.read_bytes()
+    assert pipeline.main_synthesize(["--json"]) == 0
+    assert (tmp_path / "results" / "synthesis" / "artifact.json").is_file()
+    assert (tmp_path / "results" / "synthesis" / "bode.png").is_file()
+    assert art_io.DEFAULT_PATH.read_bytes() == before
