@@ -29,7 +29,7 @@ def bump(tmp_path_factory, fmu_dir):
                         "--fmus", str(fmu_dir), "--quiet"], capture_output=True, text=True,
                        timeout=900)
     assert r.returncode == 0, r.stderr
-    metrics = json.loads((out / "metrics.json").read_text())
+    metrics = json.loads((out / "metrics.json").read_text())["runs"]
     return out, metrics
 
 

@@ -21,7 +21,7 @@ def test_run_passive_writes_csv_metrics_and_plot(tmp_path, fmu_dir):
     for name in ("passive_cmin.csv", "passive_cmin_healthy.csv", "metrics.json", "metrics.md",
                  "passive.png"):
         assert (out / name).is_file(), name
-    m = json.loads((out / "metrics.json").read_text())
+    m = json.loads((out / "metrics.json").read_text())["runs"]
     assert m["passive_cmin"]["peak_zdef"] > m["passive_cmin_healthy"]["peak_zdef"]
     res = read_csv(out / "passive_cmin.csv")
     assert res.names[0] == "time" and "plant.zs" in res.names and res.complete

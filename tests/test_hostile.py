@@ -170,7 +170,7 @@ def test_a_planted_symlink_is_never_written_through(fmu_dir, tmp_path):
     assert r.returncode == 0, r.stderr
     assert victim.read_text() == "precious"
     assert not any(p.is_symlink() for p in out.iterdir())
-    assert json.loads(_metrics_bytes(out))["passive_cmin"]["peak_zs"] > 0
+    assert json.loads(_metrics_bytes(out))["runs"]["passive_cmin"]["peak_zs"] > 0
 
 
 def test_files_are_created_with_the_usual_mode(fmu_dir, tmp_path):

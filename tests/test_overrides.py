@@ -87,8 +87,8 @@ def test_run_set_changes_the_run(tmp_path, fmu_dir):
                         ("c", ["--set", "fault.alpha0=0.8"])):
         assert main(["run", "passive", "--fmus", str(fmu_dir), "--out", str(tmp_path / name),
                      "--quiet", "--stop", "3", *extra]) == 0
-    a = json.loads((tmp_path / "a" / "metrics.json").read_text())
-    b = json.loads((tmp_path / "b" / "metrics.json").read_text())
+    a = json.loads((tmp_path / "a" / "metrics.json").read_text())["runs"]
+    b = json.loads((tmp_path / "b" / "metrics.json").read_text())["runs"]
     for run in ("passive_cmin", "passive_cmin_healthy"):
         for key in ("peak_zs", "peak_zus", "peak_zdef", "rms_zs_ddot"):
             assert b[run][key] == pytest.approx(2 * a[run][key], rel=1e-9)

@@ -60,6 +60,9 @@ def test_smoke_table_summary_and_figures(smoke_one_worker):
     p = faulty[0]["point"]
     assert by[p, "oracle-ftc"]["rms_zs_ddot"] != by[p, "ftc"]["rms_zs_ddot"]
     assert not (out / "traces").exists() and not list(out.glob("*.csv"))
+    for r in rows:  # the environment that computed each row
+        env = json.loads(r["environment"])
+        assert env["packages"]["numpy"] and env["python"] and "locked" in env
     summary = (out / "summary.md").read_text()
     assert "## Headline" in summary and "ftc vs nominal" in summary
     for road in ("bump 3 cm", "ISO C"):
@@ -81,7 +84,7 @@ def test_row_equals_run_with_the_same_set(smoke_one_worker, tmp_path, fmu_dir):
     r = _cli("run", "bump", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--quiet",
              "--stop", str(mine["ftc"]["stop"]), *sets)
     assert r.returncode == 0, r.stderr
-    ran = json.loads((tmp_path / "metrics.json").read_text())
+    ran = json.loads((tmp_path / "metrics.json").read_text())["runs"]
     for mode, name in (("ftc", "ftc"), ("nominal", "nominal"), ("passive-c0", "passive_c0")):
         assert ran[name], name
         for key, value in ran[name].items():

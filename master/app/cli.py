@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from analysis import metrics
+from fmus import provenance
 
 from ..engine import results
 from ..engine.cosim import SCHEMES, simulate
@@ -49,8 +50,11 @@ _COLUMNS = (("peak_zs", "m", True), ("rms_zs", "m", True), ("peak_zus", "m", Tru
             ("alpha_hat_false_alarm", "1", False))
 
 
-def _write_tables(out: Path, table: dict[str, dict]) -> None:
-    results.atomic_write(out / "metrics.json", json.dumps(table, indent=2, sort_keys=True) + "\n")
+def _write_tables(out: Path, table: dict[str, dict], scenario: str) -> None:
+    """``metrics.json`` ({scenario, environment, runs: {run: metrics}}) and ``metrics.md``."""
+    doc = {"scenario": scenario, "environment": provenance.environment().as_dict(),
+           "runs": table}
+    results.atomic_write(out / "metrics.json", json.dumps(doc, indent=2, sort_keys=True) + "\n")
     cols = [c for c in _COLUMNS if any(c[0] in m for m in table.values())]
     lines = ["| run | " + " | ".join(f"{k} ({u})" for k, u, _ in cols) + " |",
              "|---" * (len(cols) + 1) + "|"]
@@ -190,7 +194,7 @@ def _run_all(args: argparse.Namespace, runs, out: Path, pool) -> int:
                 if e.result is not None:
                     results.write(e.result, rs.path(f"{run.name}.csv"))
                 if table:
-                    _write_tables(rs.staging, table)
+                    _write_tables(rs.staging, table, args.scenario)
                 where = rs.abandon()
                 kept = (f"results so far, marked incomplete, in {where}; " if where
                         else "nothing was written; ")
@@ -201,7 +205,7 @@ def _run_all(args: argparse.Namespace, runs, out: Path, pool) -> int:
             table[run.name] = metrics.run_metrics(res, None if run.alpha != run.alpha
                                                   else run.alpha)
             done.append((run, res))
-        _write_tables(rs.staging, table)
+        _write_tables(rs.staging, table, args.scenario)
         pngs = figures.scenario_figures(args.scenario, done, rs.staging)
         rs.commit()
     finally:

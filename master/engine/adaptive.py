@@ -44,6 +44,8 @@ import time as _time
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
+from fmus import provenance
+
 from .cosim import (
     ALGORITHMS,
     Progress,
@@ -99,7 +101,8 @@ def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
     meta: dict = {"system": system.name, "algorithm": f"adaptive ({algorithm})",
                   "error_estimate": ERROR_ESTIMATE, "rtol": rtol, "atol": atol, "h0": h0,
                   "h_min": h_min, "h_max": m_max * h_min, "start_time": start_time,
-                  "stop_time": stop_time, "complete": False, "error": None}
+                  "stop_time": stop_time, "complete": False, "error": None,
+                  "environment": provenance.environment().as_dict()}
     stats = {"steps_accepted": 0, "steps_rejected": 0, "steps_forced": 0,
              "step_min": math.inf, "step_max": 0.0}
     slaves: dict[str, Slave] = {}

@@ -41,6 +41,8 @@ from collections.abc import Callable
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
+from fmus import provenance
+
 from .order import algebraic_loops, describe_loops, feedthrough_of
 from .program import Functions, Trace, compile_step, fmi_error
 from .results import Result
@@ -571,7 +573,8 @@ def simulate(system: System, stop_time: float, step: float, *, start_time: float
     meta = {"system": system.name, "algorithm": algorithm, "step": step,
             "output_interval": every * step,
             "start_time": start_time, "stop_time": stop_time, "complete": False,
-            "error": None}
+            "error": None,
+            "environment": provenance.environment().as_dict()}
     slaves: dict[str, Slave] = {}
     recorder: _Recorder | None = None
     t = start_time

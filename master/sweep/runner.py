@@ -90,7 +90,8 @@ def _run(spec, pts, tasks, bundle, out: Path, workers, scheduler, progress, log,
     for r in same:
         if r.get("key") in planned and r.get("status") == "ok":
             results[r["key"]] = {"metrics": {m: r.get(m) for m in old_metrics if m in r},
-                                 "wall_time": r.get("wall_time"), "status": "ok"}
+                                 "wall_time": r.get("wall_time"), "status": "ok",
+                                 "environment": r.get("environment")}
     todo = {}
     for t in tasks:
         if t.key not in results:

@@ -53,7 +53,7 @@ from ..scenarios.modes import BASES, MODES, PAPER
 SETTINGS = ("config", "stop")  # level keys that are point settings, not start values
 # columns of the results table that an axis may not be named after
 RESERVED = ("point", "block", "config", "mode", "stop", "step", "params", "wall_time",
-            "status", "key", "fmu_digest", "metrics_digest")
+            "status", "key", "fmu_digest", "metrics_digest", "environment")
 Label = float | int | str
 
 

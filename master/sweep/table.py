@@ -5,8 +5,9 @@ Columns: ``point`` (index in the spec's list of points), ``block``, one column p
 ``mode``, ``stop``, ``step``, ``params`` (JSON of every start value set: what
 ``run --set`` would take), every metric of :func:`analysis.metrics.run_metrics` (null
 where it does not apply or the run failed), ``wall_time`` [s], ``status`` (``ok`` or the
-one-line error), ``key`` (the run's key, see :mod:`.plan`), ``fmu_digest`` and
-``metrics_digest``. Rows are
+one-line error), ``key`` (the run's key, see :mod:`.plan`), ``fmu_digest``,
+``metrics_digest`` and ``environment`` (JSON of the worker's Python, platform, package
+versions and whether they are the lock's: :func:`fmus.provenance.environment`). Rows are
 sorted by point and mode, so the file's content does not depend on the completion order.
 """
 
@@ -27,11 +28,12 @@ from .spec import Point, Spec
 TABLE = "runs.parquet"
 HEAD = ("point", "block")
 TAIL = ("config", "mode", "stop", "step", "params")
-END = ("wall_time", "status", "key", "fmu_digest", "metrics_digest")
+END = ("wall_time", "status", "key", "fmu_digest", "metrics_digest", "environment")
 _TYPES = {"point": pa.int64(), "block": pa.string(), "config": pa.string(),
           "mode": pa.string(), "stop": pa.float64(), "step": pa.float64(),
           "params": pa.string(), "wall_time": pa.float64(), "status": pa.string(),
-          "key": pa.string(), "fmu_digest": pa.string(), "metrics_digest": pa.string()}
+          "key": pa.string(), "fmu_digest": pa.string(), "metrics_digest": pa.string(),
+          "environment": pa.string()}
 
 
 _META = b"semiactive-ftc:metrics"
@@ -64,7 +66,8 @@ def row(spec: Spec, point: Point, task: Task, result: dict) -> dict:
              params=task.params_json())
     r.update(result.get("metrics", {}))  # flat: a metric is a column
     r.update(wall_time=result.get("wall_time"), status=result["status"], key=task.key,
-             fmu_digest=task.digest, metrics_digest=task.metrics)
+             fmu_digest=task.digest, metrics_digest=task.metrics,
+             environment=result.get("environment"))
     return r
 
 

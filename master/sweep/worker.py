@@ -10,10 +10,12 @@ failure is its result, ``status`` the one-line error.
 from __future__ import annotations
 
 import atexit
+import json
 import threading
 import time
 
 from analysis import metrics
+from fmus import provenance
 
 from ..engine.cosim import simulate
 from ..engine.slave import MasterError, SlavePool
@@ -51,12 +53,19 @@ def one_line(e: BaseException) -> str:
     return " ".join(text.split()) or type(e).__name__
 
 
+def _environment_json() -> str:
+    return json.dumps(provenance.environment().as_dict(), sort_keys=True)
+
+
 def run_task(task: Task) -> dict:
     """The result of one run: ``key``, ``metrics``, ``wall_time`` [s], ``status`` (``ok`` or
-    the one-line error) and, when ``task.traces``, the recorded ``trace`` (a Result)."""
+    the one-line error), ``environment`` (JSON of this worker's
+    :func:`fmus.provenance.environment`) and, when ``task.traces``, the recorded ``trace``
+    (a Result)."""
     with _LOCK:
         t0 = time.perf_counter()
-        out: dict = {"key": task.key, "metrics": {}, "status": "ok"}
+        out: dict = {"key": task.key, "metrics": {}, "status": "ok",
+                     "environment": _environment_json()}
         sink = _FirstError()
         try:
             if task.metrics and task.metrics != metrics_digest():
