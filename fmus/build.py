@@ -30,7 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import DEFAULT_OUT, documentation, model_description  # DEFAULT_OUT: re-exported
+from . import DEFAULT_OUT, documentation, model_description, provenance  # DEFAULT_OUT: re-exported
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -84,13 +84,29 @@ def libpython_path() -> str:
     return ""
 
 
+def interpreter() -> str:
+    """The running interpreter as one spelling, whatever name started it (``python``,
+    ``python3``, ``python3.11`` or a symlink to them): ``<prefix>/bin/pythonX.Y`` where
+    that is the same file as ``sys.executable`` (a venv's or an installation's own name),
+    else the resolved ``sys.executable``. The FMUs and their build digest depend on the
+    Python, not on how it was called."""
+    exe = Path(sys.executable or "python3")
+    named = Path(sys.prefix) / "bin" / f"python{sys.version_info.major}.{sys.version_info.minor}"
+    try:
+        if named.exists() and named.samefile(exe):
+            return str(named)
+    except OSError:
+        pass
+    return str(exe.resolve())
+
+
 def runtime_config() -> str:
     """``python-runtime.txt``: what the loader needs to start this Python in a host that
     has none (the libpython to load, its home, the site-packages with numpy)."""
     lines = ["# Python runtime recorded by `semiactive-ftc build` for hosts without Python",
              f"libpython={libpython_path()}",
              f"home={sys.base_prefix}",
-             f"executable={sys.executable}",
+             f"executable={interpreter()}",
              f"version={sys.version_info.major}.{sys.version_info.minor}"]
     lines += [f"sitepackages={p}" for p in site.getsitepackages() if Path(p).is_dir()]
     return "\n".join(lines) + "\n"
@@ -139,14 +155,6 @@ def kernels_library() -> Path:
     this Python, compiled once (cached), with the flags of setup.py that matter for the
     results (-ffp-contract=off: no fused multiply-add)."""
     return _compile(KERNELS_SOURCE, "kernels", ["-ffp-contract=off", str(KERNELS_SOURCE)])
-
-
-def _package_version() -> str:
-    try:
-        from importlib.metadata import version
-        return version("semiactive-ftc")
-    except Exception:
-        return "0+unknown"
 
 
 def _sources() -> list[Path]:
@@ -263,7 +271,7 @@ def _bytecode(entries: dict[str, bytes]) -> dict[str, bytes]:
 def _write_documentation(zout: zipfile.ZipFile, spec: FmuSpec, impl: type, dig: str) -> None:
     """model.png and documentation/ (FMI 2.0 section 2.3), from the FMU's declarations."""
     for name, data in documentation.entries(
-            spec.model, impl, spec.resources, version=_package_version(),
+            spec.model, impl, spec.resources, version=provenance.package_version(),
             guid=model_description.guid_for(spec.model, dig)):
         zout.writestr(zipfile.ZipInfo(name, _ZIP_DATE), data, zipfile.ZIP_DEFLATED)
     zout.writestr(zipfile.ZipInfo("documentation/licenses/license.txt", _ZIP_DATE),
@@ -302,7 +310,7 @@ def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False
             xml = model_description.complete(
                 zin.read("modelDescription.xml"), impl.VARIABLES,
                 description=impl.description, digest=dig, model_name=spec.model,
-                version=_package_version(), valid_step=getattr(impl, "VALID_STEP", None))
+                version=provenance.package_version(), valid_step=getattr(impl, "VALID_STEP", None))
             partial = out_dir / f".{spec.model}.fmu.partial"
             with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
                 zout.writestr(zipfile.ZipInfo("modelDescription.xml", _ZIP_DATE), xml,

@@ -217,10 +217,11 @@ def generate(out_dir: Path, fmu_dir: Path) -> list[Path]:
     """
     import fmpy
 
-    from fmus.build import SPECS, _package_version
+    from fmus import provenance
+    from fmus.build import SPECS
 
     out_dir, fmu_dir = Path(out_dir), Path(fmu_dir)
-    version = _package_version()
+    version = provenance.package_version()
     root = out_dir / "fmus" / FMI_VERSION / FMI_TYPE / fmpy.platform / TOOL_ID / version
     loops: dict[Experiment, dict[str, np.ndarray]] = {}
     folders = []
