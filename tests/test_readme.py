@@ -5,6 +5,8 @@ Python (python, py, python3) carries one marker on the nearest non-blank line ab
 opening fence:
 
     <!-- runnable -->                      the test runs it
+    <!-- runnable, needs: TOOL -->         the test runs it where the third-party TOOL is
+                                           found (TOOLS below), else skips it and says so
     <!-- not-runnable: REASON -->          it cannot run here, and REASON says why
 
 An unmarked shell or Python block fails the test, so a new block must be classified.
@@ -31,6 +33,8 @@ from pathlib import Path
 
 import pytest
 
+from master.interop.hosts import shared_tool
+
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 SHELL = {"bash", "sh", "shell", "zsh", "console"}
@@ -38,7 +42,12 @@ PYTHON = {"python", "py", "python3"}
 TIMEOUT = 1800  # [s] for all runnable blocks together (a venv, FMU builds and runs)
 
 _FENCE = re.compile(r"^( {0,3})(`{3,}|~{3,})\s*([^\s`]*)")
-_RUNNABLE = re.compile(r"^<!--\s*runnable\s*-->$")
+_RUNNABLE = re.compile(r"^<!--\s*runnable\s*(?:,\s*needs:\s*([\w-]+)\s*)?-->$")
+# third-party tools a block may need: name -> (environment variable, path under
+# ../shared/tools); the driver gets the variable set to where the tool was found
+TOOLS = {"omsimulator": ("SFTC_OMSIMULATOR", "omsimulator"),
+         "fmucheck": ("SFTC_FMUCHECK", "fmi-checkers/fmuCheck.linux64"),
+         "fmusim": ("SFTC_FMUSIM", "fmi-checkers/fmusim")}
 _NOT_RUNNABLE = re.compile(r"^<!--\s*not-runnable\s*:(.*)-->$")
 
 
@@ -49,6 +58,7 @@ class Block:
     code: str
     marker: str | None  # "runnable", "not-runnable" or None
     reason: str = ""
+    needs: str | None = None  # a third-party tool of TOOLS the block needs
 
     @property
     def kind(self) -> str | None:
@@ -76,12 +86,12 @@ def parse_blocks(text: str) -> list[Block]:
         i += 1
         prev = next((lines[j].strip() for j in range(start - 1, -1, -1) if lines[j].strip()),
                     "")
-        marker, reason = None, ""
-        if _RUNNABLE.match(prev):
-            marker = "runnable"
+        marker, reason, needs = None, "", None
+        if m1 := _RUNNABLE.match(prev):
+            marker, needs = "runnable", m1.group(1)
         elif m2 := _NOT_RUNNABLE.match(prev):
             marker, reason = "not-runnable", m2.group(1).strip()
-        blocks.append(Block(start + 1, lang, "\n".join(body) + "\n", marker, reason))
+        blocks.append(Block(start + 1, lang, "\n".join(body) + "\n", marker, reason, needs))
     return blocks
 
 
@@ -95,7 +105,23 @@ def classification_problems(blocks: list[Block]) -> list[str]:
                        "'<!-- runnable -->' or '<!-- not-runnable: REASON -->' above it")
         elif b.marker == "not-runnable" and not b.reason:
             out.append(f"README.md:{b.line}: 'not-runnable' needs a reason")
+        elif b.needs is not None and b.needs not in TOOLS:
+            out.append(f"README.md:{b.line}: unknown tool {b.needs!r}; known: {sorted(TOOLS)}")
     return out
+
+
+def find_tools(blocks: list[Block]) -> tuple[dict[str, str], dict[str, str]]:
+    """The tools the blocks need: (variable -> path of each tool found, tool -> where it
+    was looked for, for each tool absent)."""
+    found, absent = {}, {}
+    for name in sorted({b.needs for b in blocks if b.needs}):
+        var, relative = TOOLS[name]
+        path, where = shared_tool(var, relative)
+        if path is None:
+            absent[name] = where
+        else:
+            found[var] = str(path)
+    return found, absent
 
 
 def commands(code: str) -> list[tuple[int, str]]:
@@ -146,12 +172,17 @@ def _clean_env() -> dict[str, str]:
     return env
 
 
-def driver_script(blocks: list[Block], repo: Path, scripts: Path) -> str:
+def driver_script(blocks: list[Block], repo: Path, scripts: Path,
+                  absent: frozenset[str] = frozenset()) -> str:
     """One bash session that runs the runnable blocks in order and stops at the first
-    command that fails, naming its README line."""
+    command that fails, naming its README line; a block whose tool is in ``absent`` is
+    not run (a line says so)."""
     out = ["set -o pipefail", f"cd {_q(repo)}"]
     for b in blocks:
         if b.marker != "runnable" or b.kind is None:
+            continue
+        if b.needs in absent:
+            out.append(f"echo '@@ README.md:{b.line + 1}: skipped, needs {b.needs}' >&2")
             continue
         if b.kind == "python":
             f = scripts / f"block{b.line:04d}.py"
@@ -253,17 +284,43 @@ def test_every_shell_and_python_block_is_classified():
 
 
 def test_runnable_blocks_work_from_a_fresh_copy(tmp_path):
+    """Every runnable block, those of absent third-party tools left out (the next test
+    reports them as skipped)."""
     blocks = parse_blocks(README.read_text(encoding="utf-8"))
     repo, scripts = tmp_path / "repo", tmp_path / "blocks"
     scripts.mkdir()
     _fresh_copy(repo)
-    script = driver_script(blocks, repo, scripts)
+    found, absent = find_tools(blocks)
+    script = driver_script(blocks, repo, scripts, frozenset(absent))
     try:
         r = subprocess.run(["bash", "-c", script], capture_output=True, text=True,
-                           env=_clean_env(), timeout=TIMEOUT)
+                           env={**_clean_env(), **found}, timeout=TIMEOUT)
     except subprocess.TimeoutExpired as e:
         pytest.fail(f"README blocks did not finish in {TIMEOUT} s:\n{(e.stderr or '')[-4000:]}")
     log = r.stderr.strip().splitlines()
     assert r.returncode == 0, ("a README block failed as printed:\n"
                                + "\n".join(log[-40:]) + "\nstdout tail:\n" + r.stdout[-3000:])
     assert log[-1] == "@@ all runnable blocks passed"
+
+
+@pytest.mark.parametrize("tool", sorted({b.needs for b in parse_blocks(
+    README.read_text(encoding="utf-8")) if b.needs}))
+def test_blocks_of_third_party_tools_ran(tool):
+    """A block that needs a third-party tool ran above only where the tool was found."""
+    blocks = [b for b in parse_blocks(README.read_text(encoding="utf-8")) if b.needs == tool]
+    _, absent = find_tools(blocks)
+    if tool in absent:
+        pytest.skip(f"README.md:{', '.join(str(b.line) for b in blocks)} need {tool}, not "
+                    f"found ({absent[tool]}); docs/tools.md says where to get it")
+
+
+def test_driver_skips_a_block_whose_tool_is_absent(tmp_path):
+    text = ("<!-- runnable, needs: omsimulator -->\n```bash\nfalse\n```\n"
+            "<!-- runnable -->\n```bash\ntrue\n```\n")
+    blocks = parse_blocks(text)
+    assert blocks[0].needs == "omsimulator" and blocks[1].needs is None
+    (tmp_path / "s").mkdir()
+    script = driver_script(blocks, tmp_path, tmp_path / "s", frozenset({"omsimulator"}))
+    r = subprocess.run(["bash", "-c", script], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "README.md:3: skipped, needs omsimulator" in r.stderr

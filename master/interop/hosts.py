@@ -98,9 +98,9 @@ def host_env_lines(shell: bool = True) -> str:
 # -- third-party tools on this machine -----------------------------------------------------
 
 ROOT = Path(__file__).resolve().parents[2]
-# where the project's shared tools live: beside the checkout (CI's clone gets a copy of
-# shared/ beside it) or at the workplace's fixed place
-SHARED_TOOLS = (ROOT.parent / "shared" / "tools", Path("/work/shared/tools"))
+# where third-party tools are looked for when their variable is unset: ../shared/tools
+# beside the checkout (docs/tools.md says where to get and how to build each)
+SHARED_TOOLS = (ROOT.parent / "shared" / "tools",)
 
 
 def shared_tool(env_var: str, relative: str) -> tuple[Path | None, str]:
@@ -118,7 +118,7 @@ def shared_tool(env_var: str, relative: str) -> tuple[Path | None, str]:
 
 def clean_env(**extra: str) -> dict[str, str]:
     """The environment of a user who set nothing up: ``env -i PATH=/usr/bin:/bin HOME``."""
-    env = {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/root")}
+    env = {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME") or str(Path.home())}
     env.update(extra)
     return env
 
