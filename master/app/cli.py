@@ -367,6 +367,18 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+class _VersionAction(argparse.Action):
+    """``--version``, computed only when asked (it reads every installed package's
+    metadata)."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(provenance.version_line())
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     from fmus import DEFAULT_OUT  # not fmus.build: simulate needs no build machinery
 
@@ -392,6 +404,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="semiactive-ftc",
         description="LPV fault-tolerant semi-active suspension as FMI 2.0 co-simulation FMUs")
+    parser.add_argument("--version", action=_VersionAction,
+                        help="print the version, the Python and whether the installed "
+                        "packages are those of constraints.txt, then exit")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("build", help="build every FMU (rebuilds only stale ones)")
