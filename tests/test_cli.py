@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from master.engine.results import read_csv
+from tests.processes import wait_cpu
 
 
 def _cli(*args, cwd=None):
@@ -90,13 +91,12 @@ def test_ctrl_c_stops_cleanly_and_keeps_partial_results(tmp_path, fmu_dir):
     """SIGINT mid-run: exit 130, every FMU freed, the CSV so far written beside the
     results folder (OUT.incomplete), marked incomplete."""
     import signal
-    import time
 
     out = tmp_path / "rough"
     p = subprocess.Popen([sys.executable, "-m", "master", "run", "rough", "--out", str(out),
                           "--fmus", str(fmu_dir), "--quiet"], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)  # well into the 600 s run
+    wait_cpu(p, 4.0)  # well into the 600 s run (start-up takes ~1.7 s of CPU)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err
@@ -110,14 +110,13 @@ def test_ctrl_c_stops_cleanly_and_keeps_partial_results(tmp_path, fmu_dir):
 
 def test_ctrl_c_in_the_adaptive_master_is_clean_too(tmp_path, fmu_dir):
     import signal
-    import time
 
     out = tmp_path / "rough"
     p = subprocess.Popen([sys.executable, "-m", "master", "run", "rough", "--out", str(out),
                           "--fmus", str(fmu_dir), "--quiet", "--algorithm", "adaptive",
                           "--rtol", "1e-3", "--atol", "1e-6"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)
+    wait_cpu(p, 4.0)  # ~2 s simulated (the adaptive master costs ~1 s of CPU per second)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err

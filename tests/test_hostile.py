@@ -12,7 +12,6 @@ import re
 import signal
 import subprocess
 import sys
-import time
 import zipfile
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from master.engine.results import read_csv
 from master.engine.slave import MasterError
 from master.interop import ssp
 from master.scenarios import passive_system
+from tests.processes import wait_cpu
 
 QUIET = {"sink": lambda *a: None}
 
@@ -190,9 +190,10 @@ def _start_rough(fmu_dir, out: Path, env=None) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True, env=env)
 
 
-def _wait_running(p: subprocess.Popen, seconds: float = 5.0) -> None:
-    time.sleep(seconds)
-    assert p.poll() is None, p.communicate()
+def _wait_running(p: subprocess.Popen, cpu: float = 4.0) -> None:
+    """Until ``p`` is stepping: start-up (imports, FMUs unpacked and instantiated) takes
+    ~1.7 s of CPU, the rough run ~0.07 s of CPU per simulated second."""
+    wait_cpu(p, cpu)
 
 
 def test_an_interrupted_run_never_replaces_a_complete_one(fmu_dir, tmp_path):

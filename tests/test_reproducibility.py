@@ -79,6 +79,8 @@ def test_no_path_of_a_machine_in_the_repository():
                            check=True).stdout.decode().split("\0")
     hits = []
     for name in filter(None, files):
+        if name == "tests/test_reproducibility.py":
+            continue  # the pattern and its examples (tested below)
         path = ROOT / name
         if not path.is_file() or path.suffix in (".png", ".fmu", ".ssp", ".parquet"):
             continue
