@@ -12,6 +12,9 @@ against the building Python's headers), pythonfmu's own library beside it as
 ``<model>.pythonfmu.so``, and ``python-runtime.txt`` records the building Python (its
 shared libpython, home and site-packages) for hosts that bring no Python of their own.
 pythonfmu's win64 binary is dropped: nothing here can test a Windows loader.
+
+``portable=True`` (``semiactive-ftc build --portable``) builds FMUs that carry that Python
+themselves (fmus/runtime_bundle.py, fmus/portable.py): larger, for machines without it.
 """
 
 from __future__ import annotations
@@ -30,7 +33,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import DEFAULT_OUT, documentation, model_description, provenance  # DEFAULT_OUT: re-exported
+from . import (  # noqa: F401 (DEFAULT_OUT, DEFAULT_PORTABLE_OUT: re-exported)
+    DEFAULT_OUT,
+    DEFAULT_PORTABLE_OUT,
+    documentation,
+    model_description,
+    provenance,
+)
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -162,16 +171,27 @@ def _sources() -> list[Path]:
     return files + [HERE / "build.py", HERE / "model_description.py", HERE / "documentation.py"]
 
 
-def digest(spec: FmuSpec) -> str:
+def _runtime_config(portable: bool) -> str:
+    if portable:
+        from .runtime_bundle import bundle
+
+        return bundle().config  # names the bundled runtime's digest
+    return runtime_config()
+
+
+def digest(spec: FmuSpec, portable: bool = False) -> str:
     """SHA-256 over everything that determines the FMU's content."""
     import pythonfmu
 
     h = hashlib.sha256()
     h.update(f"{spec}|pythonfmu {pythonfmu.__version__}".encode())
-    for f in _sources() + list(spec.resources) + [LOADER_SOURCE, KERNELS_SOURCE, LICENSE]:
+    sources = _sources() + list(spec.resources) + [LOADER_SOURCE, KERNELS_SOURCE, LICENSE]
+    if portable:
+        sources.append(HERE / "portable.py")
+    for f in sources:
         h.update(f.name.encode())
         h.update(f.read_bytes())
-    h.update(runtime_config().encode())
+    h.update(_runtime_config(portable).encode())
     return h.hexdigest()
 
 
@@ -179,8 +199,8 @@ def module_name(spec: FmuSpec, dig: str) -> str:
     return f"sftc_{spec.model.lower()}_{dig[:12]}"
 
 
-def is_current(fmu: Path, spec: FmuSpec) -> bool:
-    """True if ``fmu`` was built from the current sources."""
+def is_current(fmu: Path, spec: FmuSpec, portable: bool = False) -> bool:
+    """True if ``fmu`` was built from the current sources (and runtime, if portable)."""
     if not fmu.is_file():
         return False
     try:
@@ -188,7 +208,7 @@ def is_current(fmu: Path, spec: FmuSpec) -> bool:
             name = z.read("resources/slavemodule.txt").decode().strip()
     except (zipfile.BadZipFile, KeyError, OSError):
         return False
-    return name == module_name(spec, digest(spec)) + "_fmu"
+    return name == module_name(spec, digest(spec, portable)) + "_fmu"
 
 
 def bundled_modules(spec: FmuSpec) -> list[Path]:
@@ -268,28 +288,31 @@ def _bytecode(entries: dict[str, bytes]) -> dict[str, bytes]:
     return out
 
 
-def _write_documentation(zout: zipfile.ZipFile, spec: FmuSpec, impl: type, dig: str) -> None:
+def _write_documentation(zout: zipfile.ZipFile, spec: FmuSpec, impl: type, dig: str,
+                         host_requirements: str) -> None:
     """model.png and documentation/ (FMI 2.0 section 2.3), from the FMU's declarations."""
     for name, data in documentation.entries(
             spec.model, impl, spec.resources, version=provenance.package_version(),
-            guid=model_description.guid_for(spec.model, dig)):
+            guid=model_description.guid_for(spec.model, dig),
+            host_requirements=host_requirements):
         zout.writestr(zipfile.ZipInfo(name, _ZIP_DATE), data, zipfile.ZIP_DEFLATED)
     zout.writestr(zipfile.ZipInfo("documentation/licenses/license.txt", _ZIP_DATE),
                   LICENSE.read_bytes(), zipfile.ZIP_DEFLATED)  # FMI 2.0.4, section 2.3
 
 
-def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False
-              ) -> tuple[Path, bool]:
+def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False,
+              portable: bool = False) -> tuple[Path, bool]:
     """Build ``spec`` into ``out_dir`` unless an up-to-date FMU is already there; returns
-    the FMU's path and whether it was (re)built."""
+    the FMU's path and whether it was (re)built. ``portable``: the FMU carries the Python
+    runtime it needs (fmus/portable.py)."""
     from pythonfmu.builder import FmuBuilder
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / f"{spec.model}.fmu"
-    if not force and is_current(target, spec):
+    if not force and is_current(target, spec, portable):
         return target, False
-    dig = digest(spec)
+    dig = digest(spec, portable)
     pkg = module_name(spec, dig)
     impl = getattr(importlib.import_module(f"fmus.slaves.{spec.module}"), spec.cls)
     loader = loader_library().read_bytes()
@@ -304,7 +327,7 @@ def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False
             script, dest=tmp / f"{spec.model}.fmu",
             project_files=[stage / pkg] + [stage / r.name for r in spec.resources],
             canGetAndSetFMUstate=True, canSerializeFMUstate=True,
-            canHandleVariableCommunicationStepSize=True, needsExecutionTool=True)
+            canHandleVariableCommunicationStepSize=True, needsExecutionTool=not portable)
         sys.path[:] = [p for p in sys.path if p != str(stage)]
         with zipfile.ZipFile(raw) as zin:
             xml = model_description.complete(
@@ -312,23 +335,30 @@ def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False
                 description=impl.description, digest=dig, model_name=spec.model,
                 version=provenance.package_version(), valid_step=getattr(impl, "VALID_STEP", None))
             partial = out_dir / f".{spec.model}.fmu.partial"
-            with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout:
+            names = {i.filename for i in zin.infolist()}
+            if real_name not in names:
+                raise FileNotFoundError(f"pythonfmu built no {real_name}")
+            entries = {real_name: loader,
+                       f"{binaries}{spec.model}{REAL_LIBRARY_SUFFIX}": zin.read(real_name),
+                       f"{binaries}{RUNTIME_FILE}": _runtime_config(portable).encode()}
+            for info in zin.infolist():
+                name = info.filename
+                if (name == "modelDescription.xml" or info.is_dir()
+                        or name.startswith("binaries/")):
+                    continue  # other platforms' binaries: untested, not shipped
+                entries[name] = zin.read(name)
+            entries.update(_bytecode(entries))
+            requirements = documentation.HOST_REQUIREMENTS
+            if portable:
+                from . import portable as portable_fmu
+
+                requirements = portable_fmu.host_requirements(entries)
+                shutil.copyfile(portable_fmu.runtime_archive(), partial)  # runtime first
+            mode = "a" if portable else "w"
+            with zipfile.ZipFile(partial, mode, zipfile.ZIP_DEFLATED) as zout:
                 zout.writestr(zipfile.ZipInfo("modelDescription.xml", _ZIP_DATE), xml,
                               zipfile.ZIP_DEFLATED)
-                _write_documentation(zout, spec, impl, dig)
-                names = {i.filename for i in zin.infolist()}
-                if real_name not in names:
-                    raise FileNotFoundError(f"pythonfmu built no {real_name}")
-                entries = {real_name: loader,
-                           f"{binaries}{spec.model}{REAL_LIBRARY_SUFFIX}": zin.read(real_name),
-                           f"{binaries}{RUNTIME_FILE}": runtime_config().encode()}
-                for info in zin.infolist():
-                    name = info.filename
-                    if (name == "modelDescription.xml" or info.is_dir()
-                            or name.startswith("binaries/")):
-                        continue  # other platforms' binaries: untested, not shipped
-                    entries[name] = zin.read(name)
-                entries.update(_bytecode(entries))
+                _write_documentation(zout, spec, impl, dig, requirements)
                 for name in sorted(entries):
                     zi = zipfile.ZipInfo(name, _ZIP_DATE)
                     zi.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
@@ -344,8 +374,10 @@ def build_one(spec: FmuSpec, out_dir: Path = DEFAULT_OUT, force: bool = False
 
 def build_all(out_dir: Path = DEFAULT_OUT, force: bool = False,
               models: list[str] | None = None,
-              on_build: Callable[[str, Path, bool], None] | None = None) -> dict[str, Path]:
+              on_build: Callable[[str, Path, bool], None] | None = None,
+              portable: bool = False) -> dict[str, Path]:
     """Build every FMU (or those named in ``models``) that is stale; return model -> path.
+    ``portable``: FMUs that carry their Python runtime (fmus/portable.py).
     ``on_build(model, path, rebuilt)`` is called once per FMU, before a rebuild starts
     (``rebuilt`` True) or when it is up to date (False). The synthesis artifact must exist
     (``semiactive-ftc synthesize`` writes it; the command line runs it when missing)."""
@@ -359,8 +391,9 @@ def build_all(out_dir: Path = DEFAULT_OUT, force: bool = False,
     built = {}
     for s in chosen:
         target = Path(out_dir) / f"{s.model}.fmu"
-        stale = force or not is_current(target, s)
+        stale = force or not is_current(target, s, portable)
         if on_build is not None:
             on_build(s.model, target, stale)
-        built[s.model] = build_one(s, out_dir, force=True)[0] if stale else target
+        built[s.model] = (build_one(s, out_dir, force=True, portable=portable)[0] if stale
+                          else target)
     return built

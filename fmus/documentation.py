@@ -303,7 +303,8 @@ img.icon { float: right; }"""
 
 
 def index_html(model: str, impl: type[FtcSlave], starts: dict[str, object], *,
-               version: str = "", guid: str = "") -> str:
+               version: str = "", guid: str = "",
+               host_requirements: str = HOST_REQUIREMENTS) -> str:
     """documentation/index.html of the FMU ``model``."""
     d = _doc(model)
     e = html.escape
@@ -342,7 +343,7 @@ def index_html(model: str, impl: type[FtcSlave], starts: dict[str, object], *,
             f"<td>{e(r.description)}</td></tr>")
     out += ["</tbody>", "</table>",
             "<h2>Communication step</h2>", f"<p>{e(valid_step_text(impl))}</p>",
-            "<h2>Host requirements</h2>", f"<p>{e(HOST_REQUIREMENTS)}</p>",
+            "<h2>Host requirements</h2>", f"<p>{e(host_requirements)}</p>",
             '<p>The same text: <a href="externalDependencies.txt">externalDependencies.txt'
             "</a>.</p>",
             "<h2>Reference</h2>", f"<p>{e(PAPER)}.</p>",
@@ -450,12 +451,15 @@ def icon_png(model: str, size: int = 128) -> bytes:
 
 # -- the files an FMU carries ----------------------------------------------------------------
 def entries(model: str, impl: type[FtcSlave], resources: Sequence[Path] = (), *,
-            version: str = "", guid: str = "") -> list[tuple[str, bytes]]:
+            version: str = "", guid: str = "",
+            host_requirements: str = HOST_REQUIREMENTS) -> list[tuple[str, bytes]]:
     """(archive name, content) of model.png, documentation/index.html and
-    documentation/externalDependencies.txt for the FMU ``model``."""
+    documentation/externalDependencies.txt for the FMU ``model`` (``host_requirements``:
+    what the host must provide, :data:`HOST_REQUIREMENTS` unless the FMU is portable)."""
     starts = start_values(impl, resources)
-    page = index_html(model, impl, starts, version=version, guid=guid)
+    page = index_html(model, impl, starts, version=version, guid=guid,
+                      host_requirements=host_requirements)
     return [("model.png", icon_png(model)),
             ("documentation/index.html", page.encode("utf-8")),
             ("documentation/externalDependencies.txt",
-             (textwrap.fill(HOST_REQUIREMENTS, 88) + "\n").encode("utf-8"))]
+             (textwrap.fill(host_requirements, 88) + "\n").encode("utf-8"))]

@@ -111,15 +111,27 @@ def _lines(text: str, key: str) -> list[str]:
     return [ln for ln in text.splitlines() if ln.startswith(f"{key}=")]
 
 
+# What a user who got the FMU from someone else can do on their machine (the loader's
+# RUNTIME_HELP): which Python, the variables with an example, the portable build.
+ELSEWHERE = ["Python 3.11 with a shared libpython and numpy", "LD_PRELOAD=", "PYTHONHOME=",
+             "PYTHONPATH=", "semiactive-ftc build --portable"]
+
+
+def _site_packages(folder: str):
+    return lambda t: "\n".join(ln for ln in t.splitlines()
+                               if not ln.startswith("sitepackages=")) + f"\nsitepackages={folder}\n"
+
+
 BROKEN = {
     "no libpython": (lambda t: t.replace("libpython=", "libpython=/nonexistent"),
-                     ["the Python runtime this FMU was built with is missing: /nonexistent",
-                      "semiactive-ftc build --force", "host-env"]),
+                     ["this FMU runs its model in Python 3.11 with numpy, and the Python it "
+                      "was built with is not on this machine (/nonexistent", *ELSEWHERE]),
     "no standard library": (lambda t: t.replace("home=", "home=/nonexistent"),
-                            ["the standard library of Python", "is missing"]),
-    "no numpy": (lambda t: "\n".join(ln for ln in t.splitlines()
-                                     if not ln.startswith("sitepackages="))
-                 + "\nsitepackages=/nonexistent\n",
+                            ["the standard library of Python", "is missing", *ELSEWHERE]),
+    "no site-packages": (_site_packages("/nonexistent"),
+                         ["numpy cannot be imported", "site-packages recorded at build",
+                          "are not on this machine", *ELSEWHERE]),
+    "no numpy": (_site_packages("/"),
                  ["numpy cannot be imported", "No module named 'numpy'",
                   "-m pip install numpy"]),
 }

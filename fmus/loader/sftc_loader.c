@@ -11,10 +11,16 @@
  *     that exports the C API, a host started with LD_PRELOAD), or a libpython loaded
  *     privately (RTLD_LOCAL) by the host, promoted to the global scope; never a second one;
  *  2. otherwise loads the libpython recorded at build time (python-runtime.txt beside this
- *     file) with RTLD_GLOBAL;
+ *     file) with RTLD_GLOBAL; a portable FMU (bundled=python in python-runtime.txt) carries
+ *     its runtime in python/ beside this file: it is copied once into a per-user cache
+ *     folder named after its digest (so no FMU depends on another FMU's folder) and loaded
+ *     from there;
  *  3. initializes that interpreter if nobody has (home and site-packages recorded at build
- *     time unless PYTHONHOME is set; no signal handlers: the host owns them), checks that
- *     numpy imports, and only then loads pythonfmu's library and forwards every call.
+ *     time unless PYTHONHOME is set; a bundled runtime isolated from PYTHONHOME,
+ *     PYTHONPATH and the user's site-packages; no signal handlers: the host owns them),
+ *     checks that numpy imports, and only then loads pythonfmu's library and forwards
+ *     every call. A portable FMU refuses a process whose Python is another portable FMU's
+ *     different runtime (two runtimes in one process abort it).
  *
  * Anything missing is one message through the FMI logger and on stderr, and
  * fmi2Instantiate returns NULL: a non-fatal failure, never a crash.
@@ -39,12 +45,16 @@
 #define _GNU_SOURCE
 #include <Python.h>
 
+#include <dirent.h>
 #include <dlfcn.h>
 #include <errno.h>
+#include <fcntl.h>
+#include <ftw.h>
 #include <limits.h>
 #include <link.h>
 #include <math.h>
 #include <pthread.h>
+#include <pwd.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -203,7 +213,24 @@ typedef struct {
     char executable[PATH_MAX];    /* the Python that built the FMU (for messages) */
     char sitepackages[16][PATH_MAX];
     int n_site;
+    int bundled;                  /* a portable FMU: the runtime is in python/ beside us */
+    char digest[80];              /* the bundled runtime's digest */
+    char preload[8][PATH_MAX];    /* its libraries to load first (relative to its folder) */
+    int n_preload;
+    char paths[8][PATH_MAX];      /* its sys.path (relative to its folder) */
+    int n_paths;
 } RuntimeConfig;
+
+/* What a user of an FMU built elsewhere can do on their own machine. */
+#define RUNTIME_HELP                                                                       \
+    "To run it on this machine, install a Python 3.11 with a shared libpython and numpy "   \
+    "(Debian/Ubuntu: apt-get install libpython3.11 python3.11-venv; python3.11 -m venv "    \
+    "~/fmu-python; ~/fmu-python/bin/pip install numpy) and start the host with that "       \
+    "Python's libpython preloaded, its home and its site-packages, e.g. "                   \
+    "LD_PRELOAD=/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0 PYTHONHOME=/usr "            \
+    "PYTHONPATH=$HOME/fmu-python/lib/python3.11/site-packages fmusim ... this.fmu; or use " \
+    "the portable build of this FMU (`semiactive-ftc build --portable`), which carries its " \
+    "own Python and numpy"
 
 static char self_dir[PATH_MAX];
 static char self_stem[PATH_MAX];
@@ -251,12 +278,176 @@ static int read_config(RuntimeConfig* cfg, char* err, size_t errsize) {
             snprintf(cfg->version, sizeof cfg->version, "%s", value);
         else if (strcmp(key, "sitepackages") == 0 && cfg->n_site < 16)
             snprintf(cfg->sitepackages[cfg->n_site++], PATH_MAX, "%s", value);
+        else if (strcmp(key, "bundled") == 0)
+            cfg->bundled = strcmp(value, "python") == 0;
+        else if (strcmp(key, "digest") == 0)
+            snprintf(cfg->digest, sizeof cfg->digest, "%s", value);
+        else if (strcmp(key, "preload") == 0 && cfg->n_preload < 8)
+            snprintf(cfg->preload[cfg->n_preload++], PATH_MAX, "%s", value);
+        else if (strcmp(key, "path") == 0 && cfg->n_paths < 8)
+            snprintf(cfg->paths[cfg->n_paths++], PATH_MAX, "%s", value);
     }
     fclose(f);
+    if (cfg->bundled) {
+        if (!cfg->version[0] || !cfg->libpython[0] || strlen(cfg->digest) < 16
+            || strspn(cfg->digest, "0123456789abcdef") != strlen(cfg->digest)) {
+            snprintf(err, errsize, "%s lacks version=, libpython= or a digest= of hex digits: "
+                     "rebuild the FMU with `semiactive-ftc build --portable --force`", path);
+            return -1;
+        }
+        return 0;
+    }
     if (!cfg->home[0] || !cfg->version[0]) {
         snprintf(err, errsize, "%s lacks home= or version=: rebuild the FMU with "
                  "`semiactive-ftc build --force`", path);
         return -1;
+    }
+    return 0;
+}
+
+/* ---- a portable FMU's runtime, copied once into a per-user cache ----------------------- */
+static int mkdirs(const char* path, mode_t mode) {
+    char buf[PATH_MAX];
+    snprintf(buf, sizeof buf, "%s", path);
+    for (char* p = buf + 1; *p; ++p) {
+        if (*p != '/') continue;
+        *p = '\0';
+        if (mkdir(buf, mode) != 0 && errno != EEXIST) return -1;
+        *p = '/';
+    }
+    return mkdir(buf, mode) != 0 && errno != EEXIST ? -1 : 0;
+}
+
+static int copy_file(const char* src, const char* dst, mode_t mode) {
+    if (link(src, dst) == 0) return 0; /* same file system: no copy */
+    int in = open(src, O_RDONLY | O_CLOEXEC);
+    if (in < 0) return -1;
+    int out = open(dst, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, mode & 0777);
+    if (out < 0) { close(in); return -1; }
+    char buf[1 << 16];
+    ssize_t n;
+    int rc = 0;
+    while ((n = read(in, buf, sizeof buf)) > 0) {
+        for (ssize_t done = 0; done < n;) {
+            ssize_t w = write(out, buf + done, (size_t)(n - done));
+            if (w < 0) { if (errno == EINTR) continue; rc = -1; break; }
+            done += w;
+        }
+        if (rc) break;
+    }
+    if (n < 0) rc = -1;
+    int saved = errno;
+    close(in);
+    if (close(out) != 0) rc = -1;
+    errno = saved;
+    return rc;
+}
+
+/* Copy the tree src into dst (which must not exist); on failure the failing path is in
+ * where. */
+static int copy_tree(const char* src, const char* dst, char* where, size_t wsize) {
+    if (mkdir(dst, 0755) != 0) { snprintf(where, wsize, "%s", dst); return -1; }
+    DIR* d = opendir(src);
+    if (d == NULL) { snprintf(where, wsize, "%s", src); return -1; }
+    struct dirent* e;
+    int rc = 0;
+    while (rc == 0 && (e = readdir(d)) != NULL) {
+        if (strcmp(e->d_name, ".") == 0 || strcmp(e->d_name, "..") == 0) continue;
+        char s[PATH_MAX], t[PATH_MAX];
+        if (snprintf(s, sizeof s, "%s/%s", src, e->d_name) >= (int)sizeof s
+            || snprintf(t, sizeof t, "%s/%s", dst, e->d_name) >= (int)sizeof t) {
+            errno = ENAMETOOLONG;
+            snprintf(where, wsize, "%s", src);
+            rc = -1;
+            break;
+        }
+        struct stat st;
+        if (stat(s, &st) != 0) { snprintf(where, wsize, "%s", s); rc = -1; break; }
+        if (S_ISDIR(st.st_mode)) rc = copy_tree(s, t, where, wsize);
+        else if (copy_file(s, t, st.st_mode) != 0) { snprintf(where, wsize, "%s", t); rc = -1; }
+    }
+    int saved = errno;
+    closedir(d);
+    errno = saved;
+    return rc;
+}
+
+static int remove_one(const char* path, const struct stat* st, int flag, struct FTW* ftw) {
+    (void)st; (void)ftw;
+    return flag == FTW_DP ? rmdir(path) : unlink(path);
+}
+
+/* The per-user cache folder of the runtimes: $XDG_CACHE_HOME or ~/.cache. */
+static int cache_root(char* out, size_t size) {
+    const char* xdg = getenv("XDG_CACHE_HOME");
+    if (xdg && xdg[0] == '/') {
+        snprintf(out, size, "%s/semiactive-ftc", xdg);
+        return 0;
+    }
+    const char* home = getenv("HOME");
+    if (!(home && home[0] == '/')) {
+        struct passwd* pw = getpwuid(getuid());
+        home = pw ? pw->pw_dir : NULL;
+    }
+    if (!(home && home[0] == '/')) return -1;
+    snprintf(out, size, "%s/.cache/semiactive-ftc", home);
+    return 0;
+}
+
+/* cfg->home := the cache folder holding this FMU's bundled runtime (copied there now if
+ * it is not yet), cfg->libpython := its libpython. */
+static int bundled_runtime(RuntimeConfig* cfg, char* err, size_t errsize) {
+    char root[PATH_MAX], final[PATH_MAX], marker[PATH_MAX + 16], src[PATH_MAX + 16];
+    if (cache_root(root, sizeof root) != 0) {
+        snprintf(err, errsize, "this portable FMU copies its Python runtime into a per-user "
+                 "cache, but neither XDG_CACHE_HOME nor HOME names a folder: set one of them");
+        return -1;
+    }
+    snprintf(final, sizeof final, "%s/python-%s", root, cfg->digest);
+    snprintf(marker, sizeof marker, "%s/.complete", final);
+    snprintf(src, sizeof src, "%s/python", self_dir);
+    if (access(marker, R_OK) != 0) {
+        if (access(src, R_OK) != 0) {
+            snprintf(err, errsize, "this portable FMU's Python runtime is missing (%s: %s): "
+                     "the FMU is incomplete; extract it again or rebuild it with "
+                     "`semiactive-ftc build --portable --force`", src, strerror(errno));
+            return -1;
+        }
+        char tmp[PATH_MAX + 64], where[PATH_MAX] = "";
+        snprintf(tmp, sizeof tmp, "%s.%ld.partial", final, (long)getpid());
+        if (mkdirs(root, 0700) != 0 || copy_tree(src, tmp, where, sizeof where) != 0) {
+            int saved = errno;
+            nftw(tmp, remove_one, 16, FTW_DEPTH | FTW_PHYS);
+            snprintf(err, errsize, "cannot copy this portable FMU's Python runtime into the "
+                     "cache %s (%s: %s): set XDG_CACHE_HOME to a writable folder", root,
+                     where[0] ? where : root, strerror(saved));
+            return -1;
+        }
+        char tmp_marker[PATH_MAX + 80];
+        snprintf(tmp_marker, sizeof tmp_marker, "%s/.complete", tmp);
+        FILE* m = fopen(tmp_marker, "w");
+        if (m) { fprintf(m, "%s\n", cfg->digest); fclose(m); }
+        if (rename(tmp, final) != 0) {  /* another process was first: use its copy */
+            int saved = errno;
+            nftw(tmp, remove_one, 16, FTW_DEPTH | FTW_PHYS);
+            if (access(marker, R_OK) != 0) {
+                snprintf(err, errsize, "cannot move this portable FMU's Python runtime into "
+                         "%s (%s); remove that folder and try again", final, strerror(saved));
+                return -1;
+            }
+        }
+    }
+    snprintf(cfg->home, sizeof cfg->home, "%s", final);
+    char lib[PATH_MAX * 2];
+    snprintf(lib, sizeof lib, "%s/%s", final, cfg->libpython);
+    snprintf(cfg->libpython, sizeof cfg->libpython, "%s", lib);
+    for (int i = 0; i < cfg->n_preload; ++i) {
+        snprintf(lib, sizeof lib, "%s/%s", final, cfg->preload[i]);
+        if (dlopen(lib, RTLD_NOW | RTLD_LOCAL) == NULL) {  /* found by soname afterwards */
+            snprintf(err, errsize, "cannot load %s of this portable FMU's Python runtime: %s",
+                     lib, dlerror());
+            return -1;
+        }
     }
     return 0;
 }
@@ -310,6 +501,7 @@ static int start_python(char* err, size_t errsize) {
     if (is_initialized == NULL) {
         if (read_config(&cfg, err, errsize) != 0) return -1;
         have_config = 1;
+        if (cfg.bundled && bundled_runtime(&cfg, err, errsize) != 0) return -1;
         if (!cfg.libpython[0]) {
             snprintf(err, errsize, "this FMU was built with a Python %s that has no shared "
                      "libpython (python-runtime.txt: libpython= is empty), so it can run only "
@@ -319,12 +511,9 @@ static int start_python(char* err, size_t errsize) {
             return -1;
         }
         if (access(cfg.libpython, R_OK) != 0) {
-            snprintf(err, errsize, "the Python runtime this FMU was built with is missing: "
-                     "%s (%s). Install Python %s with a shared libpython there and numpy in "
-                     "it, rebuild the FMUs with `semiactive-ftc build --force` in a Python "
-                     "3.11 with a shared libpython on this machine, or run the host with "
-                     "`eval \"$(semiactive-ftc host-env)\"`",
-                     cfg.libpython, strerror(errno), cfg.version);
+            snprintf(err, errsize, "this FMU runs its model in Python %s with numpy, and the "
+                     "Python it was built with is not on this machine (%s: %s). "
+                     RUNTIME_HELP, cfg.version, cfg.libpython, strerror(errno));
             return -1;
         }
         if (dlopen(cfg.libpython, RTLD_NOW | RTLD_GLOBAL) == NULL) {
@@ -352,6 +541,7 @@ static int start_python(char* err, size_t errsize) {
     SYM(sys_get, "PySys_GetObject");
     SYM(as_utf8, "PyUnicode_AsUTF8");
 
+    char lit_home[PATH_MAX * 4 + 64] = "None";  /* the bundled runtime's folder, if started */
     /* which site-packages to add: those recorded, only for the recorded runtime */
     char code[16 * (PATH_MAX * 4 + 64) + 2048];
     size_t n = 0;
@@ -363,7 +553,11 @@ static int start_python(char* err, size_t errsize) {
         const char* runtime = NULL;
         if (dladdr((void*)is_initialized, &info)) runtime = info.dli_fname;
         if (!have_config && read_config(&cfg, err, errsize) == 0) have_config = 1;
+        if (have_config && cfg.bundled && !cfg.home[0]
+            && bundled_runtime(&cfg, err, errsize) != 0)
+            return -1;
         int recorded = have_config && same_file(runtime, cfg.libpython);
+        int bundled = recorded && cfg.bundled;
         char compiled[16];
         snprintf(compiled, sizeof compiled, "%d.%d.", PY_MAJOR_VERSION, PY_MINOR_VERSION);
         if (strncmp(get_version(), compiled, strlen(compiled)) != 0) {
@@ -371,41 +565,73 @@ static int start_python(char* err, size_t errsize) {
              * initialization to pythonfmu (what it did before this loader existed) */
         } else {
             void (*config_init)(PyConfig*);
+            void (*config_init_isolated)(PyConfig*);
             PyStatus (*set_bytes)(PyConfig*, wchar_t**, const char*);
+            PyStatus (*list_append)(PyWideStringList*, const wchar_t*);
+            wchar_t* (*decode)(const char*, size_t*);
+            void (*raw_free)(void*);
             PyStatus (*init_from)(const PyConfig*);
             int (*exception)(PyStatus);
             void (*config_clear)(PyConfig*);
             PyThreadState* (*save_thread)(void);
             SYM(config_init, "PyConfig_InitPythonConfig");
+            SYM(config_init_isolated, "PyConfig_InitIsolatedConfig");
             SYM(set_bytes, "PyConfig_SetBytesString");
+            SYM(list_append, "PyWideStringList_Append");
+            SYM(decode, "Py_DecodeLocale");
+            SYM(raw_free, "PyMem_RawFree");
             SYM(init_from, "Py_InitializeFromConfig");
             SYM(exception, "PyStatus_Exception");
             SYM(config_clear, "PyConfig_Clear");
             SYM(save_thread, "PyEval_SaveThread");
             PyConfig config;
-            config_init(&config);
+            if (bundled) {
+                /* isolated: no PYTHON* variable, no user site-packages, no site import;
+                 * exactly the bundled sys.path; nothing written into the cache */
+                config_init_isolated(&config);
+                config.write_bytecode = 0;
+                config.pathconfig_warnings = 0;
+                config.site_import = 0;
+                config.module_search_paths_set = 1;
+                for (int i = 0; i < cfg.n_paths; ++i) {
+                    char full[PATH_MAX * 2];
+                    snprintf(full, sizeof full, "%s/%s", cfg.home, cfg.paths[i]);
+                    wchar_t* w = decode(full, NULL);
+                    PyStatus st = w ? list_append(&config.module_search_paths, w)
+                                    : (PyStatus){0};
+                    if (w) raw_free(w);
+                    if (w == NULL || exception(st)) {
+                        config_clear(&config);
+                        snprintf(err, errsize, "cannot set the bundled Python's path %s", full);
+                        return -1;
+                    }
+                }
+            } else {
+                config_init(&config);
+            }
             config.install_signal_handlers = 0; /* the host owns SIGINT */
             config.parse_argv = 0;
-            const char* user_home = getenv("PYTHONHOME");
+            const char* user_home = bundled ? NULL : getenv("PYTHONHOME");
             const char* home = (user_home && *user_home) ? user_home
                                : recorded ? cfg.home : NULL;
-            if (recorded && home == cfg.home) {
+            if (recorded && home == cfg.home && !bundled) {
                 /* exactly the recorded site-packages (added below), not the base
                  * installation's nor the user's */
                 config.site_import = 0;
                 config.user_site_directory = 0;
             }
-            if (home) {
+            if (home && !bundled) {
                 char probe[PATH_MAX + 64];
                 snprintf(probe, sizeof probe, "%s/lib/python%s/encodings/__init__.py", home,
                          recorded ? cfg.version : "3.11");
                 if (access(probe, R_OK) != 0) {
                     config_clear(&config);
                     snprintf(err, errsize, "the standard library of Python %s is missing "
-                             "(%s not found; home %s%s): reinstall that Python or rebuild "
-                             "the FMUs with `semiactive-ftc build --force`",
+                             "(%s not found; home %s%s). %s",
                              recorded ? cfg.version : "3.11", probe, home,
-                             home == user_home ? " from PYTHONHOME" : " recorded at build");
+                             home == user_home ? " from PYTHONHOME" : " recorded at build",
+                             home == user_home ? "Set PYTHONHOME to the prefix of the "
+                             "Python whose libpython the host loads" : RUNTIME_HELP);
                     return -1;
                 }
                 PyStatus st = set_bytes(&config, &config.home, home);
@@ -413,6 +639,14 @@ static int start_python(char* err, size_t errsize) {
                     config_clear(&config);
                     snprintf(err, errsize, "cannot set Python home %s: %s", home,
                              st.err_msg ? st.err_msg : "?");
+                    return -1;
+                }
+            }
+            if (home && bundled) {
+                PyStatus st = set_bytes(&config, &config.home, home);
+                if (exception(st)) {
+                    config_clear(&config);
+                    snprintf(err, errsize, "cannot set Python home %s", home);
                     return -1;
                 }
             }
@@ -425,7 +659,10 @@ static int start_python(char* err, size_t errsize) {
             }
             save_thread(); /* release the GIL: pythonfmu takes it per call */
         }
-        if (recorded) {
+        if (bundled) {  /* this process's Python is this runtime now (see the check below) */
+            n += snprintf(code + n, sizeof code - n, "sys._sftc_runtime = '%s'\n", cfg.digest);
+            py_path_literal(lit_home, sizeof lit_home, cfg.home);
+        } else if (recorded) {
             char lit[PATH_MAX * 4 + 64];
             if (cfg.executable[0]) {
                 py_path_literal(lit, sizeof lit, cfg.executable);
@@ -439,8 +676,30 @@ static int start_python(char* err, size_t errsize) {
     }
     if (!is_initialized()) return 0; /* pythonfmu initializes it (another Python version) */
 
+    if (!have_config) {  /* a Python in the process already: which runtime is this FMU's? */
+        char ignored[MSG_MAX];
+        have_config = read_config(&cfg, ignored, sizeof ignored) == 0;
+    }
+    n += snprintf(code + n, sizeof code - n, "_sftc_bundled = %s\n", lit_home);
+    char help[sizeof RUNTIME_HELP * 4 + 64];
+    py_path_literal(help, sizeof help, RUNTIME_HELP);
+    n += snprintf(code + n, sizeof code - n, "sys._sftc_loader_refusal = ''\n"
+                  "_sftc_help = %s\n", help);
+    if (have_config && cfg.bundled)
+        n += snprintf(code + n, sizeof code - n,
+            "_sftc_other = getattr(sys, '_sftc_runtime', None)\n"
+            "if _sftc_other not in (None, '%s'):\n"
+            "    sys._sftc_loader_refusal = (\n"
+            "        f'this process already runs the Python runtime bundled with another '\n"
+            "        f'portable FMU (runtime {_sftc_other[:12]}), and this FMU carries a '\n"
+            "        f'different one (%.12s): a process can hold one Python runtime only (a '\n"
+            "        f'second one aborts it) and this FMU was not tested with the other one. '\n"
+            "        f'Build all FMUs of one system with one `semiactive-ftc build --portable` '\n"
+            "        f'(they then share their runtime), or run this FMU in a process of its '\n"
+            "        f'own')\n"
+            "del _sftc_other\n", cfg.digest, cfg.digest);
     n += snprintf(code + n, sizeof code - n,
-        "import site\n"
+        "import os, site\n"
         "for _d in _sftc_dirs:\n"
         "    if _d not in sys.path:\n"
         "        site.addsitedir(_d)\n"
@@ -454,9 +713,28 @@ static int start_python(char* err, size_t errsize) {
         "        f'numpy cannot be imported in the Python {sys.version.split()[0]} that '\n"
         "        f'runs this FMU ({type(_e).__name__}: {_e}): install it into {_where}: '\n"
         "        f'{_sftc_python} -m pip install numpy')\n"
-        "del _sftc_dirs, _sftc_python\n");
+        "    if _sftc_bundled:\n"
+        "        sys._sftc_loader_error = (\n"
+        "            f'the numpy bundled with this portable FMU cannot be imported '\n"
+        "            f'({type(_e).__name__}: {_e}) from its runtime in {_sftc_bundled}: '\n"
+        "            f'remove that folder (it is copied again from the FMU) and check that '\n"
+        "            f'this machine meets the platform floor of the FMU\\'s '\n"
+        "            f'documentation/externalDependencies.txt')\n"
+        "    elif _sftc_dirs and not any(os.path.isdir(_d) for _d in _sftc_dirs):\n"
+        "        sys._sftc_loader_error = (\n"
+        "            f'numpy cannot be imported in the Python {sys.version.split()[0]} that '\n"
+        "            f'runs this FMU: the site-packages recorded at build ({_sftc_dirs}) '\n"
+        "            f'are not on this machine. {_sftc_help}')\n"
+        "del _sftc_dirs, _sftc_python, _sftc_help, _sftc_bundled\n");
     PyGILState_STATE g = gil_ensure();
     int rc = run_string(code, NULL);
+    PyObject* refusal = sys_get("_sftc_loader_refusal");
+    const char* refused = refusal ? as_utf8(refusal) : NULL;
+    if (refused && refused[0]) {  /* final: nothing installed later changes it */
+        snprintf(err, errsize, "%s", refused);
+        gil_release(g);
+        return -1;
+    }
     PyObject* msg = sys_get("_sftc_loader_error");
     const char* text = msg ? as_utf8(msg) : NULL;
     if (rc != 0 || text == NULL) {

@@ -19,7 +19,7 @@ from .progress import run_progress, steps
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from fmus.build import ARTIFACT, build_all
+    from fmus.build import ARTIFACT, DEFAULT_OUT, build_all
 
     if not ARTIFACT.is_file():
         from synthesis import synthesize
@@ -30,7 +30,10 @@ def _cmd_build(args: argparse.Namespace) -> int:
     def report(model: str, path: Path, rebuilt: bool) -> None:
         print(f"{model}: {'building' if rebuilt else 'up to date'} {path}", flush=True)
 
-    build_all(Path(args.out), force=args.force, on_build=report)
+    from fmus import DEFAULT_PORTABLE_OUT
+
+    out = args.out or (DEFAULT_PORTABLE_OUT if args.portable else DEFAULT_OUT)
+    build_all(Path(out), force=args.force, on_build=report, portable=args.portable)
     return 0
 
 
@@ -250,8 +253,9 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from ..interop import ssp
 
     out = Path(args.out) if args.out else None
-    print(ssp.export(args.scenario, args.mode, out, ensure_fmus(args.fmus),
-                     overrides=args.set, config=args.config))
+    print(ssp.export(args.scenario, args.mode, out,
+                     ensure_fmus(args.fmus, portable=args.portable),
+                     overrides=args.set, config=args.config, portable=args.portable))
     return 0
 
 
@@ -380,7 +384,7 @@ class _VersionAction(argparse.Action):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from fmus import DEFAULT_OUT  # not fmus.build: simulate needs no build machinery
+    from fmus import DEFAULT_OUT, DEFAULT_PORTABLE_OUT  # not fmus.build: simulate needs none
 
     ITERATE_HELP = ("resolve algebraic loops (cycles of direct feed-through, refused by "
                     "default) by fixed-point iteration of the connections at every "
@@ -398,6 +402,9 @@ def build_parser() -> argparse.ArgumentParser:
     FMUS_HELP = (f"folder of the FMUs to run (default {DEFAULT_OUT}, built where stale; any "
                  "other folder is used as it is, nothing is built into it)")
 
+    PORTABLE_HELP = ("FMUs that carry the Python runtime they need (libpython, standard "
+                     "library, numpy; ~24 MB each) and run on a Linux x86_64 machine "
+                     "without Python")
     SET_HELP = ("start value of a parameter or unconnected input of any instance, "
                 "INSTANCE.VARIABLE=VALUE, parsed with its declared type and checked against "
                 "its range (repeatable; e.g. --set road.speed=50 --set fault.alpha0=0.7)")
@@ -410,8 +417,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("build", help="build every FMU (rebuilds only stale ones)")
-    p.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default %(default)s)")
+    p.add_argument("--out", default=None, help=f"output folder (default {DEFAULT_OUT}; "
+                   f"with --portable {DEFAULT_PORTABLE_OUT})")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    p.add_argument("--portable", action="store_true", help=PORTABLE_HELP)
     p.set_defaults(func=_cmd_build)
 
     p = sub.add_parser("synthesize", add_help=False,
@@ -470,8 +479,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "realistic: Sensors FMU, estimator and controller on measurements only "
                    "(default %(default)s)")
     p.add_argument("--out", default=None, help="output .ssp (default "
-                   "results/ssp/SCENARIO[_MODE][_realistic].ssp)")
+                   "results/ssp/SCENARIO[_MODE][_realistic][_portable].ssp)")
     p.add_argument("--fmus", default=None, help=FMUS_HELP)
+    p.add_argument("--portable", action="store_true", help=PORTABLE_HELP + f"; from "
+                   f"{DEFAULT_PORTABLE_OUT} (built where stale) unless --fmus is given")
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.VAR=VALUE",
                    help=SET_HELP + "; written as the archive's start values")
     p.set_defaults(func=_cmd_export_ssp)

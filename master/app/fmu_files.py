@@ -8,21 +8,23 @@ from pathlib import Path
 from ..engine.slave import MasterError
 
 
-def ensure_fmus(fmu_dir: Path | str | None, *, quiet: bool = False) -> Path:
+def ensure_fmus(fmu_dir: Path | str | None, *, quiet: bool = False,
+                portable: bool = False) -> Path:
     """The folder of the FMUs to run.
 
-    ``None`` or the default build folder: the project's FMUs, synthesized first if the
-    artifact is missing and rebuilt where stale, each rebuild announced on stderr (unless
-    ``quiet``). Any other folder holds the user's own FMUs: it must exist, and nothing in
-    it is built or overwritten.
+    ``None`` or the default build folder (the portable one with ``portable``): the
+    project's FMUs, synthesized first if the artifact is missing and rebuilt where stale,
+    each rebuild announced on stderr (unless ``quiet``). Any other folder holds the user's
+    own FMUs: it must exist, and nothing in it is built or overwritten.
     """
-    from fmus.build import ARTIFACT, DEFAULT_OUT, build_all
+    from fmus.build import ARTIFACT, DEFAULT_OUT, DEFAULT_PORTABLE_OUT, build_all
 
-    folder = DEFAULT_OUT if fmu_dir is None else Path(fmu_dir)
-    if folder.resolve() != DEFAULT_OUT.resolve():
+    default = DEFAULT_PORTABLE_OUT if portable else DEFAULT_OUT
+    folder = default if fmu_dir is None else Path(fmu_dir)
+    if folder.resolve() != default.resolve():
         if not folder.is_dir():
             raise MasterError(f"--fmus {str(folder)!r}: no such folder (FMUs are built only "
-                              f"into the default folder {DEFAULT_OUT})")
+                              f"into the default folder {default})")
         return folder
     if not ARTIFACT.is_file():
         from synthesis import synthesize
@@ -35,7 +37,7 @@ def ensure_fmus(fmu_dir: Path | str | None, *, quiet: bool = False) -> Path:
         if rebuilt and not quiet:
             print(f"building {path} (sources changed or missing) ...", file=sys.stderr)
 
-    build_all(folder, on_build=announce)
+    build_all(folder, on_build=announce, portable=portable)
     return folder
 
 

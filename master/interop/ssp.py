@@ -35,6 +35,8 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
+from fmus.portable import is_portable
+
 from ..engine import values
 from ..engine.results import FILE_MODE
 from ..engine.system import Connection, Instance, System
@@ -201,8 +203,9 @@ def write(system: System, out: Path, step: float, stop: float, start: float = 0.
             done: set[str] = set()
             for inst in system.instances:
                 name = Path(inst.fmu).name
-                if name not in done:
-                    zf.write(inst.fmu, f"resources/{name}")
+                if name not in done:  # a portable FMU's runtime is deflated already
+                    zf.write(inst.fmu, f"resources/{name}", zipfile.ZIP_STORED
+                             if is_portable(Path(inst.fmu)) else zipfile.ZIP_DEFLATED)
                     done.add(name)
             for path, data in extra.items():
                 zf.writestr(path, data)
@@ -245,25 +248,28 @@ SCENARIOS = ("bump", "passive", "passive_c0")
 def export(scenario: str, mode: str = "ftc", out: Path | None = None,
            fmu_dir: Path | None = None, *, alpha: float = 0.5, step: float | None = None,
            stop: float | None = None, bindings: str = "inline",
-           overrides: list[str] | dict | None = None, config: str = "paper") -> Path:
+           overrides: list[str] | dict | None = None, config: str = "paper",
+           portable: bool = False) -> Path:
     """``semiactive-ftc export-ssp``: write the scenario's ``.ssp`` from the FMUs in
-    ``fmu_dir`` (default: the build folder; the command line builds them first), by
-    default ``results/ssp/SCENARIO[_MODE][_realistic].ssp`` under the current folder.
+    ``fmu_dir`` (default: the build folder, or the portable one with ``portable``; the
+    command line builds them first), by default
+    ``results/ssp/SCENARIO[_MODE][_realistic][_portable].ssp`` under the current folder.
     ``overrides``: ``--set`` assignments (``INSTANCE.VAR=VALUE``, checked as for ``run``) in
     the start values; ``config``: paper or realistic (the bump with the Sensors FMU)."""
-    from fmus.build import DEFAULT_OUT
+    from fmus import DEFAULT_OUT, DEFAULT_PORTABLE_OUT
 
     from ..scenarios import STEP, STOP_TIME
 
-    fmu_dir = Path(fmu_dir) if fmu_dir is not None else DEFAULT_OUT
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else (
+        DEFAULT_PORTABLE_OUT if portable else DEFAULT_OUT)
     system = scenario_system(scenario, mode, fmu_dir, alpha, config)
     if overrides:
         from ..scenarios import overrides as ov
 
         ov.apply(system, ov.resolve(overrides, [system]))
     if out is None:
-        out = Path("results", "ssp", f"{system.name}.ssp" if scenario == "bump"
-                   else f"{scenario}.ssp")
+        stem = system.name if scenario == "bump" else scenario
+        out = Path("results", "ssp", f"{stem}_portable.ssp" if portable else f"{stem}.ssp")
     return write(system, Path(out), STEP if step is None else step,
                  STOP_TIME if stop is None else stop, bindings=bindings)
 
