@@ -32,6 +32,12 @@ if [ -x /usr/bin/python3.11 ]; then
     .venv-system/bin/pip install -q \
         "$(.venv/bin/python -c 'import fmpy; print("fmpy==" + fmpy.__version__)')" \
         "$(.venv/bin/python -c 'import numpy; print("numpy==" + numpy.__version__)')"
+    # a Python host with a numpy other than the project's: tests/test_portable.py checks that
+    # a portable FMU runs in the host's own Python and numpy there
+    step "creating .venv-other-numpy (Debian's python3.11 with fmpy and numpy 2.2.6)"
+    /usr/bin/python3.11 -m venv .venv-other-numpy
+    .venv-other-numpy/bin/pip install -q \
+        "$(.venv/bin/python -c 'import fmpy; print("fmpy==" + fmpy.__version__)')" numpy==2.2.6
 fi
 # ecospy's wheel ships its ecos/proxyfmu binaries without the run bit.
 .venv/bin/python -c "from master.interop.hosts import ensure_executable; ensure_executable()"

@@ -9,7 +9,6 @@ the checkout (``master.interop.hosts.shared_tool``; docs/tools.md says where to 
 
 from __future__ import annotations
 
-import csv
 import re
 import subprocess
 from pathlib import Path
@@ -17,51 +16,37 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmus.build import SPECS
 from master.interop import cross_check as cc
-from master.interop.hosts import clean_env, shared_tool
-
-MODELS = [s.model for s in SPECS]
-FMUCHECK, FMUCHECK_WHERE = shared_tool("SFTC_FMUCHECK", "fmi-checkers/fmuCheck.linux64")
-FMUSIM, FMUSIM_WHERE = shared_tool("SFTC_FMUSIM", "fmi-checkers/fmusim")
+from master.interop.hosts import clean_env
+from tests.checkers import (
+    FMUCHECK,
+    FMUCHECK_WHERE,
+    FMUSIM,
+    FMUSIM_WHERE,
+    MODELS,
+    fmucheck_command,
+    fmucheck_summary,
+    fmusim_command,
+    input_files,
+    is_clean,
+    read,
+)
 
 
 def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([str(c) for c in cmd], cwd=cwd, env=clean_env(),
-                          capture_output=True, text=True, timeout=600,
-                          stdin=subprocess.DEVNULL)
-
-
-def _read(path: Path) -> tuple[list[str], np.ndarray]:
-    with open(path, newline="") as f:
-        rows = [r for r in csv.reader(f) if r]
-    return [c.strip().strip('"') for c in rows[0]], np.array(rows[1:], dtype=float)
+    return subprocess.run(cmd, cwd=cwd, env=clean_env(), capture_output=True, text=True,
+                          timeout=600, stdin=subprocess.DEVNULL)
 
 
 @pytest.fixture(scope="module")
 def inputs(fmu_dir, tmp_path_factory) -> dict[str, tuple[Path | None, cc.Experiment]]:
-    """Input CSVs from the LPV-FTC loop over the bump with alpha = 0.5 (the cross-check
-    trajectories, ``master.interop.cross_check``)."""
-    folder = tmp_path_factory.mktemp("checker_inputs")
-    traj = {}
-    out = {}
-    for model in MODELS:
-        md, names, _ = cc._variables(fmu_dir / f"{model}.fmu")
-        exp = cc.EXPERIMENTS[model]
-        path = None
-        if names:
-            if exp not in traj:
-                traj[exp] = cc._loop_trajectory(exp)
-            path = folder / f"{model}_in.csv"
-            path.write_text(cc._csv_text(cc._input_table(names, traj[exp], md)))
-        out[model] = (path, exp)
-    return out
+    return input_files(fmu_dir, tmp_path_factory.mktemp("checker_inputs"))
 
 
 def _fmpy_reference(fmu: Path, exp: cc.Experiment, in_csv: Path | None, outputs):
     table = None
     if in_csv is not None:
-        names, data = _read(in_csv)
+        names, data = read(in_csv)
         table = np.zeros(len(data), dtype=[(n, "f8") for n in names])
         for i, n in enumerate(names):
             table[n] = data[:, i]
@@ -74,18 +59,11 @@ def _fmpy_reference(fmu: Path, exp: cc.Experiment, in_csv: Path | None, outputs)
 def test_fmucheck_clean_environment(fmu_dir, inputs, tmp_path, model):
     in_csv, exp = inputs[model]
     out = tmp_path / "out.csv"
-    cmd = [FMUCHECK, "-h", repr(exp.step), "-s", repr(exp.stop), "-n", "0", "-l", "3",
-           "-o", out, "-t", tmp_path]
-    if in_csv is not None:
-        cmd += ["-i", in_csv]
-    r = _run(cmd + [fmu_dir / f"{model}.fmu"], tmp_path)
+    r = _run(fmucheck_command(fmu_dir / f"{model}.fmu", exp, in_csv, out, tmp_path), tmp_path)
     text = r.stdout + r.stderr
     assert r.returncode == 0, text[-3000:]
-    summary = text[text.find("FMU check summary"):]
-    assert "0 warning(s) and error(s)" in summary, summary
-    assert re.search(r"\b0 Warning\(s\)", summary) and re.search(r"\b0 Error\(s\)", summary), \
-        summary
-    names, data = _read(out)
+    assert is_clean(fmucheck_summary(text)), fmucheck_summary(text)
+    names, data = read(out)
     assert len(data) == len(exp.times), len(data)
     # the C host in a clean environment computes what fmpy computes in-process
     _, _, outputs = cc._variables(fmu_dir / f"{model}.fmu")
@@ -103,13 +81,7 @@ def test_fmucheck_clean_environment(fmu_dir, inputs, tmp_path, model):
 def test_fmusim_clean_environment(fmu_dir, inputs, tmp_path, model):
     in_csv, exp = inputs[model]
     out, calls, log = tmp_path / "out.csv", tmp_path / "calls.log", tmp_path / "fmu.log"
-    cmd = [FMUSIM, "--interface-type", "cs", "--stop-time", repr(exp.stop),
-           "--output-interval", repr(exp.step), "--logging-on", "--log-level", "warning",
-           "--log-file", log, "--log-fmi-calls", "--fmi-log-file", calls,
-           "--output-file", out]
-    if in_csv is not None:
-        cmd += ["--input-file", in_csv]
-    r = _run(cmd + [fmu_dir / f"{model}.fmu"], tmp_path)
+    r = _run(fmusim_command(fmu_dir / f"{model}.fmu", exp, in_csv, out, calls, log), tmp_path)
     text = r.stdout + r.stderr
     if r.returncode == 127 and "error while loading shared libraries" in text:
         pytest.fail(f"fmusim's run-time libraries are missing (Debian libxml2, libminizip1; "
@@ -125,7 +97,7 @@ def test_fmusim_clean_environment(fmu_dir, inputs, tmp_path, model):
     assert not bad, bad[:5]
     steps = [ln for ln in lines if ln.startswith("fmi2DoStep(")]
     assert len(steps) == len(exp.times) - 1
-    names, data = _read(out)
+    names, data = read(out)
     assert len(data) == len(exp.times)
     if model == "QuarterCar":
         assert 0.02 < np.max(data[:, names.index("zs")]) < 0.05

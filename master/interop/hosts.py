@@ -30,6 +30,7 @@ import sys
 import sysconfig
 import tempfile
 import time as _time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -397,11 +398,15 @@ def _complete_rows(tool: str, data: np.ndarray, n: int, log: str) -> None:
 
 
 def run_omsimulator_cli(ssp: Path, signals: list[str], stop: float | None = None,
-                        step: float | None = None, timeout: float = 900.0) -> Result:
-    """The ``OMSimulator`` C++ command line in a clean environment. It ignores the
-    archive's stop time (default 1 s), so ``--stopTime`` is always given, ``--stepSize``
-    too; ``--stripRoot=true`` gives the plain ``instance.variable`` names (without it: a doubled
-    system prefix, ``bump_ftc.bump_ftc.plant.zs``). CSV values carry 12 digits."""
+                        step: float | None = None, timeout: float = 900.0,
+                        launcher: Sequence[str] = (), env: dict[str, str] | None = None
+                        ) -> Result:
+    """The ``OMSimulator`` C++ command line in a clean environment (or ``env``), started
+    through ``launcher`` (a command prefix, e.g. a mount namespace) if given. It ignores
+    the archive's stop time (default 1 s), so ``--stopTime`` is always given,
+    ``--stepSize`` too; ``--stripRoot=true`` gives the plain ``instance.variable`` names
+    (without it: a doubled system prefix, ``bump_ftc.bump_ftc.plant.zs``). CSV values carry
+    12 digits."""
     home = omsimulator_home()
     start, stop, step = _default_experiment(Path(ssp), stop, step)
     n = _steps(start, stop, step)
@@ -411,8 +416,9 @@ def run_omsimulator_cli(ssp: Path, signals: list[str], stop: float | None = None
                f"--stopTime={stop!r}", f"--stepSize={step!r}", "--stripRoot=true",
                "--resultFile=result.csv", f"--tempDir={tmp}"]
         wall0 = _time.perf_counter()
-        proc = subprocess.run(cmd, cwd=tmp, env=clean_env(), capture_output=True, text=True,
-                              timeout=timeout, stdin=subprocess.DEVNULL)
+        proc = subprocess.run([*launcher, *cmd], cwd=tmp,
+                              env=clean_env() if env is None else env, capture_output=True,
+                              text=True, timeout=timeout, stdin=subprocess.DEVNULL)
         wall = _time.perf_counter() - wall0
         if proc.returncode != 0:
             raise _oms_fail("OMSimulator", proc)
