@@ -310,7 +310,7 @@ def test_platform_floor_over_every_bundled_binary(portable):
     """Every ELF file in every portable FMU: the highest glibc / libstdc++ symbol versions
     they need is what the FMU's documentation and the README state, and this machine
     meets it."""
-    readme = (ROOT / "README.md").read_text()
+    readme = " ".join((ROOT / "README.md").read_text().split())
     machine = tuple(int(x) for x in os.confstr("CS_GNU_LIBC_VERSION").split()[1].split("."))
     for model in MODELS:
         fmu = portable / f"{model}.fmu"

@@ -9,8 +9,9 @@
  * DIR/modelDescription.xml), setup, initialization, 10 steps of 1 ms; the first FMU steps
  * 10 more after the second. Every message of the FMI logger is printed as
  * "LOG <instance> <status> <category>: <text>", and the Real of value reference VR after
- * each FMU's steps as "OUT <instance> <value>". Exit status: 0 both ran, 2 the second FMU's
- * fmi2Instantiate returned NULL (the first still stepped after it), 1 anything else.
+ * each FMU's steps as "OUT <instance> <value>", the wall time of each fmi2Instantiate as
+ * "TIME <instance> <seconds>". Exit status: 0 both ran, 2 the second FMU's fmi2Instantiate
+ * returned NULL (the first still stepped after it), 1 anything else.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -19,6 +20,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
 
 typedef void* Component;
@@ -99,7 +101,11 @@ static int start(Fmu* f, const char* model, const char* dir, const char* name) {
     }
     if (guid_of(dir, guid, sizeof guid) != 0) { printf("ERR no GUID in %s\n", dir); return 1; }
     snprintf(resources, sizeof resources, "file://%s/resources", dir);
+    struct timespec t0, t1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
     f->c = f->instantiate(name, 1, guid, resources, &cb, 0, 0);
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    printf("TIME %s %.6f\n", name, (t1.tv_sec - t0.tv_sec) + 1e-9 * (t1.tv_nsec - t0.tv_nsec));
     if (!f->c) { printf("NULL %s\n", name); return 2; }
     if (f->setup(f->c, 0, 0.0, 0.0, 0, 0.0) || f->enter(f->c) || f->exit_init(f->c)) {
         printf("ERR %s initialization\n", name);
