@@ -9,8 +9,8 @@
 * instantiation: QuarterCar then RoadProfile in one process of the C host
   tests/c_host/two_fmus.c (fmi2Instantiate's wall time of each), for the normal FMUs
   (the building Python, found at its recorded paths), the portable ones with a cold
-  runtime cache on the same file system (hard links), on another file system (a copy:
-  ``XDG_CACHE_HOME`` on /dev/shm) and with a warm cache; alternating, medians.
+  runtime cache (the first FMU copies its runtime into it) and with a warm one;
+  alternating, medians.
 """
 
 from __future__ import annotations
@@ -123,8 +123,7 @@ def _instantiate(exe: Path, folder: Path, work: Path, **env: str) -> tuple[float
 
 
 def instantiation_times(repeat: int) -> None:
-    cases = {"normal": [], "portable, cold cache (hard links)": [],
-             "portable, cold cache on another file system (copy)": [],
+    cases = {"normal": [], "portable, cold cache (copies the runtime)": [],
              "portable, warm cache": []}
     with tempfile.TemporaryDirectory(prefix="bench_portable_") as tmp:
         tmp = Path(tmp)
@@ -135,18 +134,12 @@ def instantiation_times(repeat: int) -> None:
         for k in range(repeat):
             home = tmp / f"home{k}"
             home.mkdir()
-            shm = Path(tempfile.mkdtemp(prefix="bench_portable_", dir="/dev/shm"))
-            try:
-                cases["normal"].append(_instantiate(exe, DEFAULT_OUT, tmp, HOME=str(home)))
-                cases["portable, cold cache (hard links)"].append(
-                    _instantiate(exe, DEFAULT_PORTABLE_OUT, tmp, HOME=str(home)))
-                cases["portable, cold cache on another file system (copy)"].append(
-                    _instantiate(exe, DEFAULT_PORTABLE_OUT, tmp, HOME=str(home),
-                                 XDG_CACHE_HOME=str(shm)))
-                cases["portable, warm cache"].append(
-                    _instantiate(exe, DEFAULT_PORTABLE_OUT, tmp, HOME=str(warm)))
-            finally:
-                shutil.rmtree(shm)
+            cases["normal"].append(_instantiate(exe, DEFAULT_OUT, tmp, HOME=str(home)))
+            cases["portable, cold cache (copies the runtime)"].append(
+                _instantiate(exe, DEFAULT_PORTABLE_OUT, tmp, HOME=str(home)))
+            cases["portable, warm cache"].append(
+                _instantiate(exe, DEFAULT_PORTABLE_OUT, tmp, HOME=str(warm)))
+            shutil.rmtree(home)
     print(f"## fmi2Instantiate in a C host (median of {repeat}, s)\n")
     print("| FMUs | first (starts Python) | second |\n|---|---|---|")
     for k, v in cases.items():

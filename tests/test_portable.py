@@ -30,19 +30,8 @@ from fmus import runtime_bundle
 from master.interop import hosts as interop
 from master.interop import ssp
 from master.interop.hosts import ROOT, clean_env
+from tests import checkers as ck
 from tests import hidden_python
-from tests.checkers import (
-    FMUCHECK,
-    FMUCHECK_WHERE,
-    FMUSIM,
-    FMUSIM_WHERE,
-    MODELS,
-    fmucheck_command,
-    fmucheck_summary,
-    fmusim_command,
-    input_files,
-    is_clean,
-)
 
 pytestmark = pytest.mark.skipif(bool(hidden_python.REASON), reason=hidden_python.REASON)
 OTHER_PYTHON = Path(os.environ.get("SFTC_OTHER_NUMPY_PYTHON")
@@ -56,14 +45,14 @@ REFUSAL = "this process already runs the Python runtime bundled with another por
 def portable(portable_fmu_dir, tmp_path_factory) -> Path:
     """The portable FMUs, copied out of the checkout (which the namespace hides)."""
     folder = tmp_path_factory.mktemp("portable_fmus")
-    for model in MODELS:
+    for model in ck.MODELS:
         shutil.copy2(portable_fmu_dir / f"{model}.fmu", folder)
     return folder
 
 
 @pytest.fixture(scope="module")
 def inputs(fmu_dir, tmp_path_factory):
-    return input_files(fmu_dir, tmp_path_factory.mktemp("portable_inputs"))
+    return ck.input_files(fmu_dir, tmp_path_factory.mktemp("portable_inputs"))
 
 
 def _outside(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
@@ -78,30 +67,30 @@ def _dirs(tmp: Path, *names: str) -> list[Path]:
     return out
 
 
-@pytest.mark.skipif(FMUCHECK is None, reason=f"fmuCheck.linux64 not found: {FMUCHECK_WHERE}")
-@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.skipif(ck.FMUCHECK is None, reason=f"fmuCheck.linux64 not found: {ck.FMUCHECK_WHERE}")
+@pytest.mark.parametrize("model", ck.MODELS)
 def test_fmucheck_without_python(fmu_dir, portable, inputs, tmp_path, model):
     in_csv, exp = inputs[model]
     mine, ref, work = _dirs(tmp_path, "portable", "normal", "work")
-    r = hidden_python.run(fmucheck_command(portable / f"{model}.fmu", exp, in_csv,
-                                           mine / "out.csv", mine), work, tmp_path / "home")
+    r = hidden_python.run(ck.fmucheck_command(portable / f"{model}.fmu", exp, in_csv,
+                                              mine / "out.csv", mine), work, tmp_path / "home")
     text = r.stdout + r.stderr
     assert r.returncode == 0, text[-3000:]
-    assert is_clean(fmucheck_summary(text)), fmucheck_summary(text)
-    n = _outside(fmucheck_command(fmu_dir / f"{model}.fmu", exp, in_csv, ref / "out.csv", ref),
+    assert ck.is_clean(ck.fmucheck_summary(text)), ck.fmucheck_summary(text)
+    n = _outside(ck.fmucheck_command(fmu_dir / f"{model}.fmu", exp, in_csv, ref / "out.csv", ref),
                  work)
     assert n.returncode == 0, (n.stdout + n.stderr)[-3000:]
     assert (mine / "out.csv").read_text() == (ref / "out.csv").read_text()
 
 
-@pytest.mark.skipif(FMUSIM is None, reason=f"fmusim not found: {FMUSIM_WHERE}")
-@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.skipif(ck.FMUSIM is None, reason=f"fmusim not found: {ck.FMUSIM_WHERE}")
+@pytest.mark.parametrize("model", ck.MODELS)
 def test_fmusim_without_python(fmu_dir, portable, inputs, tmp_path, model):
     in_csv, exp = inputs[model]
     mine, ref, work = _dirs(tmp_path, "portable", "normal", "work")
     args = [(mine / "out.csv", mine / "calls.log", mine / "fmu.log"),
             (ref / "out.csv", ref / "calls.log", ref / "fmu.log")]
-    r = hidden_python.run(fmusim_command(portable / f"{model}.fmu", exp, in_csv, *args[0]),
+    r = hidden_python.run(ck.fmusim_command(portable / f"{model}.fmu", exp, in_csv, *args[0]),
                           work, tmp_path / "home")
     text = r.stdout + r.stderr
     assert r.returncode == 0, text[-3000:]
@@ -109,17 +98,17 @@ def test_fmusim_without_python(fmu_dir, portable, inputs, tmp_path, model):
     assert not re.search(r"(?i)warning|error|fatal", (mine / "fmu.log").read_text())
     calls = (mine / "calls.log").read_text().splitlines()
     assert calls[0].startswith("fmi2Instantiate(") and all(c.endswith("-> OK") for c in calls)
-    n = _outside(fmusim_command(fmu_dir / f"{model}.fmu", exp, in_csv, *args[1]), work)
+    n = _outside(ck.fmusim_command(fmu_dir / f"{model}.fmu", exp, in_csv, *args[1]), work)
     assert n.returncode == 0, (n.stdout + n.stderr)[-3000:]
     assert (mine / "out.csv").read_text() == (ref / "out.csv").read_text()
 
 
-@pytest.mark.skipif(FMUSIM is None, reason=f"fmusim not found: {FMUSIM_WHERE}")
+@pytest.mark.skipif(ck.FMUSIM is None, reason=f"fmusim not found: {ck.FMUSIM_WHERE}")
 def test_normal_fmu_without_python_says_what_to_do(fmu_dir, tmp_path):
     """The control: in the namespace the normal FMU finds no Python, and its one message
     tells a user of another machine which Python and variables to set, and --portable."""
     fmu = shutil.copy2(fmu_dir / "PassiveDamper.fmu", tmp_path)
-    r = hidden_python.run([FMUSIM, "--interface-type", "cs", "--stop-time", "0.01",
+    r = hidden_python.run([ck.FMUSIM, "--interface-type", "cs", "--stop-time", "0.01",
                            "--log-level", "error", fmu], tmp_path, tmp_path / "home")
     assert r.returncode > 0, (r.returncode, r.stderr)  # an error exit, not a signal
     logged = [ln for ln in r.stdout.splitlines() if "fmi2Instantiate:" in ln]
@@ -279,7 +268,7 @@ print(json.dumps({"equal": bool(np.array_equal(rows[0], rows[1])), "numpy": np._
 
 def test_portable_fmus_carry_their_runtime_and_its_licences(portable):
     digest = runtime_bundle.bundle().digest
-    for model in MODELS:
+    for model in ck.MODELS:
         fmu = portable / f"{model}.fmu"
         assert fmu.stat().st_size <= 25 * MB, (model, fmu.stat().st_size)
         with zipfile.ZipFile(fmu) as z:
@@ -299,7 +288,7 @@ def test_portable_fmus_carry_their_runtime_and_its_licences(portable):
 
 
 def test_default_fmus_stay_small_and_need_their_execution_tool(fmu_dir):
-    for model in MODELS:
+    for model in ck.MODELS:
         fmu = fmu_dir / f"{model}.fmu"
         assert fmu.stat().st_size < 2 * MB and not portable_fmu.is_portable(fmu)
         with zipfile.ZipFile(fmu) as z:
@@ -312,7 +301,7 @@ def test_platform_floor_over_every_bundled_binary(portable):
     meets it."""
     readme = " ".join((ROOT / "README.md").read_text().split())
     machine = tuple(int(x) for x in os.confstr("CS_GNU_LIBC_VERSION").split()[1].split("."))
-    for model in MODELS:
+    for model in ck.MODELS:
         fmu = portable / f"{model}.fmu"
         fl = portable_fmu.fmu_floor(fmu)
         with zipfile.ZipFile(fmu) as z:

@@ -318,8 +318,9 @@ static int mkdirs(const char* path, mode_t mode) {
     return mkdir(buf, mode) != 0 && errno != EEXIST ? -1 : 0;
 }
 
+/* A copy, not a hard link: a host that later extracts another FMU over the same folder
+ * rewrites its files in place, which would change the cached runtime under its users. */
 static int copy_file(const char* src, const char* dst, mode_t mode) {
-    if (link(src, dst) == 0) return 0; /* same file system: no copy */
     int in = open(src, O_RDONLY | O_CLOEXEC);
     if (in < 0) return -1;
     int out = open(dst, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, mode & 0777);
