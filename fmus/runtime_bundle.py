@@ -83,11 +83,10 @@ class RuntimeBundle:
 
 
 def libpython() -> Path:
-    libdir = Path(sysconfig.get_config_var("LIBDIR") or "")
-    for key in ("INSTSONAME", "LDLIBRARY"):
-        name = sysconfig.get_config_var(key)
-        if name and ".so" in name and (libdir / name).is_file():
-            return libdir / name
+    from .build import libpython_path
+
+    if libpython_path():
+        return Path(libpython_path())
     raise RuntimeBundleError(f"this Python ({sys.executable}) has no shared libpython (built "
                              "without --enable-shared): a portable FMU needs one to carry")
 

@@ -2,8 +2,8 @@
 (``fmuCheck.linux64``, driven by an input file so the plant sees alpha = 0.5 and a bump)
 and the Modelica Association's reference simulator ``fmusim`` (with its FMI call log).
 
-Tools: ``$SFTC_FMUCHECK`` / ``$SFTC_FMUSIM``, else ``shared/tools/fmi-checkers/`` beside
-the checkout or at /work/shared/tools (``master.interop.hosts.shared_tool``).
+Tools: ``$SFTC_FMUCHECK`` / ``$SFTC_FMUSIM``, else ``../shared/tools/fmi-checkers/`` beside
+the checkout (``master.interop.hosts.shared_tool``; docs/tools.md says where to get them).
 """
 
 from __future__ import annotations
