@@ -177,22 +177,42 @@ def _strip(data: bytes, name: str) -> bytes:
         return f.read_bytes()
 
 
-def _pyc(source: Path, name: str) -> bytes:
-    """Unchecked-hash byte code (PEP 552): the runtime's sources never change."""
-    data = source.read_bytes()
+# Compiles (name, source path) pairs read as JSON from stdin into unchecked-hash byte code
+# (PEP 552: the runtime's sources never change), written to the folder argv[1] as <i>.pyc.
+_COMPILER = """
+import importlib._bootstrap_external as bx, importlib.util, json, pathlib, sys
+for i, (name, path) in enumerate(json.load(sys.stdin)):
+    data = pathlib.Path(path).read_bytes()
     code = compile(data, name, "exec", dont_inherit=True, optimize=0)
-    return importlib._bootstrap_external._code_to_hash_pyc(  # the format py_compile writes
-        code, importlib.util.source_hash(data), checked=False)
+    pyc = bx._code_to_hash_pyc(code, importlib.util.source_hash(data), checked=False)
+    (pathlib.Path(sys.argv[1]) / f"{i}.pyc").write_bytes(pyc)
+"""
+
+
+def _pycs(sources: list[tuple[str, Path]]) -> list[bytes]:
+    """Byte code of every source, compiled in a fresh interpreter with a fixed hash seed:
+    marshal's output depends on the set order and reference counts of the compiling
+    process, and the runtime's digest must depend on its sources only."""
+    with tempfile.TemporaryDirectory(prefix="sftc_pyc_") as tmp:
+        proc = subprocess.run([sys.executable, "-I", "-c", _COMPILER, tmp],
+                              input=json.dumps([(n, str(p)) for n, p in sources]),
+                              capture_output=True, text=True,
+                              env={"PYTHONHASHSEED": "0", "PATH": os.environ.get("PATH", "")})
+        if proc.returncode != 0:
+            raise RuntimeBundleError(f"compiling the runtime's byte code failed: "
+                                     f"{proc.stderr.strip()[-800:]}")
+        return [(Path(tmp) / f"{i}.pyc").read_bytes() for i in range(len(sources))]
 
 
 def _stdlib_zip() -> bytes:
     """The standard library as byte code in one zip, stored (the FMU deflates it)."""
     import io
 
+    sources = _stdlib_files()
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as z:
-        for name, path in _stdlib_files():
-            z.writestr(zipfile.ZipInfo(name[:-3] + ".pyc", _ZIP_DATE), _pyc(path, name))
+        for (name, _), pyc in zip(sources, _pycs(sources)):
+            z.writestr(zipfile.ZipInfo(name[:-3] + ".pyc", _ZIP_DATE), pyc)
     return buf.getvalue()
 
 
@@ -204,13 +224,13 @@ def _files() -> tuple[dict[str, bytes], dict[str, bytes], list[str]]:
     files[STDLIB_ZIP] = _stdlib_zip()
     for path in _dynload_files():
         files[f"{DYNLOAD}/{path.name}"] = _strip(path.read_bytes(), path.name)
-    for name, path in _numpy_files():  # not stripped: the wheel's tools laid its ELF out
-        data = path.read_bytes()
-        files[f"{SITE}/{name}"] = data
-        if name.endswith(".py"):
-            folder, _, file = name.rpartition("/")
-            files[f"{SITE}/{folder}/__pycache__/{file[:-3]}."
-                  f"{sys.implementation.cache_tag}.pyc"] = _pyc(path, name)
+    numpy_files = _numpy_files()
+    for name, path in numpy_files:  # not stripped: the wheel's tools laid its ELF out
+        files[f"{SITE}/{name}"] = path.read_bytes()
+    sources = [(n, p) for n, p in numpy_files if n.endswith(".py")]
+    for (name, _), pyc in zip(sources, _pycs(sources)):
+        folder, _, file = name.rpartition("/")
+        files[f"{SITE}/{folder}/__pycache__/{file[:-3]}.{sys.implementation.cache_tag}.pyc"] = pyc
     licences = {"python.txt": (Path(sysconfig.get_path("stdlib")) / "LICENSE.txt").read_bytes()}
     dist = next(_numpy_root().parent.glob("numpy-*.dist-info"), None)
     numpy_licence = next(dist.rglob("LICENSE*"), None) if dist else None
