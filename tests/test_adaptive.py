@@ -6,28 +6,25 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy.fmi2 import FMU2Slave
 
 from master.engine.adaptive import simulate_adaptive, summary
 from master.engine.cosim import simulate
+from master.engine.fmi import stepping
 from master.engine.slave import MasterError
 from master.scenarios import bump_system
 
 QUIET = {"sink": lambda *a: None}
 
 
-@pytest.fixture
-def steps(monkeypatch):
-    """Every fmi2DoStep as (instance, t, h)."""
-    calls: list[tuple[str, float, float]] = []
-    orig = FMU2Slave.doStep
+def _observed() -> tuple[list[tuple[str, float, float]], object]:
+    """The master's calls with every fmi2DoStep recorded as (instance, t, h)."""
+    steps: list[tuple[str, float, float]] = []
 
-    def do_step(self, currentCommunicationPoint, communicationStepSize, *a, **k):
-        calls.append((self.instanceName, currentCommunicationPoint, communicationStepSize))
-        return orig(self, currentCommunicationPoint, communicationStepSize, *a, **k)
+    def do_step(slave, t: float, h: float) -> None:
+        steps.append((slave.name, t, h))
+        slave.fmu.doStep(t, h)
 
-    monkeypatch.setattr(FMU2Slave, "doStep", do_step)
-    return calls
+    return steps, stepping(do_step)
 
 
 def test_fixed_ladder_equals_fixed_step_master(fmu_dir: Path) -> None:
@@ -39,9 +36,10 @@ def test_fixed_ladder_equals_fixed_step_master(fmu_dir: Path) -> None:
         np.testing.assert_array_equal(a[name], f[name], err_msg=name)
 
 
-def test_rejected_steps_are_rolled_back_and_retried(fmu_dir: Path, steps) -> None:
+def test_rejected_steps_are_rolled_back_and_retried(fmu_dir: Path) -> None:
+    steps, calls = _observed()
     res = simulate_adaptive(bump_system(fmu_dir, 0.5, True, "b"), 1.3, rtol=1e-2,
-                            h_min=5e-4, h_max=6.4e-2, **QUIET)
+                            h_min=5e-4, h_max=6.4e-2, calls=calls, **QUIET)
     m = res.metadata
     assert m["complete"] and m["steps_rejected"] > 0
     assert m["macro_steps"] == m["steps_accepted"] + m["steps_rejected"]

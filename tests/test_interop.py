@@ -92,23 +92,21 @@ def test_bump_system_matches_in_libcosim(ssps, ours):
     _check(ours["bump"], res, BUMP, dict.fromkeys(BUMP, 1e-9))
 
 
-def test_libcosim_is_our_jacobi_with_its_time_arithmetic(ssps, monkeypatch):
+def test_libcosim_is_our_jacobi_with_its_time_arithmetic(ssps):
     """With t and h formed as libcosim forms them (integer ns, h = t(k+1) - t(k) in
     double), our Jacobi master and libcosim agree to the bit."""
     _require("libcosimpy")
-    from fmpy.fmi2 import FMU2Slave
+    from master.engine.fmi import stepping
 
     path = _bump(ssps)
     ref = interop.run_isolated("libcosim", path, BUMP)
-    do_step = FMU2Slave.doStep
 
-    def ns_do_step(self, t, h, *args, **kwargs):
+    def ns_do_step(slave, t, h):
         n0 = round(t * 1e9)
         t0 = n0 / 1e9
-        return do_step(self, t0, (n0 + round(h * 1e9)) / 1e9 - t0, *args, **kwargs)
+        slave.fmu.doStep(t0, (n0 + round(h * 1e9)) / 1e9 - t0)
 
-    monkeypatch.setattr(FMU2Slave, "doStep", ns_do_step)
-    res = interop.run_ours(path, BUMP)
+    res = interop.run_ours(path, BUMP, calls=stepping(ns_do_step))
     _check(ref, res, BUMP, dict.fromkeys(BUMP, 0.0))
 
 

@@ -69,13 +69,13 @@ def test_a_discarded_step_is_reported_although_omsimulator_says_ok(fmu_dir, tmp_
 def test_dependency_order_of_the_passive_damper(fmu_dir):
     """Destinations whose sources have feed-through outputs come after those sources (the
     passive damper's F_req = c zdef_dot; the bump's LPV controller has none)."""
-    from master.engine.cosim import _Network
+    from master.engine.exchange import Network
     from master.engine.slave import Slave
 
     system = ssp.scenario_system("passive_c0", "ftc", fmu_dir)
     slaves = {i.name: Slave(i.name, i.fmu, lambda *a: None) for i in system.instances}
     try:
-        net = _Network(system, slaves)
+        net = Network(system, slaves)
         order = [i.dst.name for i in net.dependency_order()]
     finally:
         for s in slaves.values():

@@ -39,27 +39,16 @@ controller) see only a handful of distinct steps.
 from __future__ import annotations
 
 import math
-import time as _time
+from dataclasses import dataclass, field
 
 import numpy as np
-from fmpy.fmi1 import FMICallException
 
-from fmus import provenance
-
-from .cosim import (
-    ALGORITHMS,
-    Progress,
-    _Network,
-    _partial,
-    _Recorder,
-    check_steps,
-    defer_signals,
-    initialize,
-    raise_signal,
-    stopped,
-)
+from .cosim import ALGORITHMS
+from .exchange import Network, Stage
+from .fmi import CallsFactory
 from .results import Result
-from .slave import LogSink, MasterError, Slave, stderr_sink
+from .run import Progress, Run, check_times
+from .slave import LogSink, MasterError, Slave
 from .system import System
 
 ERROR_ESTIMATE = "zero-order-hold input defect |u(t+h) - u_held| at every connected input"
@@ -72,172 +61,214 @@ def _ticks(x: float, base: float, what: str) -> int:
     return n
 
 
+@dataclass(frozen=True)
+class Ladder:
+    """The steps ``h_min * m`` with m a power of two up to ``m_max``; ``total`` ticks of
+    ``h_min`` from ``start`` to the stop time; ``m0`` the first step's."""
+
+    start: float
+    h_min: float
+    total: int
+    m0: int
+    m_max: int
+
+    @classmethod
+    def of(cls, start_time: float, stop_time: float, rtol: float, h0: float, h_min: float,
+           h_max: float) -> Ladder:
+        """Checked: positive finite tolerances and steps, h_min <= h0 <= h_max, a run
+        length that is a whole number of h_min."""
+        for name, v in (("rtol", rtol), ("h0", h0), ("h_min", h_min), ("h_max", h_max)):
+            if not (math.isfinite(v) and v > 0.0):
+                raise MasterError(f"{name} = {v!r} is not allowed: must be finite and > 0")
+        check_times(start_time, stop_time)
+        if not h_min <= h0 <= h_max:
+            raise MasterError(f"need h_min <= h0 <= h_max, got {h_min}, {h0}, {h_max}")
+        total = _ticks(stop_time - start_time, h_min, "run length")
+        m_max = 1 << int(math.floor(math.log2(h_max / h_min) + 1e-9))
+        m0 = min(m_max, 1 << int(math.floor(math.log2(h0 / h_min) + 1e-9)))
+        return cls(start_time, h_min, total, m0, m_max)
+
+
+@dataclass
+class InputDefect:
+    """The scaled error of a step (module doc): ``max_i d_i / (atol_i + rtol * max(
+    |u_held|, |u_new|, peak_i))``, with ``peak`` the largest |u_i| of the accepted steps."""
+
+    atol: np.ndarray
+    rtol: float
+    peak: np.ndarray
+
+    @classmethod
+    def of(cls, atol: float | dict[str, float], rtol: float, names: list[str]) -> InputDefect:
+        """``atol``: one value, or per input name with key ``"*"`` for the rest."""
+        if isinstance(atol, dict):
+            unknown = set(atol) - set(names) - {"*"}
+            if unknown:
+                raise MasterError(f"atol for unknown inputs {sorted(unknown)}; "
+                                  f"connected inputs: {names}")
+            atol_v = np.array([atol.get(n, atol.get("*", 1e-9)) for n in names])
+        else:
+            atol_v = np.full(len(names), float(atol))
+        if not (np.all(np.isfinite(atol_v)) and np.all(atol_v > 0.0)):
+            # atol = 0 makes 0/0 for an input at rest: no usable error estimate
+            raise MasterError(f"atol = {atol!r} is not allowed: every absolute tolerance "
+                              f"must be finite and > 0")
+        return cls(atol_v, rtol, np.zeros(len(names)))
+
+    def error(self, held: np.ndarray, new: np.ndarray) -> float:
+        """inf for a NaN input: it cannot be judged, never accept it."""
+        scale = self.atol + self.rtol * np.maximum(np.maximum(np.abs(held), np.abs(new)),
+                                                   self.peak)
+        err = float(np.max(np.abs(new - held) / scale)) if len(new) else 0.0
+        return err if math.isfinite(err) else math.inf
+
+    def accept(self, new: np.ndarray) -> None:
+        self.peak = np.maximum(self.peak, np.abs(new))
+
+
+@dataclass
+class StepStats:
+    """Accepted, rejected and forced (accepted at h_min above tolerance) macro steps."""
+
+    accepted: int = 0
+    rejected: int = 0
+    forced: int = 0
+    step_min: float = math.inf
+    step_max: float = 0.0
+
+    def add(self, h: float, forced: bool) -> None:
+        self.accepted += 1
+        self.forced += forced
+        self.step_min = min(self.step_min, h)
+        self.step_max = max(self.step_max, h)
+
+    def metadata(self) -> dict:
+        return {"steps_accepted": self.accepted, "steps_rejected": self.rejected,
+                "steps_forced": self.forced,
+                "step_min": self.step_min if math.isfinite(self.step_min) else None,
+                "step_max": self.step_max, "macro_steps": self.accepted + self.rejected}
+
+
+@dataclass
+class States:
+    """The FMU states saved at the start of a macro step, for its rollback; freed by
+    :meth:`free`, or on leaving the ``with`` block whatever happens."""
+
+    run: Run
+    slaves: list[Slave]
+    saved: list = field(default_factory=list)
+
+    def save(self) -> None:
+        for s in self.slaves:
+            self.run.current = s.name
+            self.saved.append((s, s.fmu.getFMUstate()))
+        self.run.current = ""
+
+    def restore(self) -> None:
+        for s, st in self.saved:
+            self.run.current = s.name
+            s.fmu.setFMUstate(st)
+        self.run.current = ""
+        self.free()
+
+    def free(self) -> None:
+        for s, st in self.saved:
+            s.fmu.freeFMUstate(st)
+        self.saved.clear()
+
+    def __enter__(self) -> States:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        try:
+            for s, st in self.saved:
+                if s.fmu is not None:
+                    s.fmu.freeFMUstate(st)
+        except Exception:
+            pass
+        self.saved.clear()
+
+
 def simulate_adaptive(system: System, stop_time: float, *, rtol: float = 1e-3,
                       atol: float | dict[str, float] = 1e-9, h0: float = 1e-3,
                       h_min: float = 1.25e-4, h_max: float = 6.4e-2, start_time: float = 0.0,
                       algorithm: str = "gauss-seidel", grow_below: float = 0.25,
                       sink: LogSink | None = None,
-                      progress: Progress | None = None, strict: bool = False) -> Result:
+                      progress: Progress | None = None, strict: bool = False,
+                      calls: CallsFactory | None = None) -> Result:
     """Run ``system`` with an error-controlled communication step (see the module doc).
 
     ``atol``: one absolute tolerance, or per connected input ``"instance.variable"`` (the
     destination) with key ``"*"`` for the rest. Statistics in ``metadata``:
     ``steps_accepted``, ``steps_rejected``, ``steps_forced``, ``step_min``, ``step_max``.
+    ``calls``: as for :func:`~master.engine.cosim.simulate`.
     """
     if algorithm not in ALGORITHMS:
         raise MasterError(f"algorithm {algorithm!r} is not known; choose one of {ALGORITHMS}")
-    for name, v in (("rtol", rtol), ("h0", h0), ("h_min", h_min), ("h_max", h_max)):
-        if not (math.isfinite(v) and v > 0.0):
-            raise MasterError(f"{name} = {v!r} is not allowed: must be finite and > 0")
-    if not (math.isfinite(stop_time) and stop_time > start_time):
-        raise MasterError(f"stop time {stop_time!r} s must be finite and > start time "
-                          f"{start_time!r} s")
-    if not h_min <= h0 <= h_max:
-        raise MasterError(f"need h_min <= h0 <= h_max, got {h_min}, {h0}, {h_max}")
-    total = _ticks(stop_time - start_time, h_min, "run length")
-    m_max = 1 << int(math.floor(math.log2(h_max / h_min) + 1e-9))
-    m = min(m_max, 1 << int(math.floor(math.log2(h0 / h_min) + 1e-9)))
-    sink = sink or stderr_sink()
-    meta: dict = {"system": system.name, "algorithm": f"adaptive ({algorithm})",
-                  "error_estimate": ERROR_ESTIMATE, "rtol": rtol, "atol": atol, "h0": h0,
-                  "h_min": h_min, "h_max": m_max * h_min, "start_time": start_time,
-                  "stop_time": stop_time, "complete": False, "error": None,
-                  "environment": provenance.environment().as_dict()}
-    stats = {"steps_accepted": 0, "steps_rejected": 0, "steps_forced": 0,
-             "step_min": math.inf, "step_max": 0.0}
-    slaves: dict[str, Slave] = {}
-    saved: list = []
-    recorder: _Recorder | None = None
-    t = start_time
-    current = ""
-    wall0 = _time.perf_counter()
-    interrupted, restore_signals = defer_signals()
+    ladder = Ladder.of(start_time, stop_time, rtol, h0, h_min, h_max)
+    stats = StepStats()
+    run = Run(system, f"adaptive ({algorithm})", start_time, stop_time,
+              {"error_estimate": ERROR_ESTIMATE, "rtol": rtol, "atol": atol, "h0": h0,
+               "h_min": h_min, "h_max": ladder.m_max * h_min}, sink=sink, progress=progress,
+              calls=calls, statistics=stats.metadata)
+    with run:
+        net = run.connect(h_min, ladder.m_max * h_min, strict=strict, needs_state=True)
+        run.initialize()
+        defect = InputDefect.of(atol, rtol, net.input_names)
+        _step(run, net, ladder, defect, algorithm == "gauss-seidel", grow_below, stats)
+    return run.result()
 
-    def free_saved() -> None:
-        for s, st in saved:
-            s.fmu.freeFMUstate(st)
-        saved.clear()
 
-    try:
-        for inst in system.instances:
-            if inst.name in slaves:
-                raise MasterError(f"instance name {inst.name!r} is used twice")
-            current = inst.name
-            slaves[inst.name] = Slave(inst.name, inst.fmu, sink)
-            cs = slaves[inst.name].md.coSimulation
-            if not cs.canGetAndSetFMUstate:
-                raise MasterError(f"instance {inst.name!r}: the FMU cannot get and set its "
-                                  f"state; a step with rollback needs canGetAndSetFMUstate")
-        net = _Network(system, slaves)
-        net.refuse_loops(False)
-        check_steps(slaves, h_min, m_max * h_min, sink, meta, strict)
-        recorder = net.recorder
-        order = [slaves[i.name] for i in system.instances]
-        initialize(system, slaves, start_time, stop_time)
-        current = ""
-        plan = net.plan
-        # Absolute tolerance per held input (links in plan order, then driven signals).
-        dst_names = net.input_names
-        if isinstance(atol, dict):
-            unknown = set(atol) - set(dst_names) - {"*"}
-            if unknown:
-                raise MasterError(f"atol for unknown inputs {sorted(unknown)}; "
-                                  f"connected inputs: {dst_names}")
-            atol_v = np.array([atol.get(n, atol.get("*", 1e-9)) for n in dst_names])
-        else:
-            atol_v = np.full(len(dst_names), float(atol))
-        if not (np.all(np.isfinite(atol_v)) and np.all(atol_v > 0.0)):
-            # atol = 0 makes 0/0 for an input at rest: no usable error estimate
-            raise MasterError(f"atol = {atol!r} is not allowed: every absolute tolerance "
-                              f"must be finite and > 0")
-        peak = np.zeros(len(dst_names))
-        # Every held input value, in one buffer: after propagate(t) the values at t; after
-        # the Gauss-Seidel updates of a step the values each destination stepped with.
-        values = np.frombuffer(net.values, dtype=np.float64, count=net.n_values)
+def _macro_step(plan: list[Stage], t: float, h: float, gauss_seidel: bool) -> None:
+    for port, inputs in plan:
+        if gauss_seidel and inputs is not None:  # sources stepped before: t + h
+            inputs.update()
+        port.step(t, h)
 
-        def propagate(time: float) -> np.ndarray:
-            net.propagate(time)
-            return values.copy()
 
-        jacobi = algorithm == "jacobi"
-        propagate(t)
-        recorder.record(t)
-        n = 0
-        while n < total:
-            m = min(m, total - n)
-            h = m * h_min
+def _step(run: Run, net: Network, ladder: Ladder, defect: InputDefect, gauss_seidel: bool,
+          grow_below: float, stats: StepStats) -> None:
+    """The loop: macro steps, each accepted, or rolled back and retried smaller."""
+    # Every held input value, in one buffer: after propagate(t) the values at t; after
+    # the Gauss-Seidel updates of a step the values each destination stepped with.
+    values = np.frombuffer(net.values, dtype=np.float64, count=net.n_values)
+
+    def propagate(time: float) -> np.ndarray:
+        net.propagate(time)
+        return values.copy()
+
+    t, n, m = ladder.start, 0, ladder.m0
+    propagate(t)
+    net.recorder.record(t)
+    with States(run, [run.slaves[i.name] for i in run.system.instances]) as states:
+        while n < ladder.total:
+            m = min(m, ladder.total - n)
+            h = m * ladder.h_min
             if m > 1:  # a step at h_min is never rejected: no state to save
-                for s in order:
-                    current = s.name
-                    saved.append((s, s.fmu.getFMUstate()))
-                current = ""
-            for port, inputs in plan:
-                if inputs is not None and not jacobi:  # sources stepped before: t + h
-                    inputs.update()
-                port.step(t, h)
-            u_held = values.copy()  # Jacobi: nothing written since propagate(t)
-            t_new = start_time + (n + m) * h_min
+                states.save()
+            _macro_step(net.plan, t, h, gauss_seidel)
+            held = values.copy()  # Jacobi: nothing written since propagate(t)
+            t_new = ladder.start + (n + m) * ladder.h_min
             new = propagate(t_new)
-            scale = atol_v + rtol * np.maximum(np.maximum(np.abs(u_held), np.abs(new)), peak)
-            err = float(np.max(np.abs(new - u_held) / scale)) if len(new) else 0.0
-            if not math.isfinite(err):  # a NaN input cannot be judged: never accept it
-                err = math.inf
+            err = defect.error(held, new)
             if err > 1.0 and m > 1:
-                stats["steps_rejected"] += 1
-                for s, st in saved:
-                    current = s.name
-                    s.fmu.setFMUstate(st)
-                current = ""
-                free_saved()
+                stats.rejected += 1
+                states.restore()
                 net.touch()
                 # err is about proportional to h: jump straight to a step that should pass.
                 m = max(1, m >> max(1, math.ceil(math.log2(min(err, 2.0**62)))))
                 propagate(t)
                 continue
-            free_saved()
-            if err > 1.0:
-                stats["steps_forced"] += 1
-            stats["steps_accepted"] += 1
-            stats["step_min"] = min(stats["step_min"], h)
-            stats["step_max"] = max(stats["step_max"], h)
-            peak = np.maximum(peak, np.abs(new))
+            states.free()
+            stats.add(h, forced=err > 1.0)
+            defect.accept(new)
             n += m
             t = t_new
-            if interrupted:
-                raise_signal(interrupted)
-            recorder.record(t)
-            if err < grow_below and 2 * m <= m_max and n % (2 * m) == 0:
+            run.reached(t)
+            net.recorder.record(t)
+            if err < grow_below and 2 * m <= ladder.m_max and n % (2 * m) == 0:
                 m *= 2
-            if progress is not None:
-                progress(t - start_time, stop_time - start_time)
-        meta["complete"] = True
-    except (Exception, KeyboardInterrupt) as e:
-        err = stopped(e, current, slaves, t, meta,
-                      lambda: _partial(recorder, _stats(meta, stats), wall0))
-        if err is e:
-            raise
-        raise err from (None if isinstance(e, FMICallException | KeyboardInterrupt) else e)
-    finally:
-        restore_signals()
-        try:
-            for s, st in saved:
-                if s.fmu is not None:
-                    s.fmu.freeFMUstate(st)
-        except Exception:
-            pass
-        saved.clear()
-        for s in slaves.values():
-            s.free()
-    meta["wall_time"] = _time.perf_counter() - wall0
-    return recorder.result(_stats(meta, stats))
-
-
-def _stats(meta: dict, stats: dict) -> dict:
-    meta.update(stats)
-    if not math.isfinite(meta["step_min"]):
-        meta["step_min"] = None
-    meta["macro_steps"] = stats["steps_accepted"] + stats["steps_rejected"]
-    return meta
+            run.report(t)
 
 
 def summary(result: Result) -> str:

@@ -174,14 +174,15 @@ def _steps(start: float, stop: float, step: float) -> int:
 
 
 def run_ours(ssp: Path, signals: list[str], stop: float | None = None,
-             step: float | None = None, algorithm: str = "jacobi") -> Result:
-    """Our fmpy master on the SSP (Jacobi by default, the scheme of libcosim and Ecos)."""
+             step: float | None = None, algorithm: str = "jacobi", **options) -> Result:
+    """Our fmpy master on the SSP (Jacobi by default, the scheme of libcosim and Ecos);
+    ``options`` go to :func:`master.engine.cosim.simulate`."""
     from ..engine.slave import stderr_sink
     from .ssp import simulate_file
 
     start, stop, step = _default_experiment(Path(ssp), stop, step)
     res = simulate_file(Path(ssp), step, stop, algorithm, record=list(signals),
-                        sink=stderr_sink(min_status=3))
+                        sink=stderr_sink(min_status=3), **options)
     names = list(signals)
     table = np.column_stack([res["time"]] + [res[n] for n in names])
     meta = dict(res.metadata, tool="ours")
