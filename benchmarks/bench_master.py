@@ -10,13 +10,14 @@ kinds (``--worker KIND``) take the wall time inside the worker around one whole 
 instantiate, initialize, step, record, free; interpreter start excluded):
 
 * ``gs``, ``jacobi``: our fmpy master, ``master.engine.cosim.simulate`` at 1 ms;
+  ``gs_plain``: the same with ``compile_steps=False`` (every step through the exchange);
 * ``cores``: the FMU cores alone (``fmus.core``, the compiled kernels and their Python
   wrappers), in the one loop of ``synthesis.closed_loop.simulate`` (the monolithic
   reference the FMUs are tested bit-identical against): no FMI, no slave classes;
 * ``floor``: the same pythonfmu slave classes (``fmus.slaves.*``) instantiated directly in
-  the process and driven in the Gauss-Seidel order with their own ``get_real`` /
-  ``set_real`` / ``do_step``, with the same links and recording: the master without FMI
-  (no ctypes, no C++ pythonfmu layer, no fmpy);
+  the process and driven by the engine (Gauss-Seidel) with their own ``get_real`` /
+  ``set_real`` / ``do_step`` as its per-step calls: the master without FMI (no ctypes, no
+  C++ pythonfmu layer, no fmpy);
 * ``libcosim``, ``ecospy``: the exported ``.ssp`` in libcosimpy and ecospy at 1 ms
   (``master.interop``), observing the same signals;
 * ``adaptive``: ``master.engine.adaptive.simulate_adaptive``, with its macro-step count;
@@ -28,7 +29,10 @@ instantiate, initialize, step, record, free; interpreter start excluded):
   FMUs' own Python per run;
 * ``fmi_time``: our GS run with a timer around every FMI call (their cost taken off): the
   time inside the FMUs (crossing + their Python); the stepping time outside it is the
-  master's own work.
+  master's own work;
+* ``master``, ``master_plain``: the master's own work alone: a GS run whose per-step calls
+  are no-ops (the same calls made; their own cost taken off), with the step program and
+  without it: what the step program saves.
 
 Whole processes, timed by this script around the child (interpreter start, imports,
 writing the result CSV included): ``process``: ``semiactive-ftc simulate SYSTEM.ssp
@@ -84,8 +88,9 @@ def _adaptive(est: float) -> dict:
 ADAPTIVE = {"adaptive": _adaptive(0.25), "adaptive_max": _adaptive(1.0),
             "adaptive_default": {}}  # the last: simulate_adaptive's default tolerances
 WINDOW = (1.0, 3.0)  # [s] alpha_hat is being identified: the estimator wants 1 kHz here
-KINDS = ("cores", "floor", "gs", "jacobi", "libcosim", "ecospy", "adaptive", "adaptive_max",
-         "adaptive_default", "calls", "fmu_time", "fmi_time", "process", "ecospy_process")
+KINDS = ("cores", "floor", "gs", "gs_plain", "jacobi", "libcosim", "ecospy", "adaptive",
+         "adaptive_max", "adaptive_default", "calls", "fmu_time", "fmi_time", "master",
+         "master_plain", "process", "ecospy_process")
 # the accuracy study: the paper system only
 PAPER_ONLY = ("jacobi", "adaptive", "adaptive_max", "adaptive_default")
 PROCESS = ("process", "ecospy_process")
@@ -103,154 +108,124 @@ def _system(config: str = "paper"):
     return bump_system(DEFAULT_OUT, ALPHA, True, "bench", config)
 
 
-def floor_run(system) -> tuple[float, np.ndarray]:
-    """The system's slave classes driven directly in Python, Gauss-Seidel at 1 ms, with the
-    master's exchange plan (``master.engine.cosim._Port`` / ``_Inputs``): per instance one
-    ``get_real`` of everything read from it, again only after a change (after a set, only
-    its feed-through outputs), per destination one ``set_real`` of all its connected
-    inputs, only when a source changed: the same calls as ``master.engine.cosim`` minus FMI
-    (no fmpy, ctypes or C++ pythonfmu layer)."""
-    import importlib
+class _InProcess:
+    """One slave class (``fmus.slaves.*``) instantiated in this process, as the engine's
+    :class:`~master.engine.run.Run` sees an instance: its model description, variables,
+    initialisation and start values, without FMI (no fmpy, ctypes or C++ pythonfmu)."""
 
-    from fmus.build import ARTIFACT, SPECS
-    from master.engine.system import Connection
+    def __init__(self, name: str, fmu: Path):
+        import importlib
 
-    wall0 = time.perf_counter()
-    by_model = {s.model: s for s in SPECS}
-    objs = {}
-    for inst in system.instances:
-        spec = by_model[Path(inst.fmu).stem]
+        from fmpy import read_model_description
+
+        from fmus.build import ARTIFACT, SPECS
+
+        spec = next(s for s in SPECS if s.model == Path(fmu).stem)
         cls = getattr(importlib.import_module(f"fmus.slaves.{spec.module}"), spec.cls)
-        objs[inst.name] = cls(instance_name=inst.name, resources=str(ARTIFACT.parent))
-    vr = {n: {v.name: k for k, v in o.vars.items()} for n, o in objs.items()}
-    for inst in system.instances:
-        o = objs[inst.name]
-        o.setup_experiment(0.0, STOP)
-        o.enter_initialization_mode()
-        for k, v in inst.start_values.items():
-            setattr(o, k, v)
-        o.exit_initialization_mode()
+        self.obj = cls(instance_name=name, resources=str(ARTIFACT.parent))
+        self.name, self.path, self.fmu = name, Path(fmu), self
+        self.md = read_model_description(str(fmu))
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.initialized, self.valid_step = False, None
 
-    class Port:  # one instance: the master's _Port without ctypes
-        def __init__(self, o, state_only: set[int]):
-            self.o, self.version, self.state_version, self.seen = o, 0, 0, (-1, -1)
-            self.state_only, self.vrs, self.out = state_only, [], []
+    def variable(self, name: str, causality: set[str] | None = None):
+        from master.engine.slave import Slave
 
-        def need(self, v: int) -> None:
-            if v not in self.vrs:
-                self.vrs.append(v)
+        return Slave.variable(self, name, causality)  # the same checks
 
-        def freeze(self) -> None:
-            first = [v for v in self.vrs if v in self.state_only]
-            self.direct = [v for v in self.vrs if v not in self.state_only]
-            self.vrs = first + self.direct
-            self.index = {v: i for i, v in enumerate(self.vrs)}
-            self.n_first = len(first)
+    def setupExperiment(self, startTime: float, stopTime: float) -> None:  # noqa: N802, N803
+        self.obj.setup_experiment(startTime, stopTime)
 
-        def read(self):
-            if self.seen[0] != self.state_version:
-                self.out = self.o.get_real(self.vrs)
-            elif self.seen[1] != self.version:
-                if self.direct:
-                    self.out[self.n_first:] = self.o.get_real(self.direct)
-            else:
-                return self.out
-            self.seen = (self.state_version, self.version)
-            return self.out
+    def enterInitializationMode(self) -> None:  # noqa: N802
+        self.obj.enter_initialization_mode()
 
-    def state_only(o) -> set[int]:  # outputs declared without feed-through
-        by_name = {v.name: k for k, v in o.vars.items()}
-        return {by_name[v.name] for v in o.VARIABLES
-                if v.causality == "output" and not v.depends}
+    def exitInitializationMode(self) -> None:  # noqa: N802
+        self.obj.exit_initialization_mode()
 
-    ports = {n: Port(o, state_only(o)) for n, o in objs.items()}
-    grouped: dict[str, dict[str, list[tuple[str, str]]]] = {}
-    for c in system.connections:
-        (s, sv), (d, dv) = Connection.split(c.src), Connection.split(c.dst)
-        grouped.setdefault(d, {}).setdefault(s, []).append((sv, dv))
-    links = []
-    for i in system.instances:
-        srcs, dvrs = [], []
-        for s, pairs in grouped.get(i.name, {}).items():
-            svrs = [vr[s][a] for a, _ in pairs]
-            for v in svrs:
-                ports[s].need(v)
-            srcs.append((ports[s], svrs, len(dvrs)))
-            dvrs += [vr[i.name][b] for _, b in pairs]
-        links.append((ports[i.name], srcs, dvrs))
-    refs = system.recorded()
-    rec0 = []
-    for col, ref in enumerate(refs):
-        i, v = Connection.split(ref)
-        ports[i].need(vr[i][v])
-        rec0.append((ports[i], vr[i][v], col + 1))
-    for port in ports.values():
-        port.freeze()
-    plan = []
-    for port, srcs, dvrs in links:
-        entries = [[src, [(src.index[v], j0 + k) for k, v in enumerate(svrs)], -1,
-                    any(v not in src.state_only for v in svrs)] for src, svrs, j0 in srcs]
-        plan.append((port, entries, dvrs, [0.0] * len(dvrs)))
-    rec = [(port, port.index[v], col) for port, v, col in rec0]
-    n = round(STOP / STEP)
-    table = np.full((n + 1, len(refs) + 1), np.nan)
+    def set_value(self, name: str, value) -> None:
+        setattr(self.obj, name, value)
 
-    def update(port, srcs, dvrs, vals):
-        changed = False
-        for entry in srcs:
-            src = entry[0]
-            version = src.version if entry[3] else src.state_version
-            if version != entry[2]:
-                out = src.read()
-                for i, j in entry[1]:
-                    vals[j] = out[i]
-                entry[2] = version
-                changed = True
-        if changed:
-            port.o.set_real(dvrs, vals)
-            port.version += 1
-
-    def propagate():
-        for p in plan:
-            if p[1]:
-                update(*p)
-
-    def record(k, t):
-        row = table[k]
-        row[0] = t
-        for port, i, col in rec:
-            row[col] = port.read()[i]
-
-    t = 0.0
-    propagate()
-    record(0, t)
-    loop0 = time.perf_counter()
-    for k in range(n):
-        for p in plan:
-            if p[1]:
-                update(*p)
-            port = p[0]
-            port.version += 1
-            port.state_version += 1
-            if not port.o.do_step(t, STEP):
-                raise RuntimeError(f"{port.o.instance_name}: do_step failed at t = {t}")
-        t = (k + 1) * STEP
-        propagate()
-        record(k + 1, t)
-    floor_run.stepping = time.perf_counter() - loop0
-    floor_run.direct_get = _direct_get_cost(objs["plant"])
-    for o in objs.values():
-        o.terminate()
-    return time.perf_counter() - wall0, table
+    def last_error(self) -> str:
+        return ""
 
 
-def _direct_get_cost(slave, n: int = 20000) -> float:
-    """Seconds per ``get_real`` of every plant output, called on the slave class."""
+class _InProcessPool:
+    """Instances for the engine's Run (the part of SlavePool it uses): in-process slave
+    classes, terminated when the run gives them back."""
+
+    def acquire(self, name: str, fmu: Path, sink) -> _InProcess:
+        return _InProcess(name, fmu)
+
+    def release(self, inst: _InProcess) -> None:
+        inst.obj.terminate()
+
+
+def _in_process_calls(inst: _InProcess):
+    """The per-step calls of the engine as the slave class's own get_real / set_real /
+    do_step (status fmi2Error for a failed step)."""
+    from master.engine.fmi import Calls
+
+    obj = inst.obj
+
+    def get(c, vrs, n, values) -> int:
+        values[:n] = obj.get_real(vrs[:n])
+        return 0
+
+    def set_(c, vrs, n, values) -> int:
+        obj.set_real(vrs[:n], values[:n])
+        return 0
+
+    def step(c, t, h, no_set_prior) -> int:
+        return 0 if obj.do_step(t, h) else 3
+
+    return Calls(None, get, set_, step)
+
+
+def floor_run(system):
+    """The system's slave classes driven directly in Python by the engine (its Run,
+    exchange and step program, Gauss-Seidel at 1 ms), their own get_real / set_real /
+    do_step as the per-step calls: the master minus FMI (no fmpy, ctypes or C++ pythonfmu
+    layer). Returns the result."""
+    from master.engine.cosim import simulate
+
+    return simulate(system, STOP, STEP, pool=_InProcessPool(), calls=_in_process_calls,
+                    sink=lambda *a: None)
+
+
+def _direct_get_cost(system, n: int = 20000) -> float:
+    """Seconds per ``get_real`` of every plant output, called on the slave class (an
+    initialised and stepped plant)."""
+    plant = next(i for i in system.instances if i.name == "plant")
+    slave = _InProcess(plant.name, plant.fmu).obj
+    slave.setup_experiment(0.0, STOP)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    slave.do_step(0.0, STEP)
     vrs = [k for k, v in slave.vars.items() if v.causality.name == "output"]
     get = slave.get_real
     t0 = time.perf_counter()
     for _ in range(n):
         get(vrs)
+    return (time.perf_counter() - t0) / n
+
+
+def _timed(spent: list, f):
+    clock = time.perf_counter
+
+    def call(*a):
+        t0 = clock()
+        r = f(*a)
+        spent[0] += clock() - t0
+        spent[1] += 1
+        return r
+    return call
+
+
+def _call_cost(f, n: int = 100000) -> float:
+    """Seconds per call of ``f`` with four arguments."""
+    t0 = time.perf_counter()
+    for _ in range(n):
+        f(1, 2, 3, 4)
     return (time.perf_counter() - t0) / n
 
 
@@ -262,80 +237,66 @@ def fmu_time(system) -> float:
     from fmus.build import SPECS
 
     spent = [0.0, 0]
-    clock = time.perf_counter
-
-    def timed(f):
-        def call(self, *a):
-            t0 = clock()
-            r = f(self, *a)
-            spent[0] += clock() - t0
-            spent[1] += 1
-            return r
-        return call
-
     for spec in SPECS:
         cls = getattr(importlib.import_module(f"fmus.slaves.{spec.module}"), spec.cls)
         for name in ("do_step", "get_real", "set_real"):
-            setattr(cls, name, timed(getattr(cls, name)))
+            setattr(cls, name, _timed(spent, getattr(cls, name)))
     floor_run(system)
     total, calls = spent
-
-    class Probe:
-        @timed
-        def nothing(self):
-            return None
-
-    probe, n = Probe(), 100000
-    spent[:] = [0.0, 0]
-    for _ in range(n):
-        probe.nothing()
-    return total - calls * spent[0] / n
+    return total - calls * _call_cost(_timed([0.0, 0], lambda *a: None))
 
 
 def fmi_time(system) -> dict:
     """Our master's GS run with a timer around every FMI call it makes (fmi2GetReal,
-    fmi2SetReal, fmi2DoStep through master.engine.program.Functions; the timers' own cost
-    measured on a no-op call and taken off): the stepping time, and the part of it spent
-    inside the FMUs (crossing + their Python); the rest is the master's own work."""
-    from master.engine import program
+    fmi2SetReal, fmi2DoStep: the engine's ``calls``; the timers' own cost measured on a
+    no-op call and taken off): the stepping time, and the part of it spent inside the
+    FMUs (crossing + their Python); the rest is the master's own work."""
     from master.engine.cosim import simulate
+    from master.engine.fmi import Calls
 
     spent = [0.0, 0]
-    clock = time.perf_counter
 
-    def timed(f):
-        def call(*a):
-            t0 = clock()
-            r = f(*a)
-            spent[0] += clock() - t0
-            spent[1] += 1
-            return r
-        return call
+    def timed_calls(slave) -> Calls:
+        c = Calls.of(slave)
+        return Calls(c.component, _timed(spent, c.get), _timed(spent, c.set),
+                     _timed(spent, c.step))
 
-    base_init = program.Functions.__init__
-
-    def init(self, fmu, unzipdir):
-        base_init(self, fmu, unzipdir)
-        self.get, self.set, self._step = timed(self.get), timed(self.set), timed(self._step)
-
-    program.Functions.__init__ = init
-    res = simulate(system, STOP, STEP, sink=lambda *a: None)
+    res = simulate(system, STOP, STEP, sink=lambda *a: None, calls=timed_calls)
     total, calls = spent
-    probe, n = timed(lambda *a: 0), 100000
-    spent[:] = [0.0, 0]
-    for _ in range(n):
-        probe(1, 2, 3, 4)
-    inside = total - calls * spent[0] / n
-    return {"stepping": res.metadata["stepping_time"], "inside": inside,
-            "timer_cost": calls * spent[0] / n}
+    probe = [0.0, 0]
+    timer_cost = calls * _call_cost(_timed(probe, lambda *a: 0))
+    return {"stepping": res.metadata["stepping_time"], "inside": total - timer_cost,
+            "timer_cost": timer_cost}
+
+
+def master_time(system, compiled: bool) -> dict:
+    """The engine's own work in a GS run at 1 ms: every per-step call a no-op (the FMUs
+    initialised but never stepped, read or set; the same calls are made), the stepping
+    time less the no-op calls' own cost (measured on the same no-op). ``compiled``: with
+    the step program, else every step through the exchange."""
+    from master.engine.cosim import simulate
+    from master.engine.fmi import Calls
+
+    count = [0]
+
+    def noop(*a) -> int:
+        count[0] += 1
+        return 0
+
+    res = simulate(system, STOP, STEP, sink=lambda *a: None, compile_steps=compiled,
+                   calls=lambda slave: Calls(None, noop, noop, noop))
+    calls = count[0]
+    cost = calls * _call_cost(noop)
+    return {"stepping": res.metadata["stepping_time"], "calls": calls, "call_cost": cost,
+            "own": res.metadata["stepping_time"] - cost}
 
 
 def _fmi_get_cost(system, n: int = 20000) -> float:
     """Seconds per ``fmi2GetReal`` of every plant output through the master's prototypes
-    (master.engine.program.Functions), on an initialised and stepped plant."""
+    (master.engine.fmi.Calls), on an initialised and stepped plant."""
     import ctypes
 
-    from master.engine.program import Functions
+    from master.engine.fmi import Calls
     from master.engine.slave import Slave
 
     inst = next(i for i in system.instances if i.name == "plant")
@@ -346,7 +307,7 @@ def _fmi_get_cost(system, n: int = 20000) -> float:
         s.initialized = True
         s.fmu.exitInitializationMode()
         s.fmu.doStep(0.0, STEP)
-        f = Functions(s.fmu, s.unzipdir)
+        f = Calls.of(s)
         vrs = [v.variable.valueReference for v in s.md.outputs]
         vr = (ctypes.c_uint * len(vrs))(*vrs)
         buf = (ctypes.c_double * len(vrs))()
@@ -359,26 +320,31 @@ def _fmi_get_cost(system, n: int = 20000) -> float:
         s.free()
 
 
+# kinds that measure without a result to compare: {kind: f(system) -> {"wall": s, ...}}
+MEASURES = {
+    "calls": lambda system: {"wall": _fmi_get_cost(system)},
+    "fmi_time": lambda system: (lambda r: {"wall": r["inside"], **r})(fmi_time(system)),
+    "fmu_time": lambda system: {"wall": fmu_time(system)},
+    "master": lambda system: (lambda r: {"wall": r["own"], **r})(master_time(system, True)),
+    "master_plain": lambda system: (lambda r: {"wall": r["own"], **r})(
+        master_time(system, False)),
+}
+
+
 def worker(kind: str, config: str, out: Path) -> None:
     """One measurement in this process; writes wall time (and signals) as JSON + npz."""
     system = _system(config)
     signals = [ref for _, ref in ERR_SIGNALS]
     extra: dict = {}
-    if kind == "calls":
-        out.write_text(json.dumps({"kind": kind, "wall": _fmi_get_cost(system)}))
+    if kind in MEASURES:
+        out.write_text(json.dumps({"kind": kind, **MEASURES[kind](system)}))
         return
-    if kind == "fmi_time":
-        r = fmi_time(system)
-        out.write_text(json.dumps({"kind": kind, "wall": r["inside"], **r}))
-        return
-    if kind == "fmu_time":
-        out.write_text(json.dumps({"kind": kind, "wall": fmu_time(system)}))
-        return
-    if kind in ("gs", "jacobi"):
+    if kind in ("gs", "jacobi", "gs_plain"):
         from master.engine.cosim import simulate
 
-        res = simulate(system, STOP, STEP, algorithm="gauss-seidel" if kind == "gs"
-                       else "jacobi", sink=lambda *a: None)
+        res = simulate(system, STOP, STEP, algorithm="jacobi" if kind == "jacobi"
+                       else "gauss-seidel", sink=lambda *a: None,
+                       compile_steps=kind != "gs_plain")
         wall, data = res.metadata["wall_time"], res
         extra = {k: res.metadata[k] for k in ("stepping_time", "fmi_calls_per_step")
                  if k in res.metadata}
@@ -403,10 +369,10 @@ def worker(kind: str, config: str, out: Path) -> None:
         data = {"time": r["t"], "plant.zs": r["zs"], "plant.zdef": r["zdef"],
                 "estimator.alpha_hat": r["alpha_hat"]}
     elif kind == "floor":
-        wall, table = floor_run(system)
-        extra = {"stepping_time": floor_run.stepping, "direct_get": floor_run.direct_get}
-        refs = system.recorded()
-        data = {"time": table[:, 0], **{r: table[:, refs.index(r) + 1] for r in signals}}
+        data = floor_run(system)
+        wall = data.metadata["wall_time"]
+        extra = {"stepping_time": data.metadata["stepping_time"],
+                 "direct_get": _direct_get_cost(system)}
     else:
         from master.interop import hosts as interop
         from master.interop import ssp
@@ -421,21 +387,31 @@ def worker(kind: str, config: str, out: Path) -> None:
     out.write_text(json.dumps({"kind": kind, "wall": wall, **extra}))
 
 
-def _env(cache: bool = False) -> dict[str, str]:
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT),
+def _env(cache: bool = False, root: Path = ROOT) -> dict[str, str]:
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(root),
                                                                     os.environ.get("PYTHONPATH")])))
     if cache:
         env.pop("PYTHONDONTWRITEBYTECODE", None)
     return env
 
 
-def _spawn(kind: str, config: str, tmp: Path, rep: int, ssp: dict[str, Path]) -> dict:
-    out = tmp / f"{kind}_{config}_{rep}.json"
+def _python(root: Path) -> str:
+    """The interpreter of the checkout ``root``: its own .venv if it has one."""
+    own = root / ".venv" / "bin" / "python"
+    return str(own) if root != ROOT and own.is_file() else sys.executable
+
+
+def _spawn(kind: str, config: str, tmp: Path, rep: int, ssp: dict[str, Path],
+           root: Path = ROOT) -> dict:
+    """One measurement in a fresh process, by the checkout ``root``'s own benchmark."""
+    tag = "" if root == ROOT else "_before"
+    out = tmp / f"{kind}_{config}_{rep}{tag}.json"
     if kind in PROCESS:
-        return _process(kind, ssp[config], tmp / f"{kind}_{config}_{rep}.csv")
-    proc = subprocess.run([sys.executable, __file__, "--worker", kind, "--config", config,
-                           "--out", str(out)],
-                          capture_output=True, text=True, env=_env(), stdin=subprocess.DEVNULL)
+        return _process(kind, ssp[config], tmp / f"{kind}_{config}_{rep}{tag}.csv", root)
+    proc = subprocess.run([_python(root), str(root / "benchmarks" / "bench_master.py"),
+                           "--worker", kind, "--config", config, "--out", str(out)],
+                          capture_output=True, text=True, env=_env(root=root), cwd=root,
+                          stdin=subprocess.DEVNULL)
     if proc.returncode != 0 or not out.is_file():
         return {"kind": kind, "error": (proc.stderr or proc.stdout).strip()[-300:]}
     r = json.loads(out.read_text())
@@ -443,9 +419,9 @@ def _spawn(kind: str, config: str, tmp: Path, rep: int, ssp: dict[str, Path]) ->
     return r | ({"npz": str(npz)} if npz.is_file() else {})
 
 
-def _process_command(kind: str, ssp: Path, csv: Path) -> list[str]:
+def _process_command(kind: str, ssp: Path, csv: Path, root: Path = ROOT) -> list[str]:
     if kind == "process":
-        return [sys.executable, "-m", "master.app.cli", "simulate", str(ssp), "--quiet",
+        return [_python(root), "-m", "master.app.cli", "simulate", str(ssp), "--quiet",
                 "--out", str(csv)]
     from master.interop import ssp as ssp_io
 
@@ -454,17 +430,18 @@ def _process_command(kind: str, ssp: Path, csv: Path) -> list[str]:
             "--stop", repr(STOP), "--step", repr(STEP), *system.recorded()]
 
 
-_COMMANDS: dict[tuple[str, Path], list[str]] = {}
+_COMMANDS: dict[tuple[str, Path, Path], list[str]] = {}
 
 
-def _process(kind: str, ssp: Path, csv: Path) -> dict:
+def _process(kind: str, ssp: Path, csv: Path, root: Path = ROOT) -> dict:
     """One whole process, timed around the child."""
-    cmd = _COMMANDS.get((kind, ssp))
+    cmd = _COMMANDS.get((kind, ssp, root))
     if cmd is None:
-        cmd = _COMMANDS[(kind, ssp)] = _process_command(kind, ssp, csv.with_name("x.csv"))
+        cmd = _COMMANDS[(kind, ssp, root)] = _process_command(kind, ssp,
+                                                              csv.with_name("x.csv"), root)
     cmd = [str(csv) if c.endswith("x.csv") else c for c in cmd]
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=_env(cache=True), cwd=ROOT,
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=_env(True, root), cwd=root,
                           stdin=subprocess.DEVNULL)
     wall = time.perf_counter() - t0
     if proc.returncode != 0 or not csv.is_file():
@@ -521,7 +498,7 @@ def _stat(runs: list[dict], key: str = "wall") -> tuple[float, float] | None:
 
 
 def _targets(med: dict, runs: dict, configs: list[str]) -> list[str]:
-    """Issue 16's targets, from the medians of this run."""
+    """The speed targets (benchmarks/README.md), from the medians of this run."""
     out = []
 
     def line(text: str, value: float, goal: str, ok: bool) -> None:
@@ -550,9 +527,7 @@ def _targets(med: dict, runs: dict, configs: list[str]) -> list[str]:
             r = m["process"] / m["ecospy_process"]
             out.append(f"- {c}: whole process, simulate / ecospy script = {r:.2f} median "
                        f"(target <= 1: {'met' if r <= 1 else 'NOT met'})")
-        model = _model(c, runs)
-        if model:
-            out.append(model)
+        out += [line for line in (_model(c, runs), _program(c, runs)) if line]
     if "paper" in configs:
         for kind in ADAPTIVE:
             good = [r for r in runs.get((kind, "paper"), []) if "macro_steps" in r]
@@ -569,6 +544,25 @@ def _targets(med: dict, runs: dict, configs: list[str]) -> list[str]:
                        f"{'met' if r >= 3 and equal else 'NOT met'}; "
                        f"{a['window_steps']} of them in {WINDOW[0]:g}..{WINDOW[1]:g} s)")
     return out
+
+
+def _program(config: str, runs: dict) -> str:
+    """What the step program saves: the master's own work (``master``, ``master_plain``)
+    and the GS stepping time (``gs``, ``gs_plain``), medians (minimums)."""
+    own, plain = (_stat(runs.get((k, config), [])) for k in ("master", "master_plain"))
+    if not (own and plain):
+        return ""
+    saved = 1.0 - own[0] / plain[0]
+    text = (f"- {config}: step program: the master's own work per 6 s run "
+            f"{plain[0]:.4f} s ({plain[1]:.4f}) every step through the exchange, "
+            f"{own[0]:.4f} s ({own[1]:.4f}) replayed: {100 * saved:.0f} % saved (minimums "
+            f"{100 * (1.0 - own[1] / plain[1]):.0f} %; kept if >= 20 %)")
+    gs, gs_plain = (_stat(runs.get((k, config), []), "stepping_time")
+                    for k in ("gs", "gs_plain"))
+    if gs and gs_plain:
+        text += (f"; GS stepping {gs_plain[0]:.3f} s ({gs_plain[1]:.3f}) -> {gs[0]:.3f} s "
+                 f"({gs[1]:.3f})")
+    return text
 
 
 def _model(config: str, runs: dict) -> str:
@@ -597,6 +591,7 @@ def _model(config: str, runs: dict) -> str:
 
 
 LABEL = {"gs": "ours, Gauss-Seidel, 1 ms", "jacobi": "ours, Jacobi, 1 ms",
+         "gs_plain": "ours, Gauss-Seidel, 1 ms, every step through the exchange",
          "cores": "floor: the FMU cores in one loop, no FMI, no slave classes",
          "floor": "the slave classes in-process, no FMI (GS, 1 ms)",
          "libcosim": "libcosimpy, .ssp, 1 ms (Jacobi)",
@@ -668,6 +663,63 @@ def passive_study() -> list[str]:
     return out
 
 
+def _table(plan: list[tuple[str, str]], runs: dict, med: dict) -> list[str]:
+    """The table of the masters: medians, minimums, ratio to ours GS, steps, errors."""
+    lines = ["| master | config | median (s) | min (s) | / ours GS | macro steps | "
+             "max err zs (m) | max err zdef (m) | max err alpha_hat | err alpha_hat at 6 s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for kind, c in plan:
+        if kind in MEASURES:
+            continue
+        if (kind, c) not in med:
+            lines.append(f"| {LABEL[kind]} | {c} | failed | | | | | | | |")
+            continue
+        ok = [r for r in runs[(kind, c)] if "wall" in r]
+        base = med.get(("gs", c))
+        ratio = f"{med[(kind, c)][0] / base[0]:.2f}" if base else "-"
+        steps = ok[0].get("macro_steps", round(STOP / STEP))
+        if kind in ADAPTIVE:
+            steps = (f"{ok[0]['steps_accepted']} + {ok[0]['steps_rejected']} rejected "
+                     f"(h {ok[0]['step_min'] * 1e3:.3g}..{ok[0]['step_max'] * 1e3:.3g} ms)")
+        e = ok[0].get("errors")
+        err = (f"{e['zs']:.2e} | {e['zdef']:.2e} | {e['alpha_hat']:.3g} | "
+               f"{e['alpha_hat_end']:.2g}" if e else "- | - | - | -")
+        lines.append(f"| {LABEL[kind]} | {c} | {med[(kind, c)][0]:.3f} | "
+                     f"{med[(kind, c)][1]:.3f} | {ratio} | {steps} | {err} |")
+    return lines
+
+
+def _against(runs: dict, before: dict) -> list[str]:
+    """This checkout against the other, kind by kind (and the stepping time where there
+    is one): medians (minimums) and the ratios of both."""
+    lines = ["| kind | config | before: median (min), s | after: median (min), s | "
+             "after / before: median (min) |", "|---|---|---|---|---|"]
+    for (kind, c), rs in before.items():
+        for key, what in (("wall", ""), ("stepping_time", ", stepping")):
+            b, a = _stat(rs, key), _stat(runs.get((kind, c), []), key)
+            if a and b:
+                lines.append(f"| {kind}{what} | {c} | {b[0]:.4f} ({b[1]:.4f}) | "
+                             f"{a[0]:.4f} ({a[1]:.4f}) | {a[0] / b[0]:.3f} "
+                             f"({a[1] / b[1]:.3f}) |")
+    return lines
+
+
+def _measure(kind: str, config: str, tmp: Path, rep: int, ssp: dict[str, Path], root: Path,
+             ref: dict) -> dict | None:
+    """One measurement with its errors against the reference (paper configuration); None
+    if the checkout ``root`` does not know ``kind``."""
+    r = _spawn(kind, config, tmp, rep, ssp, root)
+    if "error" in r:
+        if "invalid choice" in r["error"]:
+            return None
+        print(f"{kind} ({config}): failed: {r['error']}", file=sys.stderr)
+    elif "npz" in r:
+        e = _errors(r.pop("npz"), ref)
+        if config == "paper":
+            r["errors"] = e
+    return r
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--reps", type=int, default=5)
@@ -679,6 +731,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="also the smoke sweep on 2 workers, runs per second (2 runs)")
     p.add_argument("--sweep-before", type=Path, default=None,
                    help="another checkout (e.g. of main) to run the smoke sweep from too")
+    p.add_argument("--before", type=Path, default=None,
+                   help="another checkout (e.g. of main at the base of a change): its own "
+                        "benchmark's workers run alternated with these, for the kinds it "
+                        "knows; the table gets its medians and the ratios")
     p.add_argument("--passive", action="store_true",
                    help="also the adaptive master on the passive system (no estimator)")
     p.add_argument("--profile", action="store_true", help="also cProfile one GS run")
@@ -695,6 +751,7 @@ def main(argv: list[str] | None = None) -> int:
     plan = [(k, c) for c in args.configs for k in args.kinds
             if not (c != "paper" and k in PAPER_ONLY)]
     runs: dict[tuple[str, str], list[dict]] = {kc: [] for kc in plan}
+    before: dict[tuple[str, str], list[dict]] = {kc: [] for kc in plan} if args.before else {}
     extra_lines = []
     with tempfile.TemporaryDirectory(prefix="bench_master_") as tmp:
         tmp = Path(tmp)
@@ -702,21 +759,28 @@ def main(argv: list[str] | None = None) -> int:
         for c in args.configs:
             ssp[c] = tmp / f"bump_ftc_{c}.ssp"
             ssp_io.write(_system(c), ssp[c], STEP, STOP)
-        for kind, c in plan:  # warm-up of the whole processes (bytecode cache, page cache)
-            if kind in PROCESS:
-                _process(kind, ssp[c], tmp / "warm.csv")
+        roots = [ROOT] + ([args.before.resolve()] if args.before else [])
+        for root in roots:  # warm-up: FMUs built, bytecode and page caches
+            for kind, c in plan:
+                if kind in PROCESS:
+                    _process(kind, ssp[c], tmp / "warm.csv", root)
+            if root != ROOT:
+                _spawn("gs", args.configs[0], tmp, -1, ssp, root)
         for rep in range(args.reps):
             for kind, c in plan:
-                r = _spawn(kind, c, tmp, rep, ssp)
-                if "error" in r:
-                    print(f"{kind} ({c}): failed: {r['error']}", file=sys.stderr)
-                elif "npz" in r:
-                    e = _errors(r.pop("npz"), ref)
-                    if c == "paper":
-                        r["errors"] = e
-                runs[(kind, c)].append(r)
-                print(f"  rep {rep + 1}/{args.reps} {kind} ({c}): "
-                      f"{r.get('wall', float('nan')):.4g} s", file=sys.stderr)
+                # after and before alternated, the order swapped every repetition
+                for root in roots[::-1] if rep % 2 else roots:
+                    side = runs if root == ROOT else before
+                    if (kind, c) not in side:
+                        continue
+                    r = _measure(kind, c, tmp, rep, ssp, root, ref)
+                    if r is None:  # a kind the other checkout does not know
+                        del side[(kind, c)]
+                        continue
+                    side[(kind, c)].append(r)
+                    which = "" if root == ROOT else " before"
+                    print(f"  rep {rep + 1}/{args.reps} {kind} ({c}){which}: "
+                          f"{r.get('wall', float('nan')):.4g} s", file=sys.stderr)
         if args.sweep:
             rates: dict[str, list[float]] = {"after": [], "before": []}
             for _ in range(2):
@@ -739,28 +803,11 @@ def main(argv: list[str] | None = None) -> int:
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     lines = [f"Bump 6 s, LPV-FTC, alpha = {ALPHA:g}; {args.reps} runs of each, each in its "
              f"own process, alternated; {machine()}; load average at the end {load}", "",
-             "| master | config | median (s) | min (s) | / ours GS | macro steps | "
-             "max err zs (m) | max err zdef (m) | max err alpha_hat | err alpha_hat at 6 s |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for kind, c in plan:
-        if kind in ("calls", "fmu_time", "fmi_time"):
-            continue
-        if (kind, c) not in med:
-            lines.append(f"| {LABEL[kind]} | {c} | failed | | | | | | | |")
-            continue
-        ok = [r for r in runs[(kind, c)] if "wall" in r]
-        base = med.get(("gs", c))
-        ratio = f"{med[(kind, c)][0] / base[0]:.2f}" if base else "-"
-        steps = ok[0].get("macro_steps", round(STOP / STEP))
-        if kind in ADAPTIVE:
-            steps = (f"{ok[0]['steps_accepted']} + {ok[0]['steps_rejected']} rejected "
-                     f"(h {ok[0]['step_min'] * 1e3:.3g}..{ok[0]['step_max'] * 1e3:.3g} ms)")
-        e = ok[0].get("errors")
-        err = (f"{e['zs']:.2e} | {e['zdef']:.2e} | {e['alpha_hat']:.3g} | "
-               f"{e['alpha_hat_end']:.2g}" if e else "- | - | - | -")
-        lines.append(f"| {LABEL[kind]} | {c} | {med[(kind, c)][0]:.3f} | "
-                     f"{med[(kind, c)][1]:.3f} | {ratio} | {steps} | {err} |")
-    lines += ["", *_targets(med, runs, args.configs), *extra_lines]
+             *_table(plan, runs, med), "", *_targets(med, runs, args.configs), *extra_lines]
+    if before:
+        lines += ["", f"Against {args.before} (alternated with the runs above):", "",
+                  *_against(runs, before)]
+        lines += [f"- before: {m[2:]}" for m in (_model(c, before) for c in args.configs) if m]
     table = "\n".join(lines)
     print(table)
     if args.out:
