@@ -71,13 +71,20 @@ def algebraic_loops(connections: list[Connection],
     strongly connected component with more than one variable is a loop (a self-loop of
     one instance included: ``A.y -> A.u`` with ``u`` feeding ``y``); each is returned as
     one cycle through it, a list of variables starting at an output, so a message can
-    name it. Empty when the system has none. Tarjan's algorithm, iterative."""
+    name it. Empty when the system has none."""
     adj: dict[str, list[str]] = {}
     for c in connections:
         adj.setdefault(c.src, []).append(c.dst)
         inst, var = Connection.split(c.dst)
         for y in sorted(feedthrough.get(inst, {}).get(var, ())):
             adj.setdefault(c.dst, []).append(f"{inst}.{y}")
+    sources = {c.src for c in connections}
+    return sorted(_cycle(comp, adj, min(v for v in comp if v in sources))
+                  for comp in _components(adj) if len(comp) > 1)
+
+
+def _components(adj: dict[str, list[str]]) -> list[set[str]]:
+    """The strongly connected components of ``adj`` (Tarjan's algorithm, iterative)."""
     index: dict[str, int] = {}
     low: dict[str, int] = {}
     stack: list[str] = []
@@ -103,30 +110,32 @@ def algebraic_loops(connections: list[Connection],
                     low[v] = min(low[v], index[w])
                 continue
             if low[v] == index[v]:
-                comp = set()
-                while True:
-                    w = stack.pop()
-                    on_stack.discard(w)
-                    comp.add(w)
-                    if w == v:
-                        break
-                if len(comp) > 1:
-                    comps.append(comp)
+                comps.append(_pop_component(v, stack, on_stack))
             if work:
                 parent = work[-1][0]
                 low[parent] = min(low[parent], low[v])
-    loops = []
-    for comp in comps:
-        start = min(v for v in comp if v in {c.src for c in connections})
-        path, seen, v = [start], {start}, start
-        while True:  # walk inside the component until the walk closes
-            v = next(w for w in adj[v] if w in comp)
-            if v in seen:
-                loops.append(path[path.index(v):] + [v])
-                break
-            path.append(v)
-            seen.add(v)
-    return sorted(loops)
+    return comps
+
+
+def _pop_component(v: str, stack: list[str], on_stack: set[str]) -> set[str]:
+    comp = set()
+    while True:
+        w = stack.pop()
+        on_stack.discard(w)
+        comp.add(w)
+        if w == v:
+            return comp
+
+
+def _cycle(comp: set[str], adj: dict[str, list[str]], start: str) -> list[str]:
+    """One cycle inside the component ``comp``, walked from ``start`` until it closes."""
+    path, seen, v = [start], {start}, start
+    while True:
+        v = next(w for w in adj[v] if w in comp)
+        if v in seen:
+            return path[path.index(v):] + [v]
+        path.append(v)
+        seen.add(v)
 
 
 def describe_loops(loops: list[list[str]]) -> str:
@@ -171,8 +180,20 @@ def derive_order(system: System) -> tuple[list[str], str]:
     ft: dict[str, dict[str, set[str]]] = {}
     for inst in system.instances:
         ft[inst.name], _ = _feedthrough(inst.fmu)
+    edges = _edges(system, ft)
+    loops = algebraic_loops(system.connections, ft)
+    if loops:
+        raise MasterError(f"algebraic loop (direct feed-through all around): "
+                          f"{describe_loops(loops)}; no stepping order can resolve it")
+    order = _toposort(names, _classify(edges, names))
+    return order, _explain(order, names, edges)
+
+
+def _edges(system: System, ft: dict[str, dict[str, set[str]]]) -> dict[tuple[str, str], _Edge]:
+    """The connections between instances, grouped per (source, destination), with their
+    feed-through paths and whether they lie on a cycle of the instance graph."""
     edges: dict[tuple[str, str], _Edge] = {}
-    connected_out: dict[str, set[str]] = {n: set() for n in names}
+    connected_out: dict[str, set[str]] = {n: set() for n in ft}
     for c in system.connections:
         s, sv = Connection.split(c.src)
         d, dv = Connection.split(c.dst)
@@ -182,40 +203,38 @@ def derive_order(system: System) -> tuple[list[str], str]:
         connected_out[s].add(sv)
         if s != d:
             edges.setdefault((s, d), _Edge(s, d)).pairs.append((sv, dv))
+    full: dict[str, set[str]] = {n: set() for n in ft}
     for e in edges.values():
         for sv, dv in e.pairs:
-            for y in sorted(ft[e.dst].get(dv, set()) & connected_out[e.dst]):
-                e.through.append(f"{dv} -> {y}")
-            if any(sv in outs for outs in ft[e.src].values()):
-                e.src_ft = True
-    full = {n: set() for n in names}
-    for a, b in edges:
-        full[a].add(b)
+            e.through += [f"{dv} -> {y}" for y in sorted(ft[e.dst].get(dv, set())
+                                                          & connected_out[e.dst])]
+            e.src_ft = e.src_ft or any(sv in outs for outs in ft[e.src].values())
+        full[e.src].add(e.dst)
     for e in edges.values():
         e.cyclic = _reaches(full, e.dst, e.src)
+    return edges
 
-    loops = algebraic_loops(system.connections, ft)
-    if loops:
-        raise MasterError(f"algebraic loop (direct feed-through all around): "
-                          f"{describe_loops(loops)}; no stepping order can resolve it")
+
+def _classify(edges: dict[tuple[str, str], _Edge], names: list[str]) -> dict[str, set[str]]:
+    """Each edge's kind (module doc) and the precedence graph they give."""
     adj: dict[str, set[str]] = {n: set() for n in names}
-    for e in edges.values():
-        if e.through:
-            # no variable-level loop, but instance-level feed-through both ways (through
-            # different variables): one of them must hold its value from the step start
-            if _reaches(adj, e.dst, e.src):
-                e.kind = "broken"
-                continue
-            adj[e.src].add(e.dst)
-            e.kind = "feed-through"
-    soft = sorted((e for e in edges.values() if not e.through and e.cyclic),
-                  key=lambda e: (e.src_ft, names.index(e.src), names.index(e.dst)))
-    for e in soft:
+
+    def keep(e: _Edge, kind: str) -> None:  # forward, unless it would close a cycle
         if _reaches(adj, e.dst, e.src):
             e.kind = "broken"
         else:
             adj[e.src].add(e.dst)
-            e.kind = "forward"
+            e.kind = kind
+
+    for e in edges.values():
+        if e.through:
+            # no variable-level loop, but instance-level feed-through both ways (through
+            # different variables): one of them must hold its value from the step start
+            keep(e, "feed-through")
+    soft = sorted((e for e in edges.values() if not e.through and e.cyclic),
+                  key=lambda e: (e.src_ft, names.index(e.src), names.index(e.dst)))
+    for e in soft:
+        keep(e, "forward")
     for e in edges.values():
         if e.kind:
             continue
@@ -224,8 +243,7 @@ def derive_order(system: System) -> tuple[list[str], str]:
             e.kind = "start-of-step"
         else:
             e.kind = "free"
-    order = _toposort(names, adj)
-    return order, _explain(order, names, edges)
+    return adj
 
 
 def _explain(order: list[str], declared: list[str], edges: dict[tuple[str, str], _Edge]) -> str:
