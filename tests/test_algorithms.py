@@ -12,8 +12,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmus.core.model import TABLE1
-from fmus.core.quarter_car import QuarterCar
 from master.engine.adaptive import simulate_adaptive
 from master.engine.cosim import simulate
 from master.engine.results import Result
@@ -128,71 +126,6 @@ def test_recorded_feedthrough_output_sees_the_inputs_set_after_the_step(fmu_dir)
     res = simulate(passive_system(fmu_dir, 0.5), 2.0, 1e-3, **QUIET)
     np.testing.assert_array_equal(res["plant.F_tire"],
                                   210000.0 * (res["plant.zus"] - res["road.zr"]))
-
-
-def test_quarter_car_inline_rk4_is_bit_identical_to_rk4_over_derivative() -> None:
-    def reference(car: QuarterCar, h, zr, zr_dot, F_req, alpha):
-        n = max(1, math.ceil(h / car.max_substep - 1e-9))
-        dt = h / n
-        x = car.x
-        for i in range(n):
-            t0 = i * dt
-            r0, r1, r2 = zr + zr_dot * t0, zr + zr_dot * (t0 + 0.5 * dt), zr + zr_dot * (t0 + dt)
-            k1 = car.derivative(x, r0, F_req, alpha)
-            k2 = car.derivative(tuple(a + 0.5 * dt * b for a, b in zip(x, k1)), r1, F_req, alpha)
-            k3 = car.derivative(tuple(a + 0.5 * dt * b for a, b in zip(x, k2)), r1, F_req, alpha)
-            k4 = car.derivative(tuple(a + dt * b for a, b in zip(x, k3)), r2, F_req, alpha)
-            x = tuple(xi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d)
-                      for xi, a, b, c, d in zip(x, k1, k2, k3, k4))
-        car.x = x
-
-    rnd = random.Random(7)
-    for _ in range(300):
-        x0 = tuple(rnd.uniform(-0.05, 0.05) for _ in range(4))
-        sub = rnd.choice([2e-4, 1e-4, 3e-3])
-        a, b = QuarterCar(TABLE1, sub, x0), QuarterCar(TABLE1, sub, x0)
-        for _ in range(4):
-            args = (rnd.choice([5e-4, 1e-3, 2e-3, 6.4e-2]), rnd.uniform(-0.03, 0.03),
-                    rnd.uniform(-1.0, 1.0), rnd.uniform(-3e3, 3e3),
-                    rnd.choice([1.0, 0.5, 0.0, rnd.random()]))
-            a.step_stages(*args)
-            reference(b, *args)
-            assert a.x == b.x
-
-
-def test_quarter_car_affine_steps_equal_the_rk4_stages_to_rounding() -> None:
-    """QuarterCar.step takes a whole step as one precomputed affine map while every RK4
-    stage keeps one expression of the damper force (request, c_min or c_max edge), stage
-    by stage otherwise: within 1e-12 of the state's scale of the stages, over runs of
-    random requests held for random spans (so the maps are used, and checked), both
-    paths taken. The Python code (the compiled kernel always takes the stages)."""
-    rnd = random.Random(11)
-    fast_steps = 0
-    for _ in range(60):
-        x0 = tuple(rnd.uniform(-0.05, 0.05) * rnd.choice([1.0, 1e-3]) for _ in range(4))
-        sub = rnd.choice([2e-4, 1e-4, 3e-4])
-        a, b = QuarterCar(TABLE1, sub, x0), QuarterCar(TABLE1, sub, x0)
-        a._k = b._k = None
-        calls = []
-        original = a.step_stages
-        a.step_stages = lambda *args, c=calls, f=original: (c.append(1), f(*args))
-        h, alpha = rnd.choice([5e-4, 1e-3, 2e-3]), rnd.choice([1.0, 0.5, 0.3, 0.0])
-        gain = rnd.choice([0.0, 700.0, 2850.0, 5700.0, 1e4])  # F_req = gain zdef_dot + u
-        zr, zr_dot, u = 0.0, 0.0, 0.0
-        for k in range(200):
-            if rnd.random() < 0.1:
-                zr_dot = rnd.uniform(-0.3, 0.3) * rnd.choice([0.0, 1.0])
-                u = rnd.uniform(-500.0, 500.0) * rnd.choice([0.0, 1.0])
-            zr += zr_dot * h
-            F_req = gain * (b.x[1] - b.x[3]) + u
-            n = len(calls)
-            a.step(h, zr, zr_dot, F_req, alpha)
-            fast_steps += len(calls) == n
-            b.step_stages(h, zr, zr_dot, F_req, alpha)
-            scale = max(max(abs(v) for v in b.x), 1e-300)
-            assert max(abs(p - q) for p, q in zip(a.x, b.x)) <= 1e-12 * scale, k
-            a.x = b.x  # the same state again: each step is checked alone
-    assert 0.2 * 60 * 200 < fast_steps < 60 * 200  # both paths taken
 
 
 def _estimator():

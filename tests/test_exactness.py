@@ -1,8 +1,8 @@
 """The speed-ups that are not bit-identical stay within their stated tolerance of the
 computation they replace, on whole closed-loop runs (benchmarks/README.md, "Exactness").
 
-References, the code before the speed-ups: the plant's RK4 stage by stage
-(``QuarterCar.step_stages``, bit-identical to RK4 over ``derivative``) and the paper-mode
+References, the code before the speed-ups: the plant's Python RK4 over ``derivative``
+(``QuarterCar.step_reference``; its compiled kernel is bit-identical) and the paper-mode
 estimator's three Kalman filters, Joseph-form correction then prediction (below). The loop
 is the in-process reference loop ``synthesis.closed_loop`` (the same cores as the FMUs).
 Tolerance: every signal within 1e-8 of its peak over the bump runs (seen: 1.5e-11 in rho,
@@ -67,7 +67,7 @@ class JosephEstimator(fafe.FafeEstimator):
 def _run(monkeypatch, reference: bool, **kw) -> dict:
     with monkeypatch.context() as m:
         if reference:
-            m.setattr(QuarterCar, "step", QuarterCar.step_stages)
+            m.setattr(QuarterCar, "step", QuarterCar.step_reference)
             m.setattr(closed_loop, "FafeEstimator", JosephEstimator)
         return closed_loop.simulate(ART, **kw)
 

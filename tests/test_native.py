@@ -88,7 +88,7 @@ def test_plant_kernel_equals_the_python_stages_bit_for_bit(pure) -> None:
                     rnd.uniform(-1.0, 1.0), rnd.uniform(-3e3, 3e3),
                     rnd.choice([1.0, 0.5, 0.0, rnd.random()]))
             a.step(*args)
-            b.step_stages(*args)
+            b.step_reference(*args)
             assert a.x == b.x and a.road_age == b.road_age
 
 

@@ -11,7 +11,7 @@
  * IEEE double arithmetic in the written order, whatever the optimisation level.
  *
  *   expm        lpv_controller.expm         (scaling and squaring, Taylor degree 18)
- *   plant_rk4   QuarterCar.step_stages     (quarter_car.py, eq. 1-3)
+ *   plant_rk4   QuarterCar.step_reference  (quarter_car.py, eq. 1-3)
  *   law_step    LpvController.step          (lpv_controller.py, eq. 13, 14, 19)
  *   fafe_step   FafeEstimator.step          (fafe.py, the three Kalman filters)
  *   observer_step SuspensionObserver.update (suspension_observer.py)
@@ -146,7 +146,7 @@ static PyObject *expm_k(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     Py_RETURN_NONE;
 }
 
-/* ---- plant: QuarterCar.step_stages ------------------------------------------------ */
+/* ---- plant: QuarterCar.step_reference --------------------------------------------- */
 
 /* One RK4 stage of eq. (1) at y with the road at r: the derivative (a, b, c, d), the
  * damper force alpha * proj_D(F_req) at y's deflection rate (model.delivered_force). */
