@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import DEFAULT_OUT, documentation, model_description, provenance  # DEFAULT_OUT: re-exported
+from .libpython import shared_libpython
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -74,16 +75,6 @@ class LoaderBuildError(RuntimeError):
     """The C loader could not be compiled (one-line reason)."""
 
 
-def libpython_path() -> str:
-    """The building Python's shared libpython, or "" if it was built without one."""
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
-    for key in ("INSTSONAME", "LDLIBRARY"):
-        name = sysconfig.get_config_var(key)
-        if name and ".so" in name and (Path(libdir) / name).is_file():
-            return str(Path(libdir) / name)
-    return ""
-
-
 def interpreter() -> str:
     """The running interpreter as one spelling, whatever name started it (``python``,
     ``python3``, ``python3.11`` or a symlink to them): ``<prefix>/bin/pythonX.Y`` where
@@ -104,7 +95,7 @@ def runtime_config() -> str:
     """``python-runtime.txt``: what the loader needs to start this Python in a host that
     has none (the libpython to load, its home, the site-packages with numpy)."""
     lines = ["# Python runtime recorded by `semiactive-ftc build` for hosts without Python",
-             f"libpython={libpython_path()}",
+             f"libpython={shared_libpython() or ''}",
              f"home={sys.base_prefix}",
              f"executable={interpreter()}",
              f"version={sys.version_info.major}.{sys.version_info.minor}"]

@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fmus.libpython import shared_libpython
+
 from ..engine.results import Result, read_csv, write
 from ..engine.system import Connection
 
@@ -50,11 +52,9 @@ class InteropError(RuntimeError):
 
 def libpython() -> Path:
     """The shared libpython of the running interpreter (what a C/C++ host must preload)."""
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
-    for key in ("INSTSONAME", "LDLIBRARY"):
-        name = sysconfig.get_config_var(key)
-        if name and (Path(libdir) / name).is_file() and ".so" in name:
-            return Path(libdir) / name
+    lib = shared_libpython()
+    if lib is not None:
+        return lib
     raise InteropError("this Python has no shared libpython (built without "
                        "--enable-shared): pythonfmu FMUs cannot run in a non-Python host")
 
