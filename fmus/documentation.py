@@ -5,7 +5,7 @@ FMI 2.0 (section 2.3, "FMU distribution") lets an FMU carry ``model.png`` (its i
 ``documentation/externalDependencies.{txt|html}`` documents what the host must provide.
 :func:`entries` builds all three for one FMU at build time, laid out like the Modelica
 Association's Reference-FMUs (a page per model: what it is, its equations, a table of its
-variables), from the FMU class's :class:`~fmus.slaves.base.Var` tuple, its ``description``,
+variables), from the FMU class's :class:`~fmus.slaves.variables.Var` tuple, its ``description``,
 its ``VALID_STEP`` and :data:`MODELS` below (what the model is, the equations it implements
 with the paper's numbers). :func:`markdown_section` renders the same facts for
 docs/interfaces.md, so the page inside an FMU and the repository's interface document come
@@ -25,7 +25,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from .slaves.base import FtcSlave, _variability
+from .slaves.base import FtcSlave
+from .slaves.variables import variability
 
 PAPER = ("M. Q. Nguyen, O. Sename, L. Dugard, \"An LPV Fault Tolerant control for semi-active "
          "suspension - scheduled by fault estimation\", 9th IFAC Symposium on Fault Detection, "
@@ -246,7 +247,7 @@ def rows(impl: type[FtcSlave], starts: dict[str, object]) -> list[Row]:
     """The declared variables in declaration order (= value-reference order)."""
     out = []
     for v in impl.VARIABLES:
-        out.append(Row(v.name, v.causality, _variability(v).name, v.type,
+        out.append(Row(v.name, v.causality, variability(v).name, v.type,
                        fmt_value(starts.get(v.name)), v.unit, fmt_value(v.min),
                        fmt_value(v.max), ", ".join(v.depends), v.description))
     return out

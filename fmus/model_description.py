@@ -3,7 +3,7 @@
 pythonfmu writes variables without units or ranges and a ModelStructure without
 dependencies or InitialUnknowns (DESIGN.md): ``fmpy validate`` then fails and masters
 such as OMSimulator see false algebraic loops. :func:`complete` adds, from the same
-:class:`~fmus.slaves.base.Var` tuple that registers the variables at run time:
+:class:`~fmus.slaves.variables.Var` tuple that registers the variables at run time:
 UnitDefinitions, a unit/description/min/max on every variable, ModelStructure Outputs
 with their true direct dependencies, InitialUnknowns and a DefaultExperiment.
 """
@@ -14,7 +14,7 @@ import uuid
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 
-from .slaves.base import Var
+from .slaves.variables import Var
 
 # Unit name -> SI base-unit exponents (and factor) for <UnitDefinitions>.
 UNITS: dict[str, dict[str, float]] = {

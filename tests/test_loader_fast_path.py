@@ -164,3 +164,29 @@ def test_an_exception_escaping_do_step_is_an_error_with_its_text(monkeypatch) ->
         monkeypatch.undo()
         d.step(1e-3)  # usable again
         assert d.get("zs")[0] == 0.0
+
+
+@pytest.mark.parametrize("spoil", ["a list for a tuple", "a missing attribute"])
+def test_an_offer_the_loader_cannot_read_leaves_every_call_to_pythonfmu(monkeypatch,
+                                                                         spoil) -> None:
+    """The loader reads the offer's attributes by name and checks their types: an offer
+    it cannot read is not adopted, and pythonfmu's path serves the same session."""
+    import dataclasses
+
+    fmu = build_all(DEFAULT_OUT, models=["QuarterCar"])["QuarterCar"]
+    slow = _session(fmu, monkeypatch, False)  # the FMU's modules are loaded now
+    bases = [m for name, m in sys.modules.items()
+             if name.startswith("sftc_quartercar_") and name.endswith(".slaves.base")]
+    assert bases
+    for m in bases:
+        good = m.FtcSlave._fast_path_offer
+
+        def spoilt(self, _good=good):
+            offer = _good(self)
+            if spoil == "a missing attribute":
+                return {f.name: getattr(offer, f.name) for f in dataclasses.fields(offer)}
+            return dataclasses.replace(offer, output_vrs=list(offer.output_vrs))
+        monkeypatch.setattr(m.FtcSlave, "_fast_path_offer", spoilt)
+    calls = _count_python_calls(monkeypatch)
+    assert _session(fmu, monkeypatch, True) == slow
+    assert calls["get_real"] > 10 and calls["set_real"] > 5, calls  # pythonfmu's path

@@ -21,7 +21,7 @@
  *
  * Status mapping (pythonfmu can return only OK, Discard or Fatal):
  *  - a message the FMU logs with status fmi2Error and category "logFmiCallError" makes the
- *    current call return fmi2Error (fmus/slaves/base.py uses it for calls that must fail:
+ *    current call return fmi2Error (fmus/slaves/reporting.py: for calls that must fail:
  *    unknown value reference, wrong state, wrong communication point, bad FMU state);
  *  - fmi2Fatal from pythonfmu (a Python exception escaped a callback) is returned as
  *    fmi2Error with a log line. pythonfmu has then released the instance's Python objects
@@ -554,14 +554,14 @@ static fmi2Status finish(Instance* in, fmi2Status st, const char* function) {
  * pythonfmu serves every fmi2GetReal / fmi2SetReal by building Python lists and calling
  * the slave's get_real / set_real by name (PyObject_CallMethod with a format string), then
  * scanning the log queue: ~2 us a call, more than the FMU's own work on a step. At the end
- * of its __init__ the slave (fmus/slaves/base.py, _offer_to_loader) offers this library
- * what those methods do on their usual path: its __dict__, its _output_values method, the
- * value references of its outputs and of its plain inputs. Then
- *  - fmi2GetReal of outputs only: the cached _values tuple (computed by _output_values
- *    when it is None), read in C;
- *  - fmi2SetReal of plain inputs only: _values = None and each value stored in __dict__,
- *    as base.py's set_real does (offered by classes that keep that set_real, or whose
- *    set_real adds one call when some inputs are set: the offer's hook, called here);
+ * of its __init__ the slave offers this library a FastPathOffer (fmus/slaves/fast_path.py),
+ * whose attributes, read once by name when the offer is adopted (fast_from), say what
+ * get_real, set_real and do_step do on their usual path (fmus/slaves/variables.py). Then
+ *  - fmi2GetReal of outputs only (output_vrs): the cached outputs tuple, namespace[cache_key]
+ *    (computed by compute_outputs when it is None), read in C;
+ *  - fmi2SetReal of inputs only (input_names): namespace[cache_key] = None and each value
+ *    stored in namespace under its name, as set_real does, then on_set called if one of
+ *    on_set_vrs was among them (the class's declared SetHook);
  *  - fmi2DoStep: do_step called directly, its log messages forwarded as pythonfmu does
  *    (status, category, text), True -> fmi2OK, False -> fmi2Discard; the last successful
  *    time and the terminate flag kept here as pythonfmu keeps them (fmi2.cpp), and
@@ -570,15 +570,16 @@ static fmi2Status finish(Instance* in, fmi2Status st, const char* function) {
  * takes pythonfmu's path, which gives the same answer and reports what is wrong.
  * SFTC_NO_FAST_PATH=1 in the environment (read at instantiation) switches it off. */
 typedef struct Fast {
-    PyObject* dict;       /* the slave's __dict__ */
-    PyObject* compute;    /* its bound _output_values */
-    PyObject* do_step;    /* its bound do_step */
-    PyObject* hook;       /* called after a set of one of the hook inputs, or NULL */
+    PyObject* dict;       /* the offer's namespace: the slave's __dict__ */
+    PyObject* cache_key;  /* the key of the cached outputs tuple in it */
+    PyObject* compute;    /* compute_outputs: fills the cache */
+    PyObject* do_step;    /* the slave's bound do_step */
+    PyObject* hook;       /* on_set: called after a set of one of on_set_vrs, or NULL */
     unsigned char* hooked; /* value reference -> 1 if setting it calls hook */
     PyObject* log_queue;  /* pythonfmu's log queue of the slave (a list) */
-    Py_ssize_t n_vr;      /* size of the two tables */
-    int* out_index;       /* value reference -> index in _values, or -1 */
-    PyObject** in_name;   /* value reference -> input name (the key in __dict__), or NULL */
+    Py_ssize_t n_vr;      /* size of the tables */
+    int* out_index;       /* value reference -> index in the outputs tuple, or -1 */
+    PyObject** in_name;   /* value reference -> input name (the key in dict), or NULL */
 } Fast;
 
 static struct {
@@ -592,6 +593,7 @@ static struct {
     PyObject* (*call0)(PyObject*);
     PyObject* (*call2)(PyObject*, ...);
     int (*is_true)(PyObject*);
+    int (*is_callable)(PyObject*);
     PyObject* (*get_attr)(PyObject*, const char*);
     const char* (*as_utf8)(PyObject*);
     int (*list_set_slice)(PyObject*, Py_ssize_t, Py_ssize_t, PyObject*);
@@ -602,11 +604,9 @@ static struct {
     void (*decref)(PyObject*);
     void (*err_clear)(void);
     long (*as_long)(PyObject*);
-    PyObject* (*intern)(const char*);
     int (*is_initialized)(void);
     PyTypeObject *float_type, *tuple_type, *dict_type, *list_type, *long_type, *unicode_type;
     PyObject* none;
-    PyObject* key_values;
 } fa;
 
 static int fast_resolve(void) {
@@ -620,11 +620,12 @@ static int fast_resolve(void) {
     FA(dict_get, "PyDict_GetItem") FA(dict_set, "PyDict_SetItem") FA(dict_next, "PyDict_Next")
     FA(float_from, "PyFloat_FromDouble") FA(call0, "PyObject_CallNoArgs")
     FA(call2, "PyObject_CallFunctionObjArgs") FA(is_true, "PyObject_IsTrue")
+    FA(is_callable, "PyCallable_Check")
     FA(get_attr, "PyObject_GetAttrString") FA(as_utf8, "PyUnicode_AsUTF8")
     FA(list_set_slice, "PyList_SetSlice") FA(err_fetch, "PyErr_Fetch")
     FA(repr, "PyObject_Repr") FA(version, "Py_GetVersion")
     FA(incref, "Py_IncRef") FA(decref, "Py_DecRef") FA(err_clear, "PyErr_Clear")
-    FA(as_long, "PyLong_AsLong") FA(intern, "PyUnicode_InternFromString")
+    FA(as_long, "PyLong_AsLong")
     FA(is_initialized, "Py_IsInitialized") FA(float_type, "PyFloat_Type")
     FA(tuple_type, "PyTuple_Type") FA(dict_type, "PyDict_Type") FA(list_type, "PyList_Type")
     FA(long_type, "PyLong_Type") FA(unicode_type, "PyUnicode_Type") FA(none, "_Py_NoneStruct")
@@ -642,21 +643,16 @@ static int fast_resolve(void) {
 }
 
 /* The offer of the instance being constructed in this thread (during real.Instantiate or
- * real.Reset): a tuple (__dict__, _output_values, output value references, {value
- * reference: plain input name}, log queue, do_step, set hook or None, the hook's value
- * references). Called by the slave through ctypes.PyDLL, with the GIL held. An offer
- * not taken by the next instantiation or reset in this thread is dropped before it. */
+ * real.Reset), a FastPathOffer. Called by the slave through ctypes.PyDLL, with the GIL
+ * held. An offer not taken by the next instantiation or reset in this thread is dropped
+ * before it. */
 static __thread PyObject* offered = NULL;
 
-EXPORT void sftc_offer_instance(PyObject* spec) {
+EXPORT void sftc_offer_instance(PyObject* offer) {
     if (fast_resolve() != 1) return;
-    if (fa.key_values == NULL && (fa.key_values = fa.intern("_values")) == NULL) {
-        fa.err_clear();
-        return;
-    }
     if (offered) fa.decref(offered);
-    fa.incref(spec);
-    offered = spec;
+    fa.incref(offer);
+    offered = offer;
 }
 
 static void fast_free(Fast* f) {  /* with the GIL */
@@ -664,6 +660,7 @@ static void fast_free(Fast* f) {  /* with the GIL */
     for (Py_ssize_t i = 0; i < f->n_vr; i++)
         if (f->in_name[i]) fa.decref(f->in_name[i]);
     if (f->dict) fa.decref(f->dict);
+    if (f->cache_key) fa.decref(f->cache_key);
     if (f->compute) fa.decref(f->compute);
     if (f->do_step) fa.decref(f->do_step);
     if (f->hook) fa.decref(f->hook);
@@ -674,31 +671,64 @@ static void fast_free(Fast* f) {  /* with the GIL */
     free(f);
 }
 
-static Fast* fast_from(PyObject* spec) {  /* with the GIL; NULL if anything is unexpected */
-    if (Py_TYPE(spec) != fa.tuple_type || PyTuple_GET_SIZE(spec) != 8) return NULL;
-    PyObject *dict = PyTuple_GET_ITEM(spec, 0), *compute = PyTuple_GET_ITEM(spec, 1);
-    PyObject *outs = PyTuple_GET_ITEM(spec, 2), *ins = PyTuple_GET_ITEM(spec, 3);
-    PyObject* queue = PyTuple_GET_ITEM(spec, 4), *step = PyTuple_GET_ITEM(spec, 5);
-    PyObject *hook = PyTuple_GET_ITEM(spec, 6), *hook_vrs = PyTuple_GET_ITEM(spec, 7);
-    if (Py_TYPE(hook_vrs) != fa.tuple_type) return NULL;
-    if (Py_TYPE(dict) != fa.dict_type || Py_TYPE(outs) != fa.tuple_type
-        || Py_TYPE(ins) != fa.dict_type || Py_TYPE(queue) != fa.list_type)
-        return NULL;
+/* The attributes of a FastPathOffer (fmus/slaves/fast_path.py), as new references. */
+typedef struct {
+    PyObject *namespace, *cache_key, *compute_outputs, *output_vrs, *input_names, *on_set,
+        *on_set_vrs, *log_queue, *do_step;
+} Offer;
+
+static void offer_clear(Offer* o) {  /* with the GIL */
+    PyObject** fields[] = {&o->namespace, &o->cache_key, &o->compute_outputs, &o->output_vrs,
+                           &o->input_names, &o->on_set, &o->on_set_vrs, &o->log_queue,
+                           &o->do_step};
+    for (size_t i = 0; i < sizeof fields / sizeof *fields; i++)
+        if (*fields[i]) { fa.decref(*fields[i]); *fields[i] = NULL; }
+}
+
+/* Read every attribute by name and check its type: 0, or -1 (nothing held). */
+static int offer_read(PyObject* spec, Offer* o) {
+    memset(o, 0, sizeof *o);
+#define READ(field)                                                          \
+    if ((o->field = fa.get_attr(spec, #field)) == NULL) {                    \
+        fa.err_clear();                                                      \
+        offer_clear(o);                                                      \
+        return -1;                                                           \
+    }
+    READ(namespace) READ(cache_key) READ(compute_outputs) READ(output_vrs) READ(input_names)
+    READ(on_set) READ(on_set_vrs) READ(log_queue) READ(do_step)
+#undef READ
+    if (Py_TYPE(o->namespace) != fa.dict_type || Py_TYPE(o->cache_key) != fa.unicode_type
+        || !fa.is_callable(o->compute_outputs) || Py_TYPE(o->output_vrs) != fa.tuple_type
+        || Py_TYPE(o->input_names) != fa.dict_type
+        || (o->on_set != fa.none && !fa.is_callable(o->on_set))
+        || Py_TYPE(o->on_set_vrs) != fa.tuple_type || Py_TYPE(o->log_queue) != fa.list_type
+        || !fa.is_callable(o->do_step)) {
+        offer_clear(o);
+        return -1;
+    }
+    return 0;
+}
+
+/* A value reference from a Python int in [0, 100000], or -1. */
+static long vr_of(PyObject* o) {
+    long vr = Py_TYPE(o) == fa.long_type ? fa.as_long(o) : -1;
+    if (vr < 0 || vr > 100000) { fa.err_clear(); return -1; }
+    return vr;
+}
+
+/* The tables of an offer, or NULL if anything is unexpected. With the GIL. */
+static Fast* fast_tables(Offer* o) {
     long n = 0;
-    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(outs); i++) {
-        PyObject* o = PyTuple_GET_ITEM(outs, i);
-        long vr = Py_TYPE(o) == fa.long_type ? fa.as_long(o) : -1;
-        if (vr < 0 || vr > 100000) { fa.err_clear(); return NULL; }
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(o->output_vrs); i++) {
+        long vr = vr_of(PyTuple_GET_ITEM(o->output_vrs, i));
+        if (vr < 0) return NULL;
         if (vr + 1 > n) n = vr + 1;
     }
     Py_ssize_t pos = 0;
     PyObject *k, *v;
-    while (fa.dict_next(ins, &pos, &k, &v)) {
-        long vr = Py_TYPE(k) == fa.long_type ? fa.as_long(k) : -1;
-        if (vr < 0 || vr > 100000 || Py_TYPE(v) != fa.unicode_type) {
-            fa.err_clear();
-            return NULL;
-        }
+    while (fa.dict_next(o->input_names, &pos, &k, &v)) {
+        long vr = vr_of(k);
+        if (vr < 0 || Py_TYPE(v) != fa.unicode_type) return NULL;
         if (vr + 1 > n) n = vr + 1;
     }
     Fast* f = calloc(1, sizeof *f);
@@ -711,31 +741,41 @@ static Fast* fast_from(PyObject* spec) {  /* with the GIL; NULL if anything is u
         fast_free(f);
         return NULL;
     }
-    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(hook_vrs); i++) {
-        PyObject* o = PyTuple_GET_ITEM(hook_vrs, i);
-        long vr = Py_TYPE(o) == fa.long_type ? fa.as_long(o) : -1;
-        if (vr < 0 || vr >= n) { fa.err_clear(); fast_free(f); return NULL; }
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(o->on_set_vrs); i++) {
+        long vr = vr_of(PyTuple_GET_ITEM(o->on_set_vrs, i));
+        if (vr < 0 || vr >= n) { fast_free(f); return NULL; }
         f->hooked[vr] = 1;
     }
     for (long i = 0; i < n; i++) f->out_index[i] = -1;
-    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(outs); i++)
-        f->out_index[fa.as_long(PyTuple_GET_ITEM(outs, i))] = (int)i;
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(o->output_vrs); i++)
+        f->out_index[fa.as_long(PyTuple_GET_ITEM(o->output_vrs, i))] = (int)i;
     pos = 0;
-    while (fa.dict_next(ins, &pos, &k, &v)) {
+    while (fa.dict_next(o->input_names, &pos, &k, &v)) {
         fa.incref(v);
         f->in_name[fa.as_long(k)] = v;
     }
-    fa.incref(dict); f->dict = dict;
-    fa.incref(compute); f->compute = compute;
-    fa.incref(queue); f->log_queue = queue;
-    fa.incref(step); f->do_step = step;
-    if (hook != fa.none) { fa.incref(hook); f->hook = hook; }
+    return f;
+}
+
+static Fast* fast_from(PyObject* spec) {  /* with the GIL; NULL if anything is unexpected */
+    Offer o;
+    if (offer_read(spec, &o) != 0) return NULL;
+    Fast* f = fast_tables(&o);
+    if (f != NULL) {  /* the references kept, taken from the offer's */
+        f->dict = o.namespace; o.namespace = NULL;
+        f->cache_key = o.cache_key; o.cache_key = NULL;
+        f->compute = o.compute_outputs; o.compute_outputs = NULL;
+        f->log_queue = o.log_queue; o.log_queue = NULL;
+        f->do_step = o.do_step; o.do_step = NULL;
+        if (o.on_set != fa.none) { f->hook = o.on_set; o.on_set = NULL; }
+    }
+    offer_clear(&o);
     return f;
 }
 
 /* After real.Instantiate or real.Reset: drop the old offer's tables, take the new one. */
 static void fast_adopt(Instance* in) {
-    if (fa.ready != 1 || fa.key_values == NULL || (in->fast == NULL && offered == NULL))
+    if (fa.ready != 1 || (in->fast == NULL && offered == NULL))
         return;
     PyGILState_STATE g = fa.gil_ensure();
     fast_free(in->fast);
@@ -775,7 +815,7 @@ static int fast_get(Instance* in, const fmi2ValueReference* vr, size_t nvr, fmi2
     for (size_t i = 0; i < nvr; i++)
         if ((Py_ssize_t)vr[i] >= f->n_vr || f->out_index[vr[i]] < 0) return 0;
     PyGILState_STATE g = fa.gil_ensure();
-    PyObject* values = fa.dict_get(f->dict, fa.key_values);  /* borrowed */
+    PyObject* values = fa.dict_get(f->dict, f->cache_key);  /* borrowed */
     PyObject* owned = NULL;
     int ok = 1;
     if (values == NULL || Py_TYPE(values) != fa.tuple_type) {
@@ -803,14 +843,14 @@ static int fast_set(Instance* in, const fmi2ValueReference* vr, size_t nvr,
     for (size_t i = 0; i < nvr; i++)
         if ((Py_ssize_t)vr[i] >= f->n_vr || f->in_name[vr[i]] == NULL) return 0;
     PyGILState_STATE g = fa.gil_ensure();
-    int ok = fa.dict_set(f->dict, fa.key_values, fa.none) == 0, hooked = 0;
+    int ok = fa.dict_set(f->dict, f->cache_key, fa.none) == 0, hooked = 0;
     for (size_t i = 0; ok && i < nvr; i++) {
         PyObject* v = fa.float_from(value[i]);
         ok = v != NULL && fa.dict_set(f->dict, f->in_name[vr[i]], v) == 0;
         if (v) fa.decref(v);
         hooked |= f->hooked[vr[i]];
     }
-    if (ok && hooked && f->hook) {  /* the class's set_real: the base one + this call */
+    if (ok && hooked && f->hook) {  /* the class's declared SetHook */
         PyObject* r = fa.call0(f->hook);
         if (r) fa.decref(r);
         ok = r != NULL && PyList_GET_SIZE(f->log_queue) == 0;

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..core import quarter_car
 from ..core.model import TABLE1, QuarterCarParameters
-from .base import FtcSlave, Var
+from .base import FtcSlave, SetHook, Var
 
 _FORCE_INPUTS = ("F_req", "alpha")  # inputs with direct feed-through to F_sa
 
@@ -51,31 +51,19 @@ class QuarterCarSlave(FtcSlave):
     VARIABLES = VARIABLES
     description = ("Quarter-car plant (Nguyen, Sename, Dugard 2015, eq. 1-4) with a "
                    "semi-active damper whose force lies in alpha * D(zdef_dot)")
+    ON_SET = SetHook(inputs=("zr", "zr_dot"), method="_road_set")  # restarts the road
 
     def _configure(self) -> None:
-        self._road_vrs = frozenset(vr for vr, v in self.vars.items()
-                                   if v.name in ("zr", "zr_dot"))
         p = QuarterCarParameters(
             ms=self.parameter("ms"), mus=self.parameter("mus"), ks=self.parameter("ks"),
             kt=self.parameter("kt"), c_min=self.parameter("c_min"),
             c_max=self.parameter("c_max"))
         self.core = quarter_car.QuarterCar(p, max_substep=self.parameter("max_substep"))
 
-    def set_real(self, vrs: list[int], values: list[float]) -> None:
-        super().set_real(vrs, values)
-        if not self._road_vrs.isdisjoint(vrs):
-            self._road_set()
-
     def _road_set(self) -> None:
         """A new road sample: the road is the input again (not the extrapolation)."""
-        core = getattr(self, "core", None)
-        if core is not None:
-            core.road_age = 0.0
-
-    def _set_hook(self):
-        """For the loader's fast path: set_real is the base one plus _road_set when a road
-        input is among those set."""
-        return self._road_set, tuple(sorted(self._road_vrs))
+        if self.core is not None:
+            self.core.road_age = 0.0
 
     def _advance(self, t: float, h: float) -> None:
         self.core.step(h, self.zr, self.zr_dot, self.F_req, self.alpha)
