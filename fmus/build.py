@@ -1,7 +1,7 @@
 """Build the FMUs with pythonfmu and complete their modelDescription.xml.
 
 Every FMU bundles its own copy of ``fmus.core`` and ``fmus.slaves`` under a package
-name unique to the model *and* to a digest of its sources (DESIGN.md: all pythonfmu FMUs
+name unique to the model *and* to a digest of its sources (all pythonfmu FMUs
 in one process share ``sys.modules``, so equal names would make the second FMU run the
 first one's code, and a rebuilt FMU reloaded in the same process would run stale code).
 The same digest decides whether an existing FMU is stale.

@@ -1,7 +1,7 @@
 """Complete pythonfmu's modelDescription.xml from the FMU classes' declarations.
 
 pythonfmu writes variables without units or ranges and a ModelStructure without
-dependencies or InitialUnknowns (DESIGN.md): ``fmpy validate`` then fails and masters
+dependencies or InitialUnknowns: ``fmpy validate`` then fails and masters
 such as OMSimulator see false algebraic loops. :func:`complete` adds, from the same
 :class:`~fmus.slaves.variables.Var` tuple that registers the variables at run time:
 UnitDefinitions, a unit/description/min/max on every variable, ModelStructure Outputs

@@ -30,7 +30,7 @@ from .reporting import Reporting
 
 @dataclass(frozen=True)
 class Var:
-    """One FMU variable as declared in DESIGN.md."""
+    """One FMU variable: what registers it, modelDescription.xml and its documentation say."""
 
     name: str
     causality: str  # "parameter", "input" or "output"
