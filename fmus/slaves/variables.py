@@ -88,9 +88,12 @@ class RealVariables(Reporting):
             real_inputs = {v.name for v in cls.VARIABLES
                            if v.causality == "input" and v.type == "Real"}
             unknown = sorted(set(hook.inputs) - real_inputs)
-            if unknown or not callable(getattr(cls, hook.method, None)):
-                raise TypeError(f"{cls.__name__}.ON_SET: {hook} names no method or inputs "
-                                f"that are not Real inputs: {unknown}")
+            if unknown:
+                raise TypeError(f"{cls.__name__}.ON_SET: {unknown} are not Real inputs of "
+                                f"{cls.__name__} (those are {sorted(real_inputs)})")
+            if not callable(getattr(cls, hook.method, None)):
+                raise TypeError(f"{cls.__name__}.ON_SET: {cls.__name__} has no method "
+                                f"{hook.method!r}")
 
     def _register_variables(self, starts: dict[str, float | bool]) -> None:
         """Register every declared variable with pythonfmu (inputs and parameters as
