@@ -83,10 +83,11 @@ class RuntimeBundle:
 
 
 def libpython() -> Path:
-    from .build import libpython_path
+    from .libpython import shared_libpython
 
-    if libpython_path():
-        return Path(libpython_path())
+    lib = shared_libpython()
+    if lib is not None:
+        return lib
     raise RuntimeBundleError(f"this Python ({sys.executable}) has no shared libpython (built "
                              "without --enable-shared): a portable FMU needs one to carry")
 
