@@ -7,7 +7,7 @@ The runs: the 6 s bump in FTC mode at ``--runs`` points (alpha0 0.300, 0.301, ..
 cost per run). Measured:
 
 * ``bare``: the same systems run one after the other in this process with
-  ``master.engine.cosim.simulate`` and ``analysis.metrics.run_metrics`` on one SlavePool,
+  ``master.engine.cosim.simulate`` and ``fmus.metrics.run_metrics`` on one SlavePool,
   as ``semiactive-ftc run`` runs its runs (the first run, which instantiates, excluded);
   each bare run is followed by the same point through the sweep's run function in a
   thread (what a Dask worker executes, without Dask), so the two see the same load;
@@ -61,7 +61,7 @@ def bare(n: int, stop: float, fmu_dir: Path) -> tuple[list[float], list[float]]:
     as on a Dask worker): interleaved, so both see the same load."""
     import threading
 
-    from analysis import metrics
+    from fmus import metrics
     from master.engine.cosim import simulate
     from master.engine.slave import SlavePool
     from master.scenarios import overrides

@@ -1,4 +1,4 @@
-"""semiactive-ftc FMUs: numerical cores, pythonfmu classes and the build."""
+"""semiactive-ftc FMUs: numerical cores, pythonfmu classes, the build and the run metrics."""
 
 from pathlib import Path as _Path
 

@@ -29,7 +29,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis.metrics import performance_index  # noqa: E402
 from fmus.core.controller_ecu import ControllerEcu  # noqa: E402
 from fmus.core.fafe import FafeEstimator  # noqa: E402
 from fmus.core.fafe_sensors import SensorFafeEstimator  # noqa: E402
@@ -38,6 +37,7 @@ from fmus.core.model import TABLE1  # noqa: E402
 from fmus.core.quarter_car import QuarterCar  # noqa: E402
 from fmus.core.sensors import Sensors  # noqa: E402
 from fmus.core.suspension_observer import SuspensionObserver  # noqa: E402
+from fmus.metrics import performance_index  # noqa: E402
 from studies.controller_study import SIGMA, alpha_of, road_of  # noqa: E402
 from synthesis import artifact as art_io  # noqa: E402
 

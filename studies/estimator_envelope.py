@@ -38,10 +38,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from analysis.metrics import settle_time  # noqa: E402
 from fmus.core.model import TABLE1  # noqa: E402
 from fmus.core.road import PAPER_BUMP_LENGTH  # noqa: E402
 from fmus.core.sensors import DEFAULT_SIGMA  # noqa: E402
+from fmus.metrics import settle_time  # noqa: E402
 from synthesis.artifact import read  # noqa: E402
 from synthesis.closed_loop import simulate  # noqa: E402
 

@@ -163,7 +163,7 @@ def compare(reference: dict, candidate: dict,
 def bump_metrics(art: dict) -> dict[str, dict[str, float]]:
     """The paper's bump (3 cm, 30 km/h, 1 ms) in the monolithic closed loop with the gains
     of ``art``: peak zs, peak zdef, RMS zs_ddot and J (vs passive c0, healthy) per run."""
-    from analysis.metrics import performance_index
+    from fmus.metrics import performance_index
 
     ref = closed_loop.metrics(closed_loop.simulate(
         art, alpha=1.0, mode="passive", passive_c=QuarterCarParameters(

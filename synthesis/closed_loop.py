@@ -216,7 +216,7 @@ def _realistic(artifact, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuni
 
 def metrics(r: dict, alpha: float | None = None) -> dict:
     """The DESIGN.md metrics of one run (SI units), as for the co-simulation."""
-    from analysis.metrics import signal_metrics
+    from fmus.metrics import signal_metrics
 
     return signal_metrics(r["t"], r["zs"], r["zus"], r["zdef"], r["zs_ddot"], r["F_tire"],
                           r["alpha_hat"], alpha)

@@ -13,8 +13,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from analysis.metrics import settle_time
 from fmus.core.model import TABLE1
+from fmus.metrics import settle_time
 from synthesis.artifact import read
 from synthesis.closed_loop import simulate
 

@@ -1,4 +1,4 @@
-"""analysis/metrics.py: settle time, time-weighted RMS on any grid."""
+"""fmus/metrics.py: settle time, time-weighted RMS on any grid."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from analysis.metrics import rms, settle_time, signal_metrics, time_mean
+from fmus.metrics import rms, settle_time, signal_metrics, time_mean
 
 T = np.linspace(0.0, 6.0, 6001)
 

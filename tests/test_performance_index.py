@@ -1,10 +1,10 @@
-"""The performance index J (analysis/metrics.py, README "Performance index J")."""
+"""The performance index J (fmus/metrics.py, README "Performance index J")."""
 
 from __future__ import annotations
 
 import pytest
 
-from analysis.metrics import J_PARTS, performance_index
+from fmus.metrics import J_PARTS, performance_index
 
 
 def _m(acc: float, zdef: float, ft: float) -> dict:

@@ -1,11 +1,11 @@
-"""alpha_hat tracking metrics (analysis/metrics.py) and the worker's run function."""
+"""alpha_hat tracking metrics (fmus/metrics.py) and the worker's run function."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from analysis.metrics import tracking_metrics
+from fmus.metrics import tracking_metrics
 
 T = np.linspace(0.0, 20.0, 20001)
 

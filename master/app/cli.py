@@ -7,8 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from analysis import metrics
-from fmus import provenance
+from fmus import metrics, provenance
 
 from ..engine import results
 from ..engine.cosim import SCHEMES, simulate

@@ -2,7 +2,7 @@
 
 A run is keyed on what determines its result: the configuration, mode, stop time, step,
 every start value set (typed as the FMUs declare them), the digest of the FMU files and
-that of the metrics' definitions (``analysis/metrics.py``: a table never mixes two), so a
+that of the metrics' definitions (``fmus/metrics.py``: a table never mixes two), so a
 rerun with the same ``--out`` skips the runs already done.
 """
 
@@ -40,8 +40,8 @@ class Task:
 
 
 def metrics_digest() -> str:
-    """Digest of the metrics' definitions (the source of ``analysis/metrics.py``)."""
-    from analysis import metrics
+    """Digest of the metrics' definitions (the source of ``fmus/metrics.py``)."""
+    from fmus import metrics
 
     return hashlib.sha256(Path(metrics.__file__).read_bytes()).hexdigest()[:16]
 

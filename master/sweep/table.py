@@ -3,7 +3,7 @@
 Columns: ``point`` (index in the spec's list of points), ``block``, one column per axis
 (its label or value; null where the axis is not in the point's block), ``config``,
 ``mode``, ``stop``, ``step``, ``params`` (JSON of every start value set: what
-``run --set`` would take), every metric of :func:`analysis.metrics.run_metrics` (null
+``run --set`` would take), every metric of :func:`fmus.metrics.run_metrics` (null
 where it does not apply or the run failed), ``wall_time`` [s], ``status`` (``ok`` or the
 one-line error), ``key`` (the run's key, see :mod:`.plan`), ``fmu_digest``,
 ``metrics_digest`` and ``environment`` (JSON of the worker's Python, platform, package

@@ -14,8 +14,7 @@ import json
 import threading
 import time
 
-from analysis import metrics
-from fmus import provenance
+from fmus import metrics, provenance
 
 from ..engine.cosim import simulate
 from ..engine.slave import MasterError, SlavePool
@@ -69,7 +68,7 @@ def run_task(task: Task) -> dict:
         sink = _FirstError()
         try:
             if task.metrics and task.metrics != metrics_digest():
-                raise MasterError(f"this worker's analysis/metrics.py ({metrics_digest()}) "
+                raise MasterError(f"this worker's fmus/metrics.py ({metrics_digest()}) "
                                   f"is not the client's ({task.metrics}): install the same "
                                   "semiactive-ftc on the workers")
             system = mode_system(task.mode, shipping.fmu_folder(task.digest), task.config)
