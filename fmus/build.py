@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import DEFAULT_OUT, documentation, model_description, provenance  # DEFAULT_OUT: re-exported
+from .errors import LoaderBuildError
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -68,10 +69,6 @@ LOADER_CACHE = ROOT / "build" / "loader"
 PLATFORM = "linux64"  # the only platform shipped and tested
 REAL_LIBRARY_SUFFIX = ".pythonfmu.so"  # pythonfmu's library, renamed beside the loader
 RUNTIME_FILE = "python-runtime.txt"
-
-
-class LoaderBuildError(RuntimeError):
-    """The C loader could not be compiled (one-line reason)."""
 
 
 def libpython_path() -> str:

@@ -20,13 +20,11 @@ import cvxpy as cp
 import numpy as np
 import scipy.linalg as sla
 
+from fmus.errors import SynthesisError
+
 from .generalized_plant import UF, GeneralizedPlant
 
 MARGIN = 1e-6  # strictness of the LMIs (scaled units)
-
-
-class SynthesisError(RuntimeError):
-    """A convex problem did not return status 'optimal'."""
 
 
 def solve_checked(prob: cp.Problem, what: str) -> None:

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from fmpy.fmi2 import FMU2Slave
 
+from fmus.errors import MasterError
 from master.engine.adaptive import simulate_adaptive, summary
 from master.engine.cosim import simulate
-from master.engine.slave import MasterError
 from master.scenarios import bump_system
 
 QUIET = {"sink": lambda *a: None}

@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fmus.errors import MasterError
 from master.engine.cosim import simulate
 from master.engine.results import read_csv
-from master.engine.slave import MasterError
 from master.interop import ssp
 from master.scenarios import passive_system
 

@@ -7,9 +7,10 @@ import os
 import numpy as np
 import pytest
 
+from fmus.errors import MasterError
 from master.engine import results
 from master.engine.cosim import simulate
-from master.engine.slave import MasterError, Slave
+from master.engine.slave import Slave
 from master.engine.system import Connection, Instance, System
 from master.scenarios import passive_system
 

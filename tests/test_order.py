@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
+from fmus.errors import MasterError
 from master.engine import order as order_mod
 from master.engine.order import derive_order
-from master.engine.slave import MasterError
 from master.engine.system import Connection, Instance, System
 from master.scenarios import bump_system
 

@@ -8,10 +8,11 @@ import sys
 from pathlib import Path
 
 from fmus import metrics, provenance
+from fmus.errors import MasterError, OutputError, SemiactiveFtcError
 
 from ..engine import results
 from ..engine.cosim import SCHEMES, simulate
-from ..engine.slave import MasterError, SlavePool, Terminated, stderr_sink
+from ..engine.slave import SlavePool, Terminated, stderr_sink
 from ..scenarios import SCENARIOS, STEP, STOP_TIME, overrides
 from .fmu_files import ensure_fmus
 from .progress import run_progress, steps
@@ -68,7 +69,7 @@ def _write_tables(out: Path, table: dict[str, dict], scenario: str) -> None:
     results.atomic_write(out / "metrics.md", "\n".join(lines) + "\n")
 
 
-def _exit_code(e: MasterError) -> int:
+def _exit_code(e: SemiactiveFtcError) -> int:
     """130 after Ctrl-C, 143 after SIGTERM (128 + the signal), else 1."""
     return 128 + e.signal if getattr(e, "signal", None) else 1
 
@@ -288,7 +289,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     path = Path(args.system)
     out = Path(args.out) if args.out else path.with_suffix(".csv")
     if out.suffix.lower() != ".csv":
-        raise results.OutputError(f"--out {out}: the result is a CSV (NAME.csv; its "
+        raise OutputError(f"--out {out}: the result is a CSV (NAME.csv; its "
                                   "metadata goes to NAME.json beside it)")
     partial = results.incomplete_path(out)
     inputs = [path] + ([path / ssp.SSD_NAME] if path.is_dir() else [])
@@ -582,12 +583,9 @@ def main(argv: list[str] | None = None) -> int:
         if extra:
             parser.error(f"unrecognized arguments: {' '.join(extra)}")
         return args.func(args)
-    except MasterError as e:
+    except SemiactiveFtcError as e:
         print(f"semiactive-ftc: {e}", file=sys.stderr)
         return _exit_code(e)
-    except results.OutputError as e:
-        print(f"semiactive-ftc: {e}", file=sys.stderr)
-        return 1
     except (ValueError, OSError) as e:
         print(f"semiactive-ftc: {type(e).__name__}: {e}", file=sys.stderr)
         return 1

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..engine.slave import MasterError
+from fmus.errors import MasterError
 
 
 def ensure_fmus(fmu_dir: Path | str | None, *, quiet: bool = False) -> Path:

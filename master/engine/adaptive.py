@@ -45,6 +45,7 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 
 from fmus import provenance
+from fmus.errors import MasterError
 
 from .cosim import (
     ALGORITHMS,
@@ -59,7 +60,7 @@ from .cosim import (
     stopped,
 )
 from .results import Result
-from .slave import LogSink, MasterError, Slave, stderr_sink
+from .slave import LogSink, Slave, stderr_sink
 from .system import System
 
 ERROR_ESTIMATE = "zero-order-hold input defect |u(t+h) - u_held| at every connected input"

@@ -42,11 +42,12 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 
 from fmus import provenance
+from fmus.errors import MasterError
 
 from .order import algebraic_loops, describe_loops, feedthrough_of
 from .program import Functions, Trace, compile_step, fmi_error
 from .results import Result
-from .slave import STATUS, LogSink, MasterError, Slave, SlavePool, Terminated, stderr_sink
+from .slave import STATUS, LogSink, Slave, SlavePool, Terminated, stderr_sink
 from .system import Connection, System
 
 ALGORITHMS = ("gauss-seidel", "jacobi")

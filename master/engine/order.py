@@ -27,7 +27,8 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from .slave import MasterError
+from fmus.errors import MasterError
+
 from .system import Connection, System
 
 

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fmus.errors import OutputError
+
 
 @dataclass
 class Result:
@@ -60,10 +62,6 @@ def _umask() -> int:
 # What open() and mkdir() give a new file or folder (mkstemp and mkdtemp give 0600, 0700).
 FILE_MODE = 0o666 & ~_umask()
 DIR_MODE = 0o777 & ~_umask()
-
-
-class OutputError(OSError):
-    """An output path that cannot be written, or one that would overwrite an input."""
 
 
 def _temp_beside(path: Path, mode: str = "w"):

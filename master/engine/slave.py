@@ -18,6 +18,8 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
+from fmus.errors import MasterError
+
 from . import values
 
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -49,16 +51,6 @@ def _remove_extracted() -> None:
     for folder in _EXTRACTED.values():
         shutil.rmtree(folder, ignore_errors=True)
     _EXTRACTED.clear()
-
-
-class MasterError(Exception):
-    """A co-simulation failure, with the partial result when there is one; ``signal`` is
-    the signal number when the run was stopped by SIGINT or SIGTERM."""
-
-    def __init__(self, message: str, result=None):
-        super().__init__(message)
-        self.result = result
-        self.signal: int | None = None
 
 
 class Terminated(KeyboardInterrupt):

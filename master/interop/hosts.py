@@ -34,15 +34,13 @@ from pathlib import Path
 
 import numpy as np
 
+from fmus.errors import InteropError
+
 from ..engine.results import Result, read_csv, write
 from ..engine.system import Connection
 
 TOOLS = ("ours", "libcosim", "ecospy", "ecos-cli", "omsimulator-cli", "omsimulator-python")
 PARAMETER_SET = "initialValues"  # master.interop.ssp.PARAMETER_SET; Ecos applies sets by name only
-
-
-class InteropError(RuntimeError):
-    """A third-party tool failed (one-line reason)."""
 
 
 # -- environment for non-Python hosts ---------------------------------------------------

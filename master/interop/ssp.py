@@ -35,6 +35,8 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
+from fmus.errors import SspError
+
 from ..engine import values
 from ..engine.results import FILE_MODE
 from ..engine.system import Connection, Instance, System
@@ -54,10 +56,6 @@ OSP_ANNOTATION = "com.opensimulationplatform"
 OMS_ANNOTATION = "org.openmodelica"
 SSD_NAME = "SystemStructure.ssd"
 FMU_MIME = "application/x-fmu-sharedlibrary"
-
-
-class SspError(ValueError):
-    """An SSD/SSP file that this master cannot run (one-line reason)."""
 
 
 @dataclass

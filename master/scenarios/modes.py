@@ -19,16 +19,13 @@ from __future__ import annotations
 import inspect
 from pathlib import Path
 
-from ..engine.slave import MasterError
+from fmus.errors import ModeError
+
 from ..engine.system import Connection, System
 from . import systems
 
 MODES = ("ftc", "nominal", "oracle-ftc", "passive-c0", "passive-cmin")
 PAPER = "paper"
-
-
-class ModeError(MasterError):
-    """A mode or configuration that cannot be built (one line)."""
 
 
 def _bump(fmu_dir: Path, fault_tolerant: bool, name: str, config: str) -> System:

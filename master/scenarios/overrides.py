@@ -19,7 +19,8 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from ..engine.slave import MasterError
+from fmus.errors import OverrideError
+
 from ..engine.system import System
 
 INT32 = (-(2**31), 2**31 - 1)
@@ -28,10 +29,6 @@ _INTEGER = re.compile(r"[+-]?\d+")
 _BOOLEAN = {"true": True, "false": False}
 
 Value = float | int | bool
-
-
-class OverrideError(MasterError):
-    """A ``--set`` (or sweep spec) assignment that cannot be applied (one line)."""
 
 
 _DECLARED: dict[tuple[str, int, int], dict] = {}

@@ -19,7 +19,8 @@ from collections.abc import Callable
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from ..engine.slave import MasterError
+from fmus.errors import MasterError
+
 from .plan import Task
 from .shipping import FmuBundle, FmuShipping
 from .worker import one_line, run_task

@@ -13,7 +13,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..engine.slave import MasterError
+from fmus.errors import MasterError
+
 from ..scenarios import overrides
 from ..scenarios.modes import mode_system
 from .shipping import FmuBundle

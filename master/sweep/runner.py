@@ -18,6 +18,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from fmus.errors import OutputError
+
 from ..engine import results as results_io
 from . import report, table
 from .execution import execute
@@ -26,10 +28,6 @@ from .spec import SpecError, load, parse_only, points
 
 CHECKPOINT = 15.0  # [s]
 LOCK = ".sweep.lock"
-
-
-class SweepBusy(SpecError):
-    """Another sweep is writing into the same folder."""
 
 
 @contextlib.contextmanager
@@ -41,7 +39,7 @@ def _locked(out: Path) -> Iterator[None]:
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise SweepBusy(f"{out}: another sweep is writing into this folder (lock "
+            raise OutputError(f"{out}: another sweep is writing into this folder (lock "
                             f"{out / LOCK}); wait for it or choose another --out") from None
         try:
             yield

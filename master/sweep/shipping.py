@@ -21,7 +21,7 @@ from pathlib import Path
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from ..engine.slave import MasterError
+from fmus.errors import MasterError
 
 # digest -> folder of that bundle's FMU files, in this process
 _FOLDERS: dict[str, Path] = {}

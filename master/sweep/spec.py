@@ -47,7 +47,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..engine.slave import MasterError
+from fmus.errors import SpecError
+
 from ..scenarios.modes import BASES, MODES, PAPER
 
 SETTINGS = ("config", "stop")  # level keys that are point settings, not start values
@@ -55,10 +56,6 @@ SETTINGS = ("config", "stop")  # level keys that are point settings, not start v
 RESERVED = ("point", "block", "config", "mode", "stop", "step", "params", "wall_time",
             "status", "key", "fmu_digest", "metrics_digest", "environment")
 Label = float | int | str
-
-
-class SpecError(MasterError):
-    """A sweep spec that cannot be run (one line, naming the file and the key)."""
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,10 @@ import threading
 import time
 
 from fmus import metrics, provenance
+from fmus.errors import MasterError
 
 from ..engine.cosim import simulate
-from ..engine.slave import MasterError, SlavePool
+from ..engine.slave import SlavePool
 from ..scenarios import overrides
 from ..scenarios.modes import mode_system
 from . import shipping
