@@ -1,4 +1,5 @@
-"""Performance metrics of one run (the ``metrics.json`` keys of docs/interfaces.md, SI units).
+"""Performance metrics of one run (the ``metrics.json`` keys of docs/interfaces.md, SI units)
+and the tables of a scenario's runs (``metrics.json``, ``metrics.md``).
 
 Pure numpy: used by the co-simulation master (``master``) and by the monolithic
 reference loop (``synthesis.closed_loop``) alike, so both report the same numbers.
@@ -6,7 +7,12 @@ reference loop (``synthesis.closed_loop``) alike, so both report the same number
 
 from __future__ import annotations
 
+import json
+from typing import NamedTuple
+
 import numpy as np
+
+from . import provenance
 
 ALPHA_BAND = 0.05  # alpha_hat is "settled" once it stays within this of the true alpha
 ALARM = 0.9  # alpha_hat below this: a fault is detected (a false alarm while healthy)
@@ -128,3 +134,59 @@ def run_metrics(result, alpha: float | None = None) -> dict[str, float | None]:
     if alpha_hat is not None and trace is not None:
         m.update(tracking_metrics(d["time"], alpha_hat, trace))
     return m
+
+
+def relative_change(new: float | None, ref: float | None) -> float | None:
+    """100 (new - ref) / |ref| [%]; None where either is missing or ``ref`` is 0."""
+    if new is None or ref is None or ref == 0:
+        return None
+    return 100.0 * (new - ref) / abs(ref)
+
+
+class Column(NamedTuple):
+    """A column of ``metrics.md``: the metric, its unit and whether a "% vs" row compares
+    it (a relative change of an estimate or of a settling time says nothing)."""
+
+    key: str
+    unit: str
+    relative: bool = True
+
+
+COLUMNS = (Column("peak_zs", "m"), Column("rms_zs", "m"), Column("peak_zus", "m"),
+           Column("peak_zdef", "m"), Column("rms_zs_ddot", "m/s²"),
+           Column("peak_zs_ddot", "m/s²"), Column("rms_F_tire", "N"),
+           Column("alpha_hat_final", "1", False), Column("alpha_hat_settle_time", "s", False),
+           Column("alpha_hat_mae", "1", False), Column("alpha_hat_detect_time", "s", False),
+           Column("alpha_hat_false_alarm", "1", False))
+# the "% vs" rows of metrics.md: (run, reference run), where both are in the table
+COMPARISONS = (("ftc", "nominal"), ("ftc_healthy", "nominal_healthy"))
+
+
+def table_json(scenario: str, runs: dict[str, dict]) -> str:
+    """``metrics.json``: ``{scenario, environment, runs: {run: metrics}}``, the environment
+    that computed them (:func:`fmus.provenance.environment`)."""
+    doc = {"scenario": scenario, "environment": provenance.environment().as_dict(),
+           "runs": runs}
+    return json.dumps(doc, indent=2, sort_keys=True) + "\n"
+
+
+def table_markdown(runs: dict[str, dict]) -> str:
+    """``metrics.md``: one row per run over the :data:`COLUMNS` some run has, then a
+    "% vs" row for each pair of :data:`COMPARISONS` in the table."""
+    cols = [c for c in COLUMNS if any(c.key in m for m in runs.values())]
+    lines = ["| run | " + " | ".join(f"{c.key} ({c.unit})" for c in cols) + " |",
+             "|---" * (len(cols) + 1) + "|"]
+    for name, m in runs.items():
+        cells = ["-" if m.get(c.key) is None else f"{m[c.key]:.4g}" for c in cols]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    for a, b in COMPARISONS:
+        if a in runs and b in runs:
+            cells = [_percent(runs[a].get(c.key), runs[b].get(c.key)) if c.relative else ""
+                     for c in cols]
+            lines.append(f"| {a} vs {b} (%) | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _percent(new: float | None, ref: float | None) -> str:
+    change = relative_change(new, ref)
+    return "-" if change is None else f"{change:+.1f}"

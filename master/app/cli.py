@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -40,44 +39,15 @@ def _synthesize(argv: list[str]) -> int:
     return main_synthesize(argv)
 
 
-# metrics.md columns: key, unit, and whether a "% vs" row compares it (a relative change
-# of an estimate or a settling time says nothing).
-_COLUMNS = (("peak_zs", "m", True), ("rms_zs", "m", True), ("peak_zus", "m", True),
-            ("peak_zdef", "m", True), ("rms_zs_ddot", "m/s²", True),
-            ("peak_zs_ddot", "m/s²", True), ("rms_F_tire", "N", True),
-            ("alpha_hat_final", "1", False), ("alpha_hat_settle_time", "s", False),
-            ("alpha_hat_mae", "1", False), ("alpha_hat_detect_time", "s", False),
-            ("alpha_hat_false_alarm", "1", False))
-
-
 def _write_tables(out: Path, table: dict[str, dict], scenario: str) -> None:
     """``metrics.json`` ({scenario, environment, runs: {run: metrics}}) and ``metrics.md``."""
-    doc = {"scenario": scenario, "environment": provenance.environment().as_dict(),
-           "runs": table}
-    results.atomic_write(out / "metrics.json", json.dumps(doc, indent=2, sort_keys=True) + "\n")
-    cols = [c for c in _COLUMNS if any(c[0] in m for m in table.values())]
-    lines = ["| run | " + " | ".join(f"{k} ({u})" for k, u, _ in cols) + " |",
-             "|---" * (len(cols) + 1) + "|"]
-    for name, m in table.items():
-        cells = ["-" if m.get(k) is None else f"{m[k]:.4g}" for k, _, _ in cols]
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    for a, b in (("ftc", "nominal"), ("ftc_healthy", "nominal_healthy")):
-        if a in table and b in table:
-            cells = [_percent(table[a].get(k), table[b].get(k)) if rel else ""
-                     for k, _, rel in cols]
-            lines.append(f"| {a} vs {b} (%) | " + " | ".join(cells) + " |")
-    results.atomic_write(out / "metrics.md", "\n".join(lines) + "\n")
+    results.atomic_write(out / "metrics.json", metrics.table_json(scenario, table))
+    results.atomic_write(out / "metrics.md", metrics.table_markdown(table))
 
 
 def _exit_code(e: SemiactiveFtcError) -> int:
     """130 after Ctrl-C, 143 after SIGTERM (128 + the signal), else 1."""
     return 128 + e.signal if getattr(e, "signal", None) else 1
-
-
-def _percent(new: float | None, ref: float | None) -> str:
-    if new is None or ref is None or ref == 0:
-        return "-"
-    return f"{100.0 * (new - ref) / abs(ref):+.1f}"
 
 
 def _atol(text: str | None) -> float | dict[str, float] | None:

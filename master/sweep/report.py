@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fmus.core import fault
+from fmus.metrics import relative_change
 from fmus.slaves.fault_profile import VARIABLES as FAULT_VARIABLES
 
 from ..engine import results as results_io
@@ -57,12 +58,6 @@ class Grid:
         return statistics.fmean(v) if v else None
 
 
-def _percent(new, ref) -> float | None:
-    if new is None or ref is None or ref == 0:
-        return None
-    return 100.0 * (new - ref) / abs(ref)
-
-
 def _order(values) -> list:
     return list(dict.fromkeys(values))
 
@@ -86,7 +81,7 @@ def comparison(rows: list[dict], spec: Spec, mode: str, ref: str, metric: str) -
     for modes in by_point.values():
         if mode in modes and ref in modes:
             a = modes[mode]
-            grid.add(a.get(x), a.get(y), _percent(a.get(metric), modes[ref].get(metric)))
+            grid.add(a.get(x), a.get(y), relative_change(a.get(metric), modes[ref].get(metric)))
     return grid
 
 
@@ -131,7 +126,7 @@ def changes(rows: list[dict], mode: str, ref: str, metric: str, faulty: bool) ->
     out = []
     for modes in _by_point(rows).values():
         if mode in modes and ref in modes and _faulty(modes[mode]) == faulty:
-            c = _percent(modes[mode].get(metric), modes[ref].get(metric))
+            c = relative_change(modes[mode].get(metric), modes[ref].get(metric))
             if c is not None:
                 out.append(c)
     return out
