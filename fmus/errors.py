@@ -50,10 +50,10 @@ class MasterError(SemiactiveFtcError, RuntimeError):
     """A co-simulation failure, with the partial result when there is one; ``signal`` is
     the signal number when the run was stopped by SIGINT or SIGTERM."""
 
-    def __init__(self, message: str, result=None):
+    def __init__(self, message: str, result=None, signal: int | None = None):
         super().__init__(message)
         self.result = result
-        self.signal: int | None = None
+        self.signal = signal
 
 
 class ModeError(MasterError, ValueError):

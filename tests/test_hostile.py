@@ -269,11 +269,12 @@ def test_simulate_exits_130_on_ctrl_c_and_keeps_the_partial_csv_beside(good, tmp
 
 def test_ctrl_c_outside_any_run_is_one_line(monkeypatch, capsys):
     from master.app import cli
+    from master.app.commands import host_env
 
     def boom(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "_cmd_host_env", boom)
+    monkeypatch.setattr(host_env, "run", boom)
     assert cli.main(["host-env"]) == 130
     assert capsys.readouterr().err == "semiactive-ftc: interrupted (Ctrl-C)\n"
 

@@ -16,7 +16,7 @@ def ensure_fmus(fmu_dir: Path | str | None, *, quiet: bool = False) -> Path:
     ``quiet``). Any other folder holds the user's own FMUs: it must exist, and nothing in
     it is built or overwritten.
     """
-    from fmus.build import ARTIFACT, DEFAULT_OUT, build_all
+    from fmus.build import DEFAULT_OUT, build_all
 
     folder = DEFAULT_OUT if fmu_dir is None else Path(fmu_dir)
     if folder.resolve() != DEFAULT_OUT.resolve():
@@ -24,12 +24,7 @@ def ensure_fmus(fmu_dir: Path | str | None, *, quiet: bool = False) -> Path:
             raise MasterError(f"--fmus {str(folder)!r}: no such folder (FMUs are built only "
                               f"into the default folder {DEFAULT_OUT})")
         return folder
-    if not ARTIFACT.is_file():
-        from synthesis import synthesize
-
-        if not quiet:
-            print(f"synthesis artifact {ARTIFACT} missing: synthesizing ...", file=sys.stderr)
-        synthesize(ARTIFACT)
+    ensure_artifact(quiet=quiet)
 
     def announce(model: str, path: Path, rebuilt: bool) -> None:
         if rebuilt and not quiet:
@@ -37,6 +32,18 @@ def ensure_fmus(fmu_dir: Path | str | None, *, quiet: bool = False) -> Path:
 
     build_all(folder, on_build=announce)
     return folder
+
+
+def ensure_artifact(*, quiet: bool = False) -> None:
+    """The synthesis artifact the FMUs are built from, synthesized if it is missing."""
+    from fmus.build import ARTIFACT
+
+    if not ARTIFACT.is_file():
+        from synthesis import synthesize
+
+        if not quiet:
+            print(f"synthesis artifact {ARTIFACT} missing: synthesizing ...", file=sys.stderr)
+        synthesize(ARTIFACT)
 
 
 def require(fmu_dir: Path, *models: str) -> None:

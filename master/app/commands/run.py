@@ -1,0 +1,120 @@
+"""``semiactive-ftc run``: co-simulate a scenario with the fmpy master into a results
+folder (:mod:`master.app.scenario_run`)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fmus.errors import MasterError
+
+from ...scenarios import STEP, STOP_TIME
+from .. import options
+
+ADAPTIVE_OPTIONS = ("rtol", "atol", "h_min", "h_max")
+
+
+def register(sub) -> None:
+    from ...engine.cosim import SCHEMES
+
+    p = sub.add_parser("run", help="co-simulate a scenario with the fmpy master")
+    options.add_scenario(p)
+    p.add_argument("--out", default=None, help="results folder (default results/SCENARIO, "
+                   "results/SCENARIO_ALGORITHM[_derived] for another scheme)")
+    p.add_argument("--step", type=float, default=STEP, help="communication step in s "
+                   "(default %(default)s)")
+    p.add_argument("--stop", type=float, default=None, help=f"stop time in s (default "
+                   f"{STOP_TIME:g}; the rough scenarios: 600)")
+    options.add_fmus(p)
+    p.add_argument("--algorithm", choices=[*SCHEMES, "adaptive"], default="gauss-seidel",
+                   help="coupling scheme: fixed-step Gauss-Seidel, Jacobi or OMSimulator's "
+                   "(Jacobi stepping, propagation in dependency order), or a variable "
+                   "step with error control and rollback (Gauss-Seidel; default %(default)s)")
+    p.add_argument("--order", choices=["declared", "derived"], default="declared",
+                   help="stepping order: the scenario's, or derived from the connections "
+                   "and the FMUs' declared dependencies (see 'order SCENARIO')")
+    p.add_argument("--rtol", type=float, default=None, help="adaptive: relative tolerance "
+                   "of the input defect (default 1e-3)")
+    p.add_argument("--atol", default=None, help="adaptive: absolute tolerance, one value or "
+                   "instance.input=VALUE,... with *=VALUE for the rest (default 1e-9)")
+    p.add_argument("--h-min", type=float, default=None, help="adaptive: smallest step in s "
+                   "(default 1.25e-4; steps are h_min * 2**k, --step is the first)")
+    p.add_argument("--h-max", type=float, default=None, help="adaptive: largest step in s "
+                   "(default 0.064)")
+    options.add_quiet(p, "no progress output and no adaptive statistics on screen (they are "
+                      "in each run's JSON)")
+    options.add_iterate_loops(p)
+    options.add_strict(p)
+    options.add_set(p)
+    p.set_defaults(func=run)
+
+
+def default_out(args: argparse.Namespace) -> Path:
+    """results/SCENARIO for the default scheme, else results/SCENARIO_ALGORITHM[_derived]:
+    another scheme never overwrites the default run's results."""
+    tag = "" if args.algorithm == "gauss-seidel" else f"_{args.algorithm}"
+    tag += "_derived" if args.order == "derived" else ""
+    return Path(f"results/{args.scenario}{tag}")
+
+
+def parse_atol(text: str | None) -> float | dict[str, float] | None:
+    """``--atol``: one value, or ``instance.input=VALUE,...`` (``*=VALUE`` for the rest)."""
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    out: dict[str, float] = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise MasterError(f"--atol {text!r}: expected a number or NAME=VALUE,... "
+                              f"(NAME an input 'instance.variable' or '*')") from None
+    return out
+
+
+def _check_adaptive(args: argparse.Namespace) -> None:
+    """The adaptive options only with the adaptive master, which needs rtol and atol."""
+    if args.algorithm != "adaptive":
+        given = [f"--{k.replace('_', '-')}" for k in ADAPTIVE_OPTIONS
+                 if getattr(args, k) is not None]
+        if given:
+            raise MasterError(f"{', '.join(given)}: only with --algorithm adaptive")
+    elif args.rtol is None or args.atol is None:
+        raise MasterError("--algorithm adaptive needs explicit --rtol and --atol: the error "
+                          "it controls is the inputs' zero-order-hold defect, whose right "
+                          "size depends on each input (README, 'The master', gives the "
+                          "tolerances validated on the bump)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ...engine.slave import SlavePool
+    from ...scenarios import SCENARIOS, overrides
+    from ..fmu_files import ensure_fmus
+    from ..scenario_run import RunOptions, inputs, run_scenario
+
+    _check_adaptive(args)
+    out = Path(args.out) if args.out else default_out(args)
+    fmu_dir = ensure_fmus(args.fmus, quiet=args.quiet)
+    runs = SCENARIOS[args.scenario](fmu_dir)
+    overrides.apply_to_runs(runs, args.set)
+    atol = parse_atol(args.atol)
+    if isinstance(atol, dict):
+        known = set().union(*(inputs(r.system) for r in runs))
+        unknown = sorted(set(atol) - known - {"*"})
+        if unknown:
+            raise MasterError(f"--atol for unknown inputs {unknown}; the connected inputs of "
+                              f"scenario {args.scenario}: {sorted(known)}")
+    opts = RunOptions(step=args.step, stop=args.stop, algorithm=args.algorithm,
+                      order=args.order, rtol=args.rtol, atol=atol, h_min=args.h_min,
+                      h_max=args.h_max, iterate_loops=args.iterate_loops, strict=args.strict,
+                      quiet=args.quiet)
+    with SlavePool() as pool:  # the runs share instances: fmi2Reset between runs
+        names = run_scenario(args.scenario, runs, out, opts, pool)
+    print(f"results in {out}/: " + ", ".join(names))
+    return 0

@@ -1,0 +1,56 @@
+"""Options and arguments that several subcommands share, each defined once."""
+
+from __future__ import annotations
+
+import argparse
+
+from fmus import DEFAULT_OUT
+
+from ..scenarios import SCENARIOS
+
+SCENARIO_HELP = ("bump: section 5 of the paper (LPV nominal vs LPV-FTC with a 50 %% leak, "
+                 "healthy runs, passive c0 and c_min); bump_realistic: the same on the "
+                 "Sensors FMU (estimator and controller on measurements only); "
+                 "passive: the soft c_min damper "
+                 "alone (F_req = 0), leaking and healthy; rough: 600 s of ISO 8608 "
+                 "class D with alpha switching 1 <-> 0.3; rough_realistic: the same on the "
+                 "Sensors FMU")
+FMUS_HELP = (f"folder of the FMUs to run (default {DEFAULT_OUT}, built where stale; any "
+             "other folder is used as it is, nothing is built into it)")
+SET_HELP = ("start value of a parameter or unconnected input of any instance, "
+            "INSTANCE.VARIABLE=VALUE, parsed with its declared type and checked against "
+            "its range (repeatable; e.g. --set road.speed=50 --set fault.alpha0=0.7)")
+ITERATE_HELP = ("resolve algebraic loops (cycles of direct feed-through, refused by "
+                "default) by fixed-point iteration of the connections at every "
+                "communication point, at most N passes; a loop that does not converge "
+                "stops the run")
+STRICT_HELP = ("refuse a communication step outside the range an FMU declares its "
+               "results validated for (default: a warning)")
+
+
+def add_scenario(p: argparse.ArgumentParser) -> None:
+    """The positional SCENARIO of ``run`` and ``order``."""
+    p.add_argument("scenario", choices=sorted(SCENARIOS), help=SCENARIO_HELP)
+
+
+def add_fmus(p: argparse.ArgumentParser, text: str = FMUS_HELP) -> None:
+    """``--fmus DIR``: the folder of the FMUs (:func:`master.app.fmu_files.ensure_fmus`)."""
+    p.add_argument("--fmus", default=None, help=text)
+
+
+def add_set(p: argparse.ArgumentParser, text: str = SET_HELP) -> None:
+    """``--set INSTANCE.VAR=VALUE``, repeatable (:mod:`master.scenarios.overrides`)."""
+    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.VAR=VALUE",
+                   help=text)
+
+
+def add_iterate_loops(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--iterate-loops", type=int, default=0, metavar="N", help=ITERATE_HELP)
+
+
+def add_strict(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--strict", action="store_true", help=STRICT_HELP)
+
+
+def add_quiet(p: argparse.ArgumentParser, text: str = "no progress output") -> None:
+    p.add_argument("--quiet", action="store_true", help=text)
