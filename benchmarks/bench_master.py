@@ -393,10 +393,10 @@ def worker(kind: str, config: str, out: Path) -> None:
         t = np.asarray(res["time"])
         extra["window_steps"] = int(np.count_nonzero((t > WINDOW[0]) & (t <= WINDOW[1])))
     elif kind == "cores":
-        from fmus.build import ARTIFACT
+        from synthesis.artifact import load
         from synthesis.closed_loop import simulate as loop
 
-        art = json.loads(ARTIFACT.read_text())
+        art = load()
         t0 = time.perf_counter()
         r = loop(art, alpha=ALPHA, mode="ftc", config=config)
         wall = time.perf_counter() - t0

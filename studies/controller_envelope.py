@@ -30,6 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from fmus.core.controller_ecu import ControllerEcu  # noqa: E402
+from fmus.core.design import Design  # noqa: E402
 from fmus.core.fafe import FafeEstimator  # noqa: E402
 from fmus.core.fafe_sensors import SensorFafeEstimator  # noqa: E402
 from fmus.core.lpv_controller import DEFAULT_MU, LpvController  # noqa: E402
@@ -57,21 +58,21 @@ def row_name(row: dict) -> str:
     return f"ISO {row['cls']} {row['speed']} km/h s{row['seed']}"
 
 
-def run(art: dict, row: dict, mode: str, config: str, h: float = 1e-3) -> dict:
+def run(art: Design, row: dict, mode: str, config: str, h: float = 1e-3) -> dict:
     """One run; mode: ftc | nominal | oracle | c0 | c_min."""
     road, T = road_of(row)
     alpha = alpha_of(row)
     plant = QuarterCar(P)
     n = int(round(T / h))
     lpv = mode in LPV_MODES
-    law = LpvController(art["controller"], P, mu=DEFAULT_MU,
-                        rho_min=art["controller"]["rho_min"],
-                        rho_max=art["controller"]["rho_max"],
+    law = LpvController(art.controller, P, mu=DEFAULT_MU,
+                        rho_min=art.controller.rho_min,
+                        rho_max=art.controller.rho_max,
                         fault_tolerant=mode in ("ftc", "oracle")) if lpv else None
     est = None
     if mode == "ftc":
-        est = (SensorFafeEstimator(art["observer"]["sensors"], P) if config == "realistic"
-               else FafeEstimator(art["observer"], P))
+        est = (SensorFafeEstimator(art.observer.sensors, P) if config == "realistic"
+               else FafeEstimator(art.observer, P))
     if lpv:
         ecu = ControllerEcu(law, P, "sensors" if config == "realistic" else "state",
                             SuspensionObserver(P) if config == "realistic" else None)
@@ -287,7 +288,7 @@ def main(argv=None) -> int:
                     help="recompute only these runs into the existing JSON (e.g. "
                          "realistic/ftc)")
     ns = ap.parse_args(argv)
-    art = art_io.read()
+    art = art_io.load()
     rows = BUMPS + ISO
     if ns.quick:
         rows = [r for r in rows if r.get("height", 0.03) == 0.03

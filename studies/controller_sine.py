@@ -35,7 +35,7 @@ def amplitude_ratio(f: float, mode, design=None, config: str = "paper", A: float
 
 
 if __name__ == "__main__":
-    d = art_io.read()["controller"]
+    d = art_io.load().controller
     for f in (0.1, 0.3, 1.0):
         print(f"{f:4.1f} Hz: LPV paper {amplitude_ratio(f, ('lpv', 'nominal'), d):.4f}, "
               f"realistic {amplitude_ratio(f, ('lpv', 'nominal'), d, 'realistic'):.4f}, "

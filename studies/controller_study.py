@@ -19,6 +19,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from fmus.core.controller_ecu import ControllerEcu  # noqa: E402
+from fmus.core.design import ControllerDesign  # noqa: E402
 from fmus.core.lpv_controller import DEFAULT_MU, LpvController  # noqa: E402
 from fmus.core.model import TABLE1  # noqa: E402
 from fmus.core.quarter_car import QuarterCar  # noqa: E402
@@ -47,7 +48,7 @@ def alpha_of(row: dict):
     return lambda t: float(a)
 
 
-def simulate(row: dict, mode, design: dict | None = None, *, config: str = "paper",
+def simulate(row: dict, mode, design: ControllerDesign | None = None, *, config: str = "paper",
              h: float = 1e-3, mu: float = DEFAULT_MU, schedule=None, alpha_hat=None,
              record: bool = False, sensor_seed: int = 11, alpha_floor: float = 0.2) -> dict:
     """mode: ('passive', c) | ('lpv', 'nominal' | 'ftc'); alpha_hat None: the true alpha."""
@@ -59,8 +60,8 @@ def simulate(row: dict, mode, design: dict | None = None, *, config: str = "pape
     out = {k: np.zeros(n + 1) for k in keys}
     ctrl = None
     if mode[0] == "lpv":
-        ctrl = LpvController(design, P, mu=mu, rho_min=design["rho_min"],
-                             rho_max=design["rho_max"], fault_tolerant=(mode[1] == "ftc"),
+        ctrl = LpvController(design, P, mu=mu, rho_min=design.rho_min,
+                             rho_max=design.rho_max, fault_tolerant=(mode[1] == "ftc"),
                              schedule=schedule, alpha_floor=alpha_floor)
         ecu = ControllerEcu(ctrl, P, "sensors" if config == "realistic" else "state",
                             SuspensionObserver(P) if config == "realistic" else None)
@@ -138,8 +139,8 @@ __all__ = ["ALPHAS", "BUMPS", "ISO", "J", "P", "fmt", "parts", "reference", "sim
            "math"]
 
 
-def design_for(weights=None, **changes) -> dict:
-    """artifact["controller"] for the given weights (synthesis.pipeline's LMI and layout)."""
+def design_for(weights=None, **changes) -> ControllerDesign:
+    """The controller design for the given weights (synthesis.pipeline's LMI and layout)."""
     from dataclasses import replace
 
     from synthesis import pipeline
@@ -147,6 +148,4 @@ def design_for(weights=None, **changes) -> dict:
 
     w = replace(weights or DEFAULT_WEIGHTS, **changes)
     lmi = pipeline.design_lmi(P, w, caps=())
-    d = pipeline.controller_design(P, w, lmi.K0, lmi.K1, lmi.gamma)
-    return {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v)
-            for k, v in d.items()}
+    return pipeline.controller_design(P, w, lmi.K0, lmi.K1, lmi.gamma)

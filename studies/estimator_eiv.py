@@ -33,7 +33,7 @@ from fmus.core.lowpass import LowPass  # noqa: E402
 from fmus.core.lpv_controller import DEFAULT_MU, LpvController  # noqa: E402
 from fmus.core.model import TABLE1, project  # noqa: E402
 from fmus.core.quarter_car import QuarterCar  # noqa: E402
-from synthesis.artifact import read  # noqa: E402
+from synthesis.artifact import load  # noqa: E402
 from synthesis.closed_loop import (  # noqa: E402
     road_function,
     sensors_core,
@@ -46,16 +46,16 @@ ROADS = {"1 cm bump, 10 km/h": {"profile": 1, "bump_height": 0.01, "speed": 10.0
 
 
 def collect(road: dict, alpha: float, seed: int, t_end: float = 4.5) -> dict:
-    art = read()
+    art = load()
     p = TABLE1
     plant = QuarterCar(p)
-    c = art["controller"]
+    c = art.controller
     # LPV-FTC on the sensors through its own observer, as in the realistic configuration
-    ecu = ControllerEcu(LpvController(c, p, mu=DEFAULT_MU, rho_min=c["rho_min"],
-                                      rho_max=c["rho_max"], fault_tolerant=True), p, "sensors")
+    ecu = ControllerEcu(LpvController(c, p, mu=DEFAULT_MU, rho_min=c.rho_min,
+                                      rho_max=c.rho_max, fault_tolerant=True), p, "sensors")
     sens = sensors_core({"seed": seed})
     # learning off: a gate no suspension reaches
-    est = SensorFafeEstimator(art["observer"]["sensors"], p, zdef_gate=1.0)
+    est = SensorFafeEstimator(art.observer.sensors, p, zdef_gate=1.0)
     at = road_function(road)
     f_c = est.tuning["f_regression"]
     var, var_f = filtered_rate_error(est.rate, H, LowPass(f_c, 1).coefficients(H))

@@ -42,7 +42,7 @@ from fmus.core.model import TABLE1  # noqa: E402
 from fmus.core.road import PAPER_BUMP_LENGTH  # noqa: E402
 from fmus.core.sensors import DEFAULT_SIGMA  # noqa: E402
 from fmus.metrics import settle_time  # noqa: E402
-from synthesis.artifact import read  # noqa: E402
+from synthesis.artifact import load  # noqa: E402
 from synthesis.closed_loop import simulate  # noqa: E402
 
 CLASSES = "ABCD"
@@ -149,7 +149,7 @@ def _sensors(row: dict) -> dict:
 
 def run(row: dict) -> dict:
     """One run: the figures of its group and a decimated alpha_hat(t)."""
-    art = read()
+    art = load()
     plant_p = replace(TABLE1, ms=TABLE1.ms * row["mass"])
     kw = dict(mode="ftc", h=row["h"], t_end=row["t_end"], config=row["config"],
               road=row["road"], fault=row["fault"], plant_p=plant_p)

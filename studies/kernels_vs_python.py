@@ -11,7 +11,6 @@ signal over its scale, and two metrics on each path (RMS zs_ddot, alpha_hat MAE)
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -21,6 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from fmus.core import native  # noqa: E402
+from synthesis.artifact import load  # noqa: E402
 from synthesis.closed_loop import simulate  # noqa: E402
 
 
@@ -28,7 +28,7 @@ def main() -> int:
     if native.KERNELS is None:
         print(f"the compiled kernels are not loaded: {native.REASON}", file=sys.stderr)
         return 1
-    art = json.loads((ROOT / "synthesis" / "artifact.json").read_text())
+    art = load()
     kernels = native.KERNELS
     print("| config | road | speed (km/h) | alpha | max diff / scale | RMS zs_ddot (m/s²) "
           "kernels / Python | alpha_hat MAE kernels / Python |")

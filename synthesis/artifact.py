@@ -1,4 +1,8 @@
-"""Write/read the synthesis artifact (JSON, schema_version 1), deterministically."""
+"""Write/read the synthesis artifact (JSON, schema_version 1), deterministically.
+
+:func:`read` gives the document (what the certificate judges); :func:`load` its typed
+views, the designs the FMUs and the reference loop run (:class:`fmus.core.design.Design`).
+"""
 
 from __future__ import annotations
 
@@ -7,6 +11,8 @@ import math
 from pathlib import Path
 
 import numpy as np
+
+from fmus.core.design import Design
 
 SCHEMA_VERSION = 1
 DEFAULT_PATH = Path(__file__).with_name("artifact.json")
@@ -49,3 +55,8 @@ def read(path: Path = DEFAULT_PATH) -> dict:
         raise ValueError(f"{path}: schema_version {d.get('schema_version')!r}, expected "
                          f"{SCHEMA_VERSION}")
     return d
+
+
+def load(path: Path = DEFAULT_PATH) -> Design:
+    """The artifact's designs: model parameters, controller and estimator."""
+    return Design.from_dict(read(path))

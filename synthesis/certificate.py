@@ -22,9 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
-from fmus.core.model import QuarterCarParameters
+from fmus.core.design import Design
 
 from . import closed_loop, pipeline
 from .observer_theorem1 import structural_analysis
@@ -59,17 +57,13 @@ BUMP_RUNS = {"nominal": dict(alpha=0.5, mode="nominal"), "ftc": dict(alpha=0.5, 
 BUMP_METRICS = ("peak_zs", "peak_zdef", "rms_zs_ddot", "J")
 
 
-def _design(art: dict) -> tuple[QuarterCarParameters, Weights, np.ndarray, np.ndarray, list]:
-    c = art["controller"]
-    return (QuarterCarParameters(**art["parameters"]), Weights(**art["weights"]),
-            np.asarray(c["K_rho_min"], float)[None, :],
-            np.asarray(c["K_rho_max"], float)[None, :], list(c["gamma_bound"]))
-
-
 def recomputed_figures(art: dict) -> dict:
     """The certified figures of ``art`` computed again from its gains and levels."""
-    p, w, K0, K1, gam = _design(art)
-    return pipeline.design_figures(p, w, K0, K1, gam)
+    d = Design.from_dict(art)
+    c = d.controller
+    return pipeline.design_figures(d.parameters, Weights(**art["weights"]),
+                                   c.K_rho_min[None, :], c.K_rho_max[None, :],
+                                   list(c.gamma_bound))
 
 
 def _rel(a: float, b: float) -> float:
@@ -103,7 +97,7 @@ def certify(art: dict, figures: dict | None = None) -> list[str]:
             out.append(f"vertex_hinf[{i}] = {a:.10g} stored, {b:.10g} from the gains")
     if v["grid_stable"] != f["grid_stable"]:
         out.append(f"grid_stable = {v['grid_stable']} stored, {f['grid_stable']} recomputed")
-    structure = structural_analysis(QuarterCarParameters(**art["parameters"]))
+    structure = structural_analysis(Design.from_dict(art).parameters)
     for key, value in _structure_figures(structure).items():
         stored = _structure_figures(v["theorem1"]["structure"])[key]
         if stored != value:
@@ -165,12 +159,12 @@ def bump_metrics(art: dict) -> dict[str, dict[str, float]]:
     of ``art``: peak zs, peak zdef, RMS zs_ddot and J (vs passive c0, healthy) per run."""
     from fmus.metrics import performance_index
 
+    design = Design.from_dict(art)
     ref = closed_loop.metrics(closed_loop.simulate(
-        art, alpha=1.0, mode="passive", passive_c=QuarterCarParameters(
-            **art["parameters"]).c0))
+        design, alpha=1.0, mode="passive", passive_c=design.parameters.c0))
     out = {}
     for name, kw in BUMP_RUNS.items():
-        m = closed_loop.metrics(closed_loop.simulate(art, **kw), kw["alpha"])
+        m = closed_loop.metrics(closed_loop.simulate(design, **kw), kw["alpha"])
         out[name] = {k: float(m[k]) for k in BUMP_METRICS if k != "J"}
         out[name]["J"] = performance_index(m, ref)["J"]
     return out

@@ -28,6 +28,7 @@ import numpy as np
 
 from fmus.core import fault as fault_profiles
 from fmus.core.controller_ecu import ControllerEcu
+from fmus.core.design import Design
 from fmus.core.fafe import FafeEstimator
 from fmus.core.fafe_sensors import SensorFafeEstimator
 from fmus.core.lpv_controller import DEFAULT_MU, LpvController
@@ -88,7 +89,7 @@ def sensors_core(sensors: dict | None) -> Sensors:
                    seed=int(s.get("seed", 1)))
 
 
-def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float = 1e-3,
+def simulate(artifact: Design, *, alpha: float = 0.5, mode: str = "ftc", h: float = 1e-3,
              t_end: float = 6.0, passive_c: float | None = None, mu: float = DEFAULT_MU,
              p: QuarterCarParameters = TABLE1, height: float = 0.03, start: float = 1.0,
              duration: float = 0.5, estimator_tuning: dict | None = None,
@@ -110,15 +111,15 @@ def simulate(artifact: dict, *, alpha: float = 0.5, mode: str = "ftc", h: float 
         lambda t: bump(t, height, start, duration))
     alpha_at = fault_function(fault) if fault is not None else (lambda t: alpha)
     plant = QuarterCar(p if plant_p is None else plant_p)
-    c = artifact["controller"]
-    law = LpvController(c, p, mu=mu, rho_min=c["rho_min"], rho_max=c["rho_max"],
+    c = artifact.controller
+    law = LpvController(c, p, mu=mu, rho_min=c.rho_min, rho_max=c.rho_max,
                         fault_tolerant=(mode == "ftc"))
     n = int(round(t_end / h))
     if config == "realistic":
         return _realistic(artifact, plant, ControllerEcu(law, p, "sensors"), road_at,
                           alpha_at, n, h, passive_c, p, estimator_tuning, sensors)
     ecu = ControllerEcu(law, p, "state")
-    est = FafeEstimator(artifact["observer"], p, **(estimator_tuning or {}))
+    est = FafeEstimator(artifact.observer, p, **(estimator_tuning or {}))
     kt = plant.p.kt
     keys = ("t", "zs", "zs_dot", "zus", "zus_dot", "zdef", "zs_ddot", "zus_ddot", "zr", "F_req",
             "F_sa", "u", "rho", "eps", "alpha_hat", "f_hat", "F_tire", "alpha")
@@ -182,11 +183,11 @@ def _controller_outputs(ecu: ControllerEcu, passive_c: float | None, x):
     return ecu.law.outputs()
 
 
-def _realistic(artifact, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuning,
+def _realistic(artifact: Design, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuning,
                sensors) -> dict:
     """The realistic configuration: plant -> sensors -> estimator -> controller."""
     sens = sensors_core(sensors)
-    est = SensorFafeEstimator(artifact["observer"]["sensors"], p, **(tuning or {}))
+    est = SensorFafeEstimator(artifact.observer.sensors, p, **(tuning or {}))
     kt = plant.p.kt
     rows: list[tuple] = []  # one tuple a sample (REALISTIC_KEYS), the columns at the end
 
@@ -215,14 +216,15 @@ def _realistic(artifact, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuni
 
 
 def metrics(r: dict, alpha: float | None = None) -> dict:
-    """The DESIGN.md metrics of one run (SI units), as for the co-simulation."""
+    """The run metrics of one run (:func:`fmus.metrics.signal_metrics`, SI units), as
+    for the co-simulation."""
     from fmus.metrics import signal_metrics
 
     return signal_metrics(r["t"], r["zs"], r["zus"], r["zdef"], r["zs_ddot"], r["F_tire"],
                           r["alpha_hat"], alpha)
 
 
-def bump_study(artifact: dict, h: float = 1e-3) -> dict:
+def bump_study(artifact: Design, h: float = 1e-3) -> dict:
     """The runs of the bump scenario and their metrics."""
     p = TABLE1
     runs = {

@@ -15,6 +15,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from fmus.core.deflection_rate import DeflectionRateFilter, filtered_rate_error
+from fmus.core.design import ObserverDesign, SensorsObserverDesign
 from fmus.core.fafe import FafeEstimator
 from fmus.core.lowpass import butterworth2
 from fmus.core.model import QuarterCarParameters
@@ -59,6 +60,16 @@ SENSOR_TUNING = {
 }
 
 
+METHOD = ("Kalman filters of the LTV model [zdef, zdef_dot, zus-zr, zus_dot, zr_dot, "
+          "zr_ddot, alpha] with regressor Fc = proj_D(F_req): while a flat-road "
+          "detector flags the unknown road, alpha comes from a smooth-road filter "
+          "(zr_dot integrated random walk); outside, from the flat-road filter")
+SENSORS_METHOD = ("kinematic Kalman filter of zdef_dot from the two accelerometers; gated, "
+                  "bounded-forgetting, bias-compensated least squares of the low-passed "
+                  "body balance ms zs'' = -ks zdef - alpha proj_D(F_req) for "
+                  "[ks/ms, alpha/ms, offset]")
+
+
 def sensors_design() -> dict:
     """artifact["observer"]["sensors"]: tuning and the rate filter's figures at 0.5, 1 and
     2 ms (bandwidth, error std, in-band fraction rho_v)."""
@@ -71,10 +82,7 @@ def sensors_design() -> dict:
         var, var_f = filtered_rate_error(f, h, butterworth2(t["f_regression"], h))
         rows.append({"h": h, "rate_error_std": float(np.sqrt(var)), "rho_v": var_f / var})
     return {
-        "method": "kinematic Kalman filter of zdef_dot from the two accelerometers; gated, "
-                  "bounded-forgetting, bias-compensated least squares of the low-passed "
-                  "body balance ms zs'' = -ks zdef - alpha proj_D(F_req) for "
-                  "[ks/ms, alpha/ms, offset]",
+        "method": SENSORS_METHOD,
         "tuning": dict(t),
         "checks": {"rate_filter_bandwidth_rad_s": f.bandwidth, "rate_filter": rows},
     }
@@ -82,7 +90,8 @@ def sensors_design() -> dict:
 
 def design(p: QuarterCarParameters, Fc_typical: float = 500.0) -> dict:
     """artifact["observer"]: model matrices, tuning, and stability/observability checks."""
-    est = FafeEstimator({"tuning": TUNING}, p)
+    est = FafeEstimator(ObserverDesign(METHOD, dict(TUNING), SensorsObserverDesign(
+        SENSORS_METHOD, dict(SENSOR_TUNING))), p)
     C = np.hstack([np.eye(2), np.zeros((2, 3))])
     A_aug = np.zeros((5, 5))
     A_aug[:4, :4] = est.A0
@@ -108,10 +117,7 @@ def design(p: QuarterCarParameters, Fc_typical: float = 500.0) -> dict:
     obs_smooth = np.linalg.matrix_rank(np.vstack([Cs @ np.linalg.matrix_power(As, k)
                                                   for k in range(7)]))
     return {
-        "method": "Kalman filters of the LTV model [zdef, zdef_dot, zus-zr, zus_dot, zr_dot, "
-                  "zr_ddot, alpha] with regressor Fc = proj_D(F_req): while a flat-road "
-                  "detector flags the unknown road, alpha comes from a smooth-road filter "
-                  "(zr_dot integrated random walk); outside, from the flat-road filter",
+        "method": METHOD,
         "tuning": dict(TUNING),
         "sensors": sensors_design(),
         "A0": est.A0.tolist(),

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from fmus import provenance
+from fmus.core.design import ControllerDesign
 from fmus.core.model import TABLE1, QuarterCarParameters
 
 from . import artifact as art_io
@@ -36,7 +37,7 @@ def _band_peak(A, B, C, D, f_lo: float, f_hi: float, row: int) -> float:
 
 
 def controller_design(p: QuarterCarParameters, w: Weights, K0: np.ndarray,
-                      K1: np.ndarray, gam) -> dict:
+                      K1: np.ndarray, gam) -> ControllerDesign:
     """artifact["controller"]: what the controller core needs (fmus/core/lpv_controller.py).
 
     The weighting filters run on the measured signals: B_eta has one column per plant state
@@ -54,14 +55,11 @@ def controller_design(p: QuarterCarParameters, w: Weights, K0: np.ndarray,
     A_eta[0:2, :] -= np.outer(bq, a_row[4:])
     B_eta[0:2, :4] -= np.outer(bq, a_row[:4])
     B_eta[0:2, 4] = bq
-    return {
-        "state_order": list(gp.STATE_NAMES),
-        "force_unit": w.force_unit, "rho_min": w.rho_min, "rho_max": w.rho_max,
-        "c_base": gp.base_damping(p, w), "c0": p.c0,
-        "A_eta": A_eta, "B_eta": B_eta, "B_eta_v": g.B2[4:, 0],
-        "K_rho_min": K0[0], "K_rho_max": K1[0],
-        "gamma_bound": [float(gam[0]), float(gam[1])],
-    }
+    return ControllerDesign(
+        state_order=tuple(gp.STATE_NAMES), force_unit=w.force_unit, rho_min=w.rho_min,
+        rho_max=w.rho_max, c_base=gp.base_damping(p, w), c0=p.c0, A_eta=A_eta, B_eta=B_eta,
+        B_eta_v=g.B2[4:, 0], K_rho_min=K0[0], K_rho_max=K1[0],
+        gamma_bound=(float(gam[0]), float(gam[1])))
 
 
 def verification_grid(g: gp.GeneralizedPlant, K0: np.ndarray, K1: np.ndarray, gam,
@@ -203,7 +201,7 @@ def build_artifact(p: QuarterCarParameters = TABLE1, w: Weights = DEFAULT_WEIGHT
     return {
         "schema_version": art_io.SCHEMA_VERSION,
         "parameters": p.as_dict(), "weights": w.as_dict(),
-        "controller": controller, "observer": obs, "verification": verification,
+        "controller": controller.as_dict(), "observer": obs, "verification": verification,
         "solver": {"name": "CLARABEL", "status": d.status,
                    "pole_radius": POLE_RADIUS},
         "environment": provenance.environment().as_dict(),
@@ -248,8 +246,8 @@ def _write(a: dict, out: Path, plots: bool) -> None:
         from .bode import plot, plot_level_scan
 
         p, w = TABLE1, DEFAULT_WEIGHTS
-        K0 = np.array(a["controller"]["K_rho_min"])[None, :]
-        K1 = np.array(a["controller"]["K_rho_max"])[None, :]
+        c = ControllerDesign.from_dict(a["controller"])
+        K0, K1 = c.K_rho_min[None, :], c.K_rho_max[None, :]
         curves = {"LPV rho_min": gp.physical_channels(p, w, K0),
                   "LPV rho_max": gp.physical_channels(p, w, K1)}
         for name, c in (("c_min", p.c_min), ("c0", p.c0), ("c_max", p.c_max)):

@@ -196,12 +196,11 @@ def test_quarter_car_affine_steps_equal_the_rk4_stages_to_rounding() -> None:
 
 
 def _estimator():
-    from fmus.build import ARTIFACT
     from fmus.core.fafe import FafeEstimator
-    from fmus.core.model import QuarterCarParameters
+    from synthesis.artifact import load
 
-    d = json.loads(ARTIFACT.read_text())
-    return FafeEstimator(d["observer"], QuarterCarParameters(**d["parameters"]))
+    d = load()
+    return FafeEstimator(d.observer, d.parameters)
 
 
 def test_estimator_equals_the_joseph_form_filters_one_by_one() -> None:

@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fmus.core.design import Design
 from fmus.core.fafe import FafeEstimator
 from fmus.core.lpv_controller import (
     CompensationSchedule,
@@ -26,13 +27,13 @@ from synthesis.closed_loop import metrics, simulate
 
 
 @pytest.fixture(scope="module")
-def art() -> dict:
-    return art_io.read()
+def art() -> Design:
+    return art_io.load()
 
 
 def ctrl(art, ftc: bool, mu: float = 50.0, schedule=None) -> LpvController:
-    c = art["controller"]
-    return LpvController(c, TABLE1, mu=mu, rho_min=c["rho_min"], rho_max=c["rho_max"],
+    c = art.controller
+    return LpvController(c, TABLE1, mu=mu, rho_min=c.rho_min, rho_max=c.rho_max,
                          fault_tolerant=ftc, schedule=schedule)
 
 
@@ -45,29 +46,29 @@ def test_rho_of_eps_breakpoints():
 
 
 def test_convex_combination_at_vertices(art):
-    c, d = ctrl(art, False), art["controller"]
-    assert np.allclose(c.gain(d["rho_min"]), d["K_rho_min"])
-    assert np.allclose(c.gain(d["rho_max"]), d["K_rho_max"])
-    mid = 0.5 * (np.array(d["K_rho_min"]) + d["K_rho_max"])
-    assert np.allclose(c.gain(0.5 * (d["rho_min"] + d["rho_max"])), mid)
+    c, d = ctrl(art, False), art.controller
+    assert np.allclose(c.gain(d.rho_min), d.K_rho_min)
+    assert np.allclose(c.gain(d.rho_max), d.K_rho_max)
+    mid = 0.5 * (d.K_rho_min + d.K_rho_max)
+    assert np.allclose(c.gain(0.5 * (d.rho_min + d.rho_max)), mid)
 
 
 @pytest.mark.parametrize("kw, name", [({"mu": -1.0}, "mu"), ({"rho_min": 0.0}, "rho_min"),
                                       ({"rho_max": 2.0}, "rho_max"),
                                       ({"alpha_floor": 0.0}, "alpha_floor")])
 def test_bad_parameters(art, kw, name):
-    c = art["controller"]
-    args = dict(mu=1.0, rho_min=c["rho_min"], rho_max=c["rho_max"], fault_tolerant=True)
+    c = art.controller
+    args = dict(mu=1.0, rho_min=c.rho_min, rho_max=c.rho_max, fault_tolerant=True)
     args.update(kw)
     with pytest.raises(ValueError, match=name):
-        LpvController(art["controller"], TABLE1, **args)
+        LpvController(art.controller, TABLE1, **args)
 
 
 def test_bad_estimator_tuning(art):
     with pytest.raises(ValueError, match="gamma"):
-        FafeEstimator(art["observer"], TABLE1, gamma=-1.0)
+        FafeEstimator(art.observer, TABLE1, gamma=-1.0)
     with pytest.raises(ValueError, match="unknown"):
-        FafeEstimator(art["observer"], TABLE1, nope=1.0)
+        FafeEstimator(art.observer, TABLE1, nope=1.0)
 
 
 def test_expm_matches_scipy():
@@ -93,7 +94,7 @@ def _sample(c: LpvController, x, zs_ddot: float, alpha_hat: float, h: float = 1e
 def test_sample_eps_rho_clamp_and_request(samples, ah, ftc, full):
     """eq. (13)-(14) on the domain g D, the anti-windup clamp on g^lam D, F_req = Fd / g:
     the delivered force alpha_hat proj_D(F_req) of a leaking damper is the clamped request."""
-    a = art_io.read()
+    a = art_io.load()
     c = ctrl(a, ftc, schedule=CompensationSchedule() if full else None)
     for x in samples:
         Fd = _sample(c, x[:4], x[4], ah)
@@ -144,7 +145,7 @@ def test_bad_schedule_parameters(kw, name):
 
 
 def test_state_roundtrip_bit_identical(art):
-    c, e = ctrl(art, True), FafeEstimator(art["observer"], TABLE1)
+    c, e = ctrl(art, True), FafeEstimator(art.observer, TABLE1)
     for k in range(20):
         x = (0.01 * k, 0.1, 0.0, -0.1)
         c.step(1e-3, x, 0.2, 0.7)
@@ -170,7 +171,7 @@ def test_state_roundtrip_bit_identical(art):
 
 
 def test_alpha_hat_defined_at_zero_force(art):
-    e = FafeEstimator(art["observer"], TABLE1)
+    e = FafeEstimator(art.observer, TABLE1)
     for _ in range(100):
         e.step(1e-3, 0.0, 0.0, 0.0)
     f_hat, ah = e.outputs(0.0, 0.0, 0.0)[:2]
@@ -211,7 +212,7 @@ def test_alpha_identified_during_bump(art):
 
 
 def test_estimator_state_validation(art):
-    e = FafeEstimator(art["observer"], TABLE1)
+    e = FafeEstimator(art.observer, TABLE1)
     st0 = e.get_state()
     assert set(st0) == {"s", "P", "s_det", "P_det", "s_road", "P_road", "hold"}
     with pytest.raises(ValueError, match="hold"):
@@ -221,9 +222,9 @@ def test_estimator_state_validation(art):
     with pytest.raises(ValueError, match="s_road"):
         e.set_state({**st0, "s_road": [0.0] * 5})
     with pytest.raises(ValueError, match="q_jerk"):
-        FafeEstimator(art["observer"], TABLE1, q_jerk=0.0)
+        FafeEstimator(art.observer, TABLE1, q_jerk=0.0)
     with pytest.raises(ValueError, match="t_hold"):
-        FafeEstimator(art["observer"], TABLE1, t_hold=-0.1)
+        FafeEstimator(art.observer, TABLE1, t_hold=-0.1)
 
 
 @pytest.mark.parametrize("alpha, lo", [(0.5, 0.3), (1.0, 0.7)])

@@ -13,9 +13,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from fmus.core.design import Design
 from fmus.core.model import TABLE1
 from fmus.metrics import settle_time
-from synthesis.artifact import read
+from synthesis.artifact import load
 from synthesis.closed_loop import simulate
 
 ISO_C_60 = {"profile": 2, "road_class": 3, "seed": 1, "speed": 60}
@@ -23,8 +24,8 @@ PAPER_BUMP = {"profile": 1}  # RoadProfile defaults: 3 cm, 4.17 m, 30 km/h, from
 
 
 @pytest.fixture(scope="module")
-def artifact() -> dict:
-    return read()
+def artifact() -> Design:
+    return load()
 
 
 def _run(artifact, road, fault, t_end, **kw) -> dict:

@@ -17,7 +17,6 @@ second. Seen on 20 s of ISO D with a step fault (seed 3): 1.9e-5 (alpha_hat, 7.5
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -27,10 +26,11 @@ from fmus.build import ARTIFACT
 from fmus.core import fafe
 from fmus.core.quarter_car import QuarterCar
 from synthesis import closed_loop
+from synthesis.artifact import load
 from tests.joseph_kf import joseph_step
 
 N = fafe.N
-ART = json.loads(ARTIFACT.read_text())
+ART = load(ARTIFACT)
 
 
 class JosephEstimator(fafe.FafeEstimator):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -14,9 +13,11 @@ from hypothesis import strategies as st
 
 from fmus.build import ARTIFACT
 from fmus.core.controller_ecu import ControllerEcu
+from fmus.core.design import Design
 from fmus.core.lpv_controller import DEFAULT_MU, LpvController
 from fmus.core.model import TABLE1
 from fmus.core.suspension_observer import SuspensionObserver
+from synthesis.artifact import load
 from tests.fmu_driver import Driver
 
 LAW = ("F_req", "u", "rho", "eps")
@@ -29,14 +30,14 @@ def _ctrl(fmu_dir, **params):
     return Driver(fmu_dir / "LpvFtcController.fmu", params)
 
 
-def _design() -> dict:
-    return json.loads(ARTIFACT.read_text())
+def _design() -> Design:
+    return load(ARTIFACT)
 
 
 def _law(ftc: bool) -> LpvController:
-    c = _design()["controller"]
-    return LpvController(c, TABLE1, mu=DEFAULT_MU, rho_min=c["rho_min"],
-                         rho_max=c["rho_max"], fault_tolerant=ftc)
+    c = _design().controller
+    return LpvController(c, TABLE1, mu=DEFAULT_MU, rho_min=c.rho_min,
+                         rho_max=c.rho_max, fault_tolerant=ftc)
 
 
 def _samples(n: int, seed: int = 5) -> np.ndarray:
@@ -53,7 +54,7 @@ def test_no_output_has_direct_feed_through(fmu_dir):
         assert not out.dependencies, (out.variable.name, out.dependencies)
     with _ctrl(fmu_dir, fault_tolerant=True) as d:
         d.set(zs_dot=0.3, zus_dot=-0.1, zr=0.01, alpha_hat=0.5)
-        rho0 = _design()["controller"]["rho_min"]
+        rho0 = _design().controller.rho_min
         assert d.get(*LAW) == [0.0, 0.0, rho0, 0.0]  # nothing sampled yet
         d.step(1e-3)
         first = d.get(*LAW)

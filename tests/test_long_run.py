@@ -3,7 +3,6 @@ and property tests of the same invariants on the numerical cores."""
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -18,6 +17,7 @@ from fmus.core.model import TABLE1
 from fmus.core.quarter_car import QuarterCar
 from master.engine.cosim import simulate
 from master.scenarios import ROUGH_FAULT, ROUGH_STOP, rough_runs
+from synthesis.artifact import load
 
 
 def _in_domain(F, v, alpha):
@@ -57,14 +57,14 @@ def test_plant_core_force_semi_active_and_state_finite(x, F, alpha, zr, zr_dot, 
     assert all(math.isfinite(s) for s in car.x)
 
 
-_DESIGN = json.loads(ARTIFACT.read_text())
+_DESIGN = load(ARTIFACT)
 
 
 @settings(max_examples=40, deadline=None)
 @given(st.lists(st.tuples(st.floats(-0.1, 0.1), st.floats(-2.0, 2.0), st.floats(-1e5, 1e5)),
                 min_size=1, max_size=60))
 def test_estimator_core_alpha_hat_in_unit_interval(samples):
-    est = FafeEstimator(_DESIGN["observer"], TABLE1)
+    est = FafeEstimator(_DESIGN.observer, TABLE1)
     for zdef, v, F in samples:
         est.step(1e-3, zdef, v, F)
         out = est.outputs(zdef, v, F)
@@ -76,11 +76,11 @@ def test_estimator_core_alpha_hat_in_unit_interval(samples):
 @given(st.lists(st.tuples(*[st.floats(-0.5, 0.5)] * 4, st.floats(-50.0, 50.0),
                           st.floats(0.0, 1.0)), min_size=1, max_size=60), st.booleans())
 def test_controller_core_request_finite(samples, ftc):
-    c = _DESIGN["controller"]
-    ctrl = LpvController(c, TABLE1, mu=DEFAULT_MU, rho_min=c["rho_min"],
-                         rho_max=c["rho_max"], fault_tolerant=ftc)
+    c = _DESIGN.controller
+    ctrl = LpvController(c, TABLE1, mu=DEFAULT_MU, rho_min=c.rho_min,
+                         rho_max=c.rho_max, fault_tolerant=ftc)
     for zdef, vs, zt, vus, acc, ah in samples:
         ctrl.step(1e-3, (zdef, vs, zt, vus), acc, ah)
         F, u, rho, eps = ctrl.outputs()
         assert all(math.isfinite(o) for o in (F, u, rho, eps))
-        assert c["rho_min"] <= rho <= c["rho_max"]
+        assert c.rho_min <= rho <= c.rho_max

@@ -7,7 +7,6 @@ estimator's filters, the LPV law's filter update), whose summation order differs
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import random
@@ -19,15 +18,16 @@ import numpy as np
 import pytest
 
 from fmus.core import native
-from fmus.core.model import TABLE1, QuarterCarParameters
+from fmus.core.design import Design
+from fmus.core.model import TABLE1
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _artifact() -> dict:
-    from fmus.build import ARTIFACT
+def _artifact() -> Design:
+    from synthesis.artifact import load
 
-    return json.loads(ARTIFACT.read_text())
+    return load()
 
 
 def test_the_kernels_are_compiled_and_loaded() -> None:
@@ -106,7 +106,7 @@ def test_sensors_mode_estimator_kernel_equals_python_bit_for_bit(pure) -> None:
     identically; both learning gates are crossed on the way."""
     from fmus.core.fafe_sensors import SensorFafeEstimator
 
-    design, h = _artifact()["observer"]["sensors"], 1e-3
+    design, h = _artifact().observer.sensors, 1e-3
     a, b = SensorFafeEstimator(design, TABLE1), pure(SensorFafeEstimator, design, TABLE1)
     assert a._k is not None and b._k is None
     learning, jumps = set(), 0
@@ -135,8 +135,8 @@ def test_paper_estimator_kernel_equals_the_operator_filters(pure) -> None:
     from fmus.core.fafe import FafeEstimator
 
     art = _artifact()
-    p = QuarterCarParameters(**art["parameters"])
-    a, b = FafeEstimator(art["observer"], p), pure(FafeEstimator, art["observer"], p)
+    p = art.parameters
+    a, b = FafeEstimator(art.observer, p), pure(FafeEstimator, art.observer, p)
     assert a._k is not None and b._k is None
     rnd = random.Random(2)
     for k in range(3000):
@@ -162,12 +162,12 @@ def test_law_kernel_equals_python(pure, ft) -> None:
     from the same state at every sample; the schedule's state identical."""
     from fmus.core.lpv_controller import CompensationSchedule, LpvController
 
-    c = _artifact()["controller"]
+    c = _artifact().controller
     rnd = random.Random(7)
     for schedule in (None, CompensationSchedule):
         def make(schedule=schedule):
-            return LpvController(c, TABLE1, mu=50.0, rho_min=c["rho_min"],
-                                 rho_max=c["rho_max"], fault_tolerant=ft,
+            return LpvController(c, TABLE1, mu=50.0, rho_min=c.rho_min,
+                                 rho_max=c.rho_max, fault_tolerant=ft,
                                  schedule=schedule() if schedule else None)
         a, b = make(), pure(make)
         assert a._k is not None and a._cfg is not None and b._k is None

@@ -3,7 +3,6 @@ co-simulation against the monolithic reference, its SSP export and command line.
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -17,6 +16,7 @@ from master.engine.slave import stderr_sink
 from master.engine.system import Connection
 from master.interop import ssp
 from master.scenarios import SCENARIOS, bump_runs, bump_system
+from synthesis.artifact import load
 from synthesis.closed_loop import simulate as monolithic
 
 QUIET = stderr_sink(min_status=3)
@@ -85,7 +85,7 @@ def test_fmus_reproduce_the_monolithic_realistic_loop(fmu_dir, mode):
     controller, road, fault): the FMUs reproduce closed_loop's realistic configuration."""
     res = simulate(bump_system(fmu_dir, 0.5, mode == "ftc", mode, "realistic"), 3.0, 1e-3,
                    sink=QUIET)
-    ref = monolithic(json.loads(ARTIFACT.read_text()), alpha=0.5, mode=mode, h=1e-3,
+    ref = monolithic(load(ARTIFACT), alpha=0.5, mode=mode, h=1e-3,
                      t_end=3.0, config="realistic", road={})
     for col, key in (("plant.zs", "zs"), ("plant.zdef", "zdef"),
                      ("estimator.alpha_hat", "alpha_hat"), ("controller.F_req", "F_req"),

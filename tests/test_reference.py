@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -11,6 +9,7 @@ from fmus.build import ARTIFACT
 from master.app import convergence
 from master.engine.cosim import simulate
 from master.scenarios import PLANT_OUTPUTS, bump_system
+from synthesis.artifact import load
 from synthesis.closed_loop import simulate as monolithic
 
 
@@ -19,7 +18,7 @@ def test_fmus_add_nothing_at_the_same_step(fmu_dir, mode):
     """Same cores, same step, same Gauss-Seidel order: the FMU wrappers and the master
     reproduce the in-process loop to rounding."""
     res = simulate(bump_system(fmu_dir, 0.5, mode == "ftc", mode), 6.0, 1e-3)
-    ref = monolithic(json.loads(ARTIFACT.read_text()), alpha=0.5, mode=mode, h=1e-3)
+    ref = monolithic(load(ARTIFACT), alpha=0.5, mode=mode, h=1e-3)
     ref["zdef_dot"] = ref["zs_dot"] - ref["zus_dot"]
     # every recorded plant output, signed, and the estimator's and controller's outputs
     cols = [(f"plant.{v}", v) for v in PLANT_OUTPUTS]

@@ -1,6 +1,7 @@
 """Fault (damper efficiency) estimator: the adaptive observer actually used (section 3).
 
-Pure numerical core (stdlib + numpy). ``design`` is ``artifact["observer"]``.
+Pure numerical core (stdlib + numpy). ``design``: the artifact's observer
+(:class:`~.design.ObserverDesign`).
 
 Why not Theorem 1 as written: with y = [zdef, zdef_dot] no Hurwitz unknown-input observer
 decoupling the road exists and (8) cannot hold (synthesis/observer_theorem1.py). Kept idea:
@@ -69,6 +70,7 @@ import math
 import numpy as np
 
 from . import native
+from .design import ObserverDesign
 from .lpv_controller import expm
 from .model import QuarterCarParameters, project, resolve_tuning
 
@@ -106,11 +108,11 @@ _E_ALPHA = np.eye(N)[N - 1]
 class FafeEstimator:
     """Adaptive (Kalman) estimator of the state and of the damper efficiency alpha."""
 
-    def __init__(self, design: dict, p: QuarterCarParameters, **tuning: float):
+    def __init__(self, design: ObserverDesign, p: QuarterCarParameters, **tuning: float):
         problems = p.problems()
         if problems:
             raise ValueError("; ".join(problems))
-        t = resolve_tuning(design["tuning"], tuning, TUNING, nonnegative=("t_hold",))
+        t = resolve_tuning(design.tuning, tuning, TUNING, nonnegative=("t_hold",))
         self.tuning = t
         self.p = p
         ms, mus, ks, kt = p.ms, p.mus, p.ks, p.kt

@@ -37,6 +37,7 @@ import numpy as np
 from . import damper_efficiency, native
 from .damper_efficiency import ALPHA_BOX, DamperEfficiencyEstimator
 from .deflection_rate import DeflectionRateFilter, filtered_rate_error
+from .design import SensorsObserverDesign
 from .model import QuarterCarParameters, project, resolve_tuning
 from .washout import Washout
 
@@ -55,11 +56,12 @@ OUTPUTS = ("f_hat", "alpha_hat", "zs_hat", "zs_dot_hat", "zus_hat", "zus_dot_hat
 class SensorFafeEstimator:
     """State and damper-efficiency estimate from zdef_m, zs_ddot_m, zus_ddot_m, F_req."""
 
-    def __init__(self, design: dict, p: QuarterCarParameters, **tuning: float):
+    def __init__(self, design: SensorsObserverDesign, p: QuarterCarParameters,
+                 **tuning: float):
         problems = p.problems()
         if problems:
             raise ValueError("; ".join(problems))
-        t = resolve_tuning(design["tuning"], tuning, TUNING, nonnegative=("q_acc_bias",))
+        t = resolve_tuning(design.tuning, tuning, TUNING, nonnegative=("q_acc_bias",))
         self.tuning, self.p = t, p
         self._rate = DeflectionRateFilter(t["r_zdef_m"], math.hypot(t["r_zs_ddot_m"],
                                                                      t["r_zus_ddot_m"]),

@@ -1,6 +1,7 @@
 """LPV fault-scheduled controller of section 4 (eq. 12-14, 19), sampled like an ECU.
 
-Pure numerical core (stdlib + numpy). ``design`` is ``artifact["controller"]``.
+Pure numerical core (stdlib + numpy). ``design``: the artifact's controller
+(:class:`~.design.ControllerDesign`).
 
 Coordinates (synthesis/generalized_plant.py): the plant state is x = [zdef, zs_dot, zt,
 zus_dot] (zt = zus - zr), what a car can observe; the command v = K(rho) xi, K(rho) the
@@ -41,6 +42,7 @@ import math
 import numpy as np
 
 from . import native
+from .design import ControllerDesign
 from .model import QuarterCarParameters
 
 ALPHA_FLOOR = 0.2  # the request compensates at most a 5x loss of force
@@ -109,13 +111,14 @@ def domain_bounds(v: float, p: QuarterCarParameters, scale: float) -> tuple[floa
 class LpvController:
     """LPV-(FTC) controller core; see the module docstring."""
 
-    def __init__(self, design: dict, p: QuarterCarParameters, *, mu: float, rho_min: float,
-                 rho_max: float, fault_tolerant: bool, schedule: CompensationSchedule | None = None,
+    def __init__(self, design: ControllerDesign, p: QuarterCarParameters, *, mu: float,
+                 rho_min: float, rho_max: float, fault_tolerant: bool,
+                 schedule: CompensationSchedule | None = None,
                  alpha_floor: float = ALPHA_FLOOR):
         problems = p.problems()
         if problems:
             raise ValueError("; ".join(problems))
-        d_lo, d_hi = float(design["rho_min"]), float(design["rho_max"])
+        d_lo, d_hi = float(design.rho_min), float(design.rho_max)
         _check("mu", mu, 0.0, math.inf, lo_open=True)
         _check("rho_min", rho_min, d_lo, d_hi)
         _check("rho_max", rho_max, d_lo, d_hi)
@@ -129,13 +132,13 @@ class LpvController:
         self.alpha_floor = float(alpha_floor)
         self.schedule = schedule if schedule is not None else ExcitationSchedule()
         self._d_lo, self._d_hi = d_lo, d_hi
-        self.fu = float(design["force_unit"])
-        self.c_b = float(design["c_base"])
-        self.A_eta = np.array(design["A_eta"], dtype=float)
-        self.B_eta = np.array(design["B_eta"], dtype=float)  # columns: x (4), zs_ddot
-        self.b_v = np.array(design["B_eta_v"], dtype=float).reshape(-1, 1)
-        self.K_min = np.array(design["K_rho_min"], dtype=float).reshape(-1)
-        self.K_max = np.array(design["K_rho_max"], dtype=float).reshape(-1)
+        self.fu = float(design.force_unit)
+        self.c_b = float(design.c_base)
+        self.A_eta = np.array(design.A_eta, dtype=float)
+        self.B_eta = np.array(design.B_eta, dtype=float)  # columns: x (4), zs_ddot
+        self.b_v = np.array(design.B_eta_v, dtype=float).reshape(-1, 1)
+        self.K_min = np.array(design.K_rho_min, dtype=float).reshape(-1)
+        self.K_max = np.array(design.K_rho_max, dtype=float).reshape(-1)
         self.n_eta = self.A_eta.shape[0]
         self._cache: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
         self._k = native.KERNELS  # the compiled step (fmus/core/native.py), or None

@@ -32,6 +32,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.enums import Fmi2Status
 
 from ..core import native
+from ..core.design import Design
 
 
 @dataclass(frozen=True)
@@ -669,13 +670,13 @@ class FtcSlave(Fmi2Slave):
         """Current value of a declared parameter, as float."""
         return float(getattr(self, name))
 
-    def design(self) -> dict:
+    def design(self) -> Design:
         """The synthesis artifact bundled in the FMU's resources (``artifact.json``)."""
         if getattr(self, "_design_cache", None) is None:
             if not self.resources:
                 raise ValueError("no resources folder: the synthesis artifact is missing")
             path = Path(self.resources) / DESIGN_RESOURCE
-            self._design_cache = json.loads(path.read_text())
+            self._design_cache = Design.from_dict(json.loads(path.read_text()))
         return self._design_cache
 
 

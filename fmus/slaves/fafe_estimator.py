@@ -12,7 +12,6 @@ from __future__ import annotations
 from ..core import fafe_sensors
 from ..core.fafe import TUNING, FafeEstimator
 from ..core.fafe_sensors import SensorFafeEstimator
-from ..core.model import QuarterCarParameters
 from .base import FtcSlave, Var
 
 PAPER, SENSORS = 1, 2
@@ -148,24 +147,23 @@ class FafeEstimatorSlave(FtcSlave):
                    "zus_ddot_m")
 
     def _starts(self) -> dict[str, float]:
-        obs = self.design()["observer"]
-        starts = {name: float(obs["tuning"][name]) for name in _TUNING}
-        starts.update({name: float(obs["sensors"]["tuning"][name])
-                       for name in _SENSOR_TUNING})
+        obs = self.design().observer
+        starts = {name: obs.tuning[name] for name in _TUNING}
+        starts.update({name: obs.sensors.tuning[name] for name in _SENSOR_TUNING})
         return starts
 
     def _configure(self) -> None:
         d = self.design()
-        p = QuarterCarParameters(**d["parameters"])
+        p = d.parameters
         mode = int(self.mode)
         if mode not in MODES:
             raise ValueError(f"mode = {mode} is not allowed: must be 1 (paper) or 2 (sensors)")
         self._mode = mode
         if mode == PAPER:
-            self.core = FafeEstimator(d["observer"], p,
+            self.core = FafeEstimator(d.observer, p,
                                       **{name: self.parameter(name) for name in _TUNING})
         else:
-            sensors = d["observer"]["sensors"]
+            sensors = d.observer.sensors
             tuning = {name: self.parameter(name) for name in _SENSOR_TUNING}
             tuning["alpha0"] = self.parameter("alpha0")
             self.core = SensorFafeEstimator(sensors, p, **tuning)

@@ -12,7 +12,6 @@ from ..core.lpv_controller import (
     ExcitationSchedule,
     LpvController,
 )
-from ..core.model import QuarterCarParameters
 from ..core.sensors import DEFAULT_SIGMA
 from ..core.suspension_observer import DEFAULT_LEAK, DEFAULT_Q_ROAD, SuspensionObserver
 from .base import FtcSlave, Var
@@ -108,12 +107,12 @@ class LpvFtcControllerSlave(FtcSlave):
                    "fed by the true state or by the sensors through its own observer")
 
     def _starts(self) -> dict[str, float]:
-        c = self.design()["controller"]
-        return {"rho_min": float(c["rho_min"]), "rho_max": float(c["rho_max"])}
+        c = self.design().controller
+        return {"rho_min": c.rho_min, "rho_max": c.rho_max}
 
     def _configure(self) -> None:
         d = self.design()
-        p = QuarterCarParameters(**d["parameters"])
+        p = d.parameters
         m = int(self.measurements)
         if m not in CONFIGS:
             raise ValueError(f"measurements = {m!r} is not allowed: must be 1 (true state, "
@@ -129,7 +128,7 @@ class LpvFtcControllerSlave(FtcSlave):
             raise ValueError(f"ftc_law = {law_id!r} is not allowed: must be 1 (scheduled on "
                              "the excitation) or 2 (full compensation)")
         law = LpvController(
-            d["controller"], p, mu=self.parameter("mu"), rho_min=self.parameter("rho_min"),
+            d.controller, p, mu=self.parameter("mu"), rho_min=self.parameter("rho_min"),
             rho_max=self.parameter("rho_max"), fault_tolerant=bool(self.fault_tolerant),
             schedule=schedule, alpha_floor=self.parameter("alpha_floor"))
         observer = None

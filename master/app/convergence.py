@@ -27,9 +27,10 @@ SIGNALS = (("zs", "plant.zs"), ("zdef", "plant.zdef"), ("alpha_hat", "estimator.
 
 def reference(alpha: float, mode: str, h: float = REF_STEP) -> dict[str, np.ndarray]:
     from fmus.build import ARTIFACT
+    from synthesis.artifact import load
     from synthesis.closed_loop import simulate as monolithic
 
-    return monolithic(json.loads(ARTIFACT.read_text()), alpha=alpha, mode=mode, h=h,
+    return monolithic(load(ARTIFACT), alpha=alpha, mode=mode, h=h,
                       t_end=STOP_TIME)
 
 

@@ -69,10 +69,10 @@ EXPERIMENTS = {"QuarterCar": DYNAMIC, "RoadProfile": ROAD, "FafeEstimator": DYNA
 def _loop_trajectory(exp: Experiment) -> dict[str, np.ndarray]:
     """The LPV-FTC closed loop over the bump (synthesis/closed_loop.py, no FMUs)."""
     from fmus.core.road import bump
-    from synthesis.artifact import read
+    from synthesis.artifact import load
     from synthesis.closed_loop import simulate
 
-    r = simulate(read(), alpha=LOOP_ALPHA, mode="ftc", h=exp.step,
+    r = simulate(load(), alpha=LOOP_ALPHA, mode="ftc", h=exp.step,
                  t_end=exp.stop - exp.start, **BUMP)
     t = exp.times
     zr_dot = np.array([bump(float(ti), BUMP["height"], BUMP["start"], BUMP["duration"])[1]
