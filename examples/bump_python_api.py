@@ -17,9 +17,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure  # draws into a file: no display, no pyplot
 
-from fmus.build import DEFAULT_OUT, build_all
-from master.engine.cosim import simulate
-from master.engine.system import Connection, Instance, System
+from fmus import DEFAULT_OUT, build_all
+from master import Connection, Instance, System, simulate
 
 
 def bump_system(fmus: Path, fault_tolerant: bool, alpha: float) -> System:
