@@ -61,7 +61,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 STOP, STEP, ALPHA = 6.0, 1e-3, 0.5
 # Variable step: absolute tolerances per connected input, rtol negligible, h 1..16 ms.
@@ -422,8 +421,7 @@ def worker(kind: str, config: str, out: Path) -> None:
 
 
 def _env(cache: bool = False) -> dict[str, str]:
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT),
-                                                                    os.environ.get("PYTHONPATH")])))
+    env = dict(os.environ)
     if cache:
         env.pop("PYTHONDONTWRITEBYTECODE", None)
     return env

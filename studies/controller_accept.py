@@ -2,11 +2,7 @@
 alpha_hat). Prints one line per (row, alpha) and the misses."""
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import controller_study as cs  # noqa: E402
+import controller_study as cs
 
 
 def check(rows, design, make_schedule, alphas=(0.7, 0.5, 0.3), config="paper",

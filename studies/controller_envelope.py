@@ -21,26 +21,23 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from controller_study import SIGMA, alpha_of, road_of
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from fmus.core.controller_ecu import ControllerEcu  # noqa: E402
-from fmus.core.design import Design  # noqa: E402
-from fmus.core.fafe import FafeEstimator  # noqa: E402
-from fmus.core.fafe_sensors import SensorFafeEstimator  # noqa: E402
-from fmus.core.lpv_controller import DEFAULT_MU, LpvController  # noqa: E402
-from fmus.core.model import TABLE1  # noqa: E402
-from fmus.core.quarter_car import QuarterCar  # noqa: E402
-from fmus.core.sensors import Sensors  # noqa: E402
-from fmus.core.suspension_observer import SuspensionObserver  # noqa: E402
-from fmus.metrics import performance_index  # noqa: E402
-from studies.controller_study import SIGMA, alpha_of, road_of  # noqa: E402
-from synthesis import artifact as art_io  # noqa: E402
+from fmus.core.controller_ecu import ControllerEcu
+from fmus.core.design import Design
+from fmus.core.fafe import FafeEstimator
+from fmus.core.fafe_sensors import SensorFafeEstimator
+from fmus.core.lpv_controller import DEFAULT_MU, LpvController
+from fmus.core.model import TABLE1
+from fmus.core.quarter_car import QuarterCar
+from fmus.core.sensors import Sensors
+from fmus.core.suspension_observer import SuspensionObserver
+from fmus.metrics import performance_index
+from synthesis import artifact as art_io
 
 P = TABLE1
 BUMPS = [dict(road="bump", height=hgt, speed=v) for hgt in (0.03, 0.06)

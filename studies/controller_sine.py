@@ -9,15 +9,11 @@ road as a passive one does.
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
+import controller_study as cs
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import controller_study as cs  # noqa: E402
-
-from synthesis import artifact as art_io  # noqa: E402
+from synthesis import artifact as art_io
 
 
 def amplitude_ratio(f: float, mode, design=None, config: str = "paper", A: float = 0.03,

@@ -11,22 +11,18 @@ alpha (oracle) or a given function of time.
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from fmus.core.controller_ecu import ControllerEcu  # noqa: E402
-from fmus.core.design import ControllerDesign  # noqa: E402
-from fmus.core.lpv_controller import DEFAULT_MU, LpvController  # noqa: E402
-from fmus.core.model import TABLE1  # noqa: E402
-from fmus.core.quarter_car import QuarterCar  # noqa: E402
-from fmus.core.road import PAPER_BUMP_LENGTH, Iso8608Road, bump, bump_duration  # noqa: E402
-from fmus.core.sensors import DEFAULT_SIGMA, Sensors  # noqa: E402
-from fmus.core.suspension_observer import SuspensionObserver  # noqa: E402
-from fmus.metrics import performance_index  # noqa: E402
+from fmus.core.controller_ecu import ControllerEcu
+from fmus.core.design import ControllerDesign
+from fmus.core.lpv_controller import DEFAULT_MU, LpvController
+from fmus.core.model import TABLE1
+from fmus.core.quarter_car import QuarterCar
+from fmus.core.road import PAPER_BUMP_LENGTH, Iso8608Road, bump, bump_duration
+from fmus.core.sensors import DEFAULT_SIGMA, Sensors
+from fmus.core.suspension_observer import SuspensionObserver
+from fmus.metrics import performance_index
 
 P = TABLE1
 SIGMA = (DEFAULT_SIGMA["zdef"], DEFAULT_SIGMA["zs_ddot"], DEFAULT_SIGMA["zus_ddot"])

@@ -17,24 +17,18 @@ on ms zs_ddot_m + ks zdef_m = -alpha Fc with five regressors:
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from fmus.core.controller_ecu import ControllerEcu  # noqa: E402
-from fmus.core.damper_efficiency import force_posterior  # noqa: E402
-from fmus.core.deflection_rate import filtered_rate_error  # noqa: E402
-from fmus.core.fafe_sensors import SensorFafeEstimator  # noqa: E402
-from fmus.core.lowpass import LowPass  # noqa: E402
-from fmus.core.lpv_controller import DEFAULT_MU, LpvController  # noqa: E402
-from fmus.core.model import TABLE1, project  # noqa: E402
-from fmus.core.quarter_car import QuarterCar  # noqa: E402
-from synthesis.artifact import load  # noqa: E402
-from synthesis.closed_loop import (  # noqa: E402
+from fmus.core.controller_ecu import ControllerEcu
+from fmus.core.damper_efficiency import force_posterior
+from fmus.core.deflection_rate import filtered_rate_error
+from fmus.core.fafe_sensors import SensorFafeEstimator
+from fmus.core.lowpass import LowPass
+from fmus.core.lpv_controller import DEFAULT_MU, LpvController
+from fmus.core.model import TABLE1, project
+from fmus.core.quarter_car import QuarterCar
+from synthesis.artifact import load
+from synthesis.closed_loop import (
     road_function,
     sensors_core,
     step_and_measure,

@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
@@ -35,15 +34,14 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from fmus.core.model import TABLE1
+from fmus.core.road import PAPER_BUMP_LENGTH
+from fmus.core.sensors import DEFAULT_SIGMA
+from fmus.metrics import settle_time
+from synthesis.artifact import load
+from synthesis.closed_loop import simulate
 
-from fmus.core.model import TABLE1  # noqa: E402
-from fmus.core.road import PAPER_BUMP_LENGTH  # noqa: E402
-from fmus.core.sensors import DEFAULT_SIGMA  # noqa: E402
-from fmus.metrics import settle_time  # noqa: E402
-from synthesis.artifact import load  # noqa: E402
-from synthesis.closed_loop import simulate  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 CLASSES = "ABCD"
 SPEEDS = (30, 60, 90)

@@ -12,16 +12,12 @@ signal over its scale, and two metrics on each path (RMS zs_ddot, alpha_hat MAE)
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from fmus.core import native  # noqa: E402
-from synthesis.artifact import load  # noqa: E402
-from synthesis.closed_loop import simulate  # noqa: E402
+from fmus.core import native
+from synthesis.artifact import load
+from synthesis.closed_loop import simulate
 
 
 def main() -> int:
