@@ -2,7 +2,7 @@
 
     nice -n 10 .venv/bin/python studies/controller_sine.py
 
-The linear design's Bode plot (synthesis/bode.png) shows the unconstrained law; here the
+The linear design's Bode plot (docs/figures/bode.png) shows the unconstrained law; here the
 plant's damper can only dissipate (alpha proj_D), so at low frequency the car follows the
 road as a passive one does.
 """

@@ -222,8 +222,10 @@ def summary(a: dict, wall: float | None = None) -> dict:
     }
 
 
-def synthesize(out: Path | None = art_io.DEFAULT_PATH, plots: bool = True) -> dict:
-    """Run the synthesis, write the artifact (and Bode plots beside it); return the summary."""
+def synthesize(out: Path | None = art_io.DEFAULT_PATH, plots: bool = True,
+               figures: Path | None = None) -> dict:
+    """Run the synthesis, write the artifact and the Bode plots and level scan (into
+    ``figures``, default beside the artifact); return the summary."""
     t0 = time.perf_counter()
     stages = Stages(N_STAGES + (1 if out is not None and plots else 0))
     try:
@@ -232,17 +234,18 @@ def synthesize(out: Path | None = art_io.DEFAULT_PATH, plots: bool = True) -> di
         wall = time.perf_counter() - t0
         if out is not None:
             stages.stage("artifact and Bode plots")
-            _write(a, Path(out), plots)
+            _write(a, Path(out), plots, Path(figures) if figures else Path(out).parent)
     finally:
         stages.close()
     return summary(a, wall)
 
 
-def _write(a: dict, out: Path, plots: bool) -> None:
-    """The artifact, and beside it the Bode plots and the level scan."""
+def _write(a: dict, out: Path, plots: bool, figures: Path) -> None:
+    """The artifact, and in ``figures`` the Bode plots and the level scan."""
     out.parent.mkdir(parents=True, exist_ok=True)
     art_io.write(a, out)
     if plots:
+        figures.mkdir(parents=True, exist_ok=True)
         from .bode import plot, plot_level_scan
 
         p, w = TABLE1, DEFAULT_WEIGHTS
@@ -252,10 +255,10 @@ def _write(a: dict, out: Path, plots: bool) -> None:
                   "LPV rho_max": gp.physical_channels(p, w, K1)}
         for name, c in (("c_min", p.c_min), ("c0", p.c0), ("c_max", p.c_max)):
             curves[f"passive {name}"] = gp.passive_channels(p, c)
-        plot(curves, out.with_name("bode.png"))
+        plot(curves, figures / "bode.png")
         v = a["verification"]
         plot_level_scan(v["level_scan"], v["level_cap_factor"], v["passive_level"],
-                        out.with_name("level_scan.png"))
+                        figures / "level_scan.png")
 
 
 # where `semiactive-ftc synthesize` writes unless told otherwise: never over the committed
@@ -264,19 +267,22 @@ DEFAULT_OUT = Path("results/synthesis/artifact.json")
 
 
 def main_synthesize(argv: list[str] | None = None) -> int:
-    """CLI: semiactive-ftc synthesize [--out FILE] [--json]."""
+    """CLI: semiactive-ftc synthesize [--out FILE] [--figures DIR] [--json]."""
     ap = argparse.ArgumentParser(
         prog="semiactive-ftc synthesize",
         description="Run the LMI designs and their checks; write the artifact with the Bode "
-        "plots and the level scan beside it. The FMUs are built from the committed "
-        "synthesis/artifact.json: replace it only with --out synthesis/artifact.json.")
+        "plots and the level scan beside it (or in --figures). The FMUs are built from the "
+        "committed synthesis/artifact.json: replace it only with --out "
+        "synthesis/artifact.json.")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                    help="artifact JSON path (default %(default)s; bode.png and "
-                    "level_scan.png go beside it)")
+                    help="artifact JSON path (default %(default)s)")
+    ap.add_argument("--figures", type=Path, default=None, metavar="DIR",
+                    help="folder of bode.png and level_scan.png (default: beside the "
+                    "artifact; the README's are docs/figures)")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ns = ap.parse_args(argv)
     try:
-        s = synthesize(ns.out)
+        s = synthesize(ns.out, figures=ns.figures)
     except Exception as exc:  # one-line reason, non-zero exit
         print(f"synthesize: {exc}", file=sys.stderr)
         return 1

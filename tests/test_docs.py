@@ -146,3 +146,16 @@ def test_unconnected_inputs_are_named():
                 if any(r.name == "passive_cmin" for _, r in c.runs))
     text = "\n".join(describe._configuration_md(conf, classes))
     assert "`plant.F_req` = 0 N" in text  # the soft passive damper: no controller
+
+
+_LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
+
+
+@pytest.mark.parametrize("doc", ["README.md", "CONTRIBUTING.md", "docs/tools.md",
+                                 "benchmarks/README.md"])
+def test_relative_links_and_figures_exist(doc):
+    """Every image and relative link of a document names a file of the repository."""
+    text = (ROOT / doc).read_text(encoding="utf-8")
+    targets = [t for t in _LINK.findall(text) if "://" not in t and not t.startswith("mailto:")]
+    missing = [t for t in targets if not ((ROOT / doc).parent / t).exists()]
+    assert not missing, missing

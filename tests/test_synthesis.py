@@ -245,6 +245,13 @@ def test_artifact_records_its_environment(committed):
         assert env["packages"][name], name
 
 
+def test_figures_go_where_asked(tmp_path, committed):
+    pipeline._write(committed, tmp_path / "a" / "artifact.json", True, tmp_path / "figs")
+    assert (tmp_path / "a" / "artifact.json").is_file()
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["bode.png",
+                                                                     "level_scan.png"]
+
+
 def test_synthesize_writes_a_new_file_by_default(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     before = art_io.DEFAULT_PATH.read_bytes()

@@ -35,7 +35,8 @@ def ensure_fmus(fmu_dir: Path | str | None, *, quiet: bool = False) -> Path:
 
 
 def ensure_artifact(*, quiet: bool = False) -> None:
-    """The synthesis artifact the FMUs are built from, synthesized if it is missing."""
+    """The synthesis artifact the FMUs are built from, synthesized (without its figures)
+    if it is missing."""
     from fmus.build import ARTIFACT
 
     if not ARTIFACT.is_file():
@@ -43,7 +44,7 @@ def ensure_artifact(*, quiet: bool = False) -> None:
 
         if not quiet:
             print(f"synthesis artifact {ARTIFACT} missing: synthesizing ...", file=sys.stderr)
-        synthesize(ARTIFACT)
+        synthesize(ARTIFACT, plots=False)
 
 
 def require(fmu_dir: Path, *models: str) -> None:
