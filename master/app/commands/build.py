@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     from fmus import DEFAULT_OUT
 
     p = sub.add_parser("build", help="build every FMU (rebuilds only stale ones)")

@@ -8,7 +8,7 @@ from pathlib import Path
 from .. import options
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("convergence", help="co-simulation vs the monolithic reference at "
                        "communication steps 4, 2, 1, 0.5 ms (table and log-log plot)")
     p.add_argument("--out", default="results/convergence", help="folder (default %(default)s)")

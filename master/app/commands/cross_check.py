@@ -8,7 +8,7 @@ from pathlib import Path
 from .. import options
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("cross-check", help="write FMI cross-check artefacts "
                        "({Model}_ref.csv, _ref.opt, _in.csv) for every FMU")
     p.add_argument("--out", default="results/cross-check", help="folder (default %(default)s)")

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("docs", help="write docs/interfaces.md (the FMUs' variables, the "
                        "signal flow and the scenarios) from the code")
     p.add_argument("--out", default=None, help="folder (default: the repository's docs/)")

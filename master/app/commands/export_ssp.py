@@ -8,7 +8,7 @@ from pathlib import Path
 from .. import options
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     from ...interop.ssp import SCENARIOS
 
     p = sub.add_parser("export-ssp", help="write a self-contained SSP 1.0 archive of a "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("host-env", help="print the environment (LD_PRELOAD, PYTHONHOME, "
                        "PYTHONPATH) a non-Python host needs to run these FMUs")
     p.set_defaults(func=run)

@@ -7,7 +7,7 @@ import argparse
 from .. import options
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("order", help="the Gauss-Seidel stepping order derived for each "
                        "system of a scenario, and why")
     options.add_scenario(p)

@@ -8,7 +8,7 @@ from pathlib import Path
 from .. import options
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plot", help="plot result CSVs against time, one subplot per unit")
     p.add_argument("csv", nargs="+", help="RESULT.csv (time, then instance.variable "
                    "columns); several are overlaid")

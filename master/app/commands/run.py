@@ -14,7 +14,7 @@ from .. import options
 ADAPTIVE_OPTIONS = ("rtol", "atol", "h_min", "h_max")
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     from ...engine.cosim import SCHEMES
 
     p = sub.add_parser("run", help="co-simulate a scenario with the fmpy master")

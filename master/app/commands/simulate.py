@@ -12,7 +12,7 @@ from fmus.errors import MasterError, OutputError, SspError
 from .. import options
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     from ...engine.cosim import SCHEMES
 
     p = sub.add_parser("simulate", help="run any SSP system with the fmpy master")

@@ -11,7 +11,7 @@ from fmus.errors import MasterError
 from .. import options
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="run the points of a TOML sweep spec in several modes "
                        "on Dask (local worker processes or a cluster); results table "
                        "DIR/runs.parquet, DIR/summary.md and heatmaps")

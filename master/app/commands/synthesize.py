@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("synthesize", add_help=False,
                        help="run the LMI designs and their checks ([--out FILE] [--json])")
     p.set_defaults(func=run, rest=[])
