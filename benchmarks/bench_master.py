@@ -65,7 +65,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 STOP, STEP, ALPHA = 6.0, 1e-3, 0.5
 # Variable step: absolute tolerances per connected input, rtol negligible, h 1..16 ms.
@@ -359,10 +358,10 @@ def worker(kind: str, config: str, out: Path) -> None:
         t = np.asarray(res["time"])
         extra["window_steps"] = int(np.count_nonzero((t > WINDOW[0]) & (t <= WINDOW[1])))
     elif kind == "cores":
-        from fmus.build import ARTIFACT
+        from synthesis.artifact import load
         from synthesis.closed_loop import simulate as loop
 
-        art = json.loads(ARTIFACT.read_text())
+        art = load()
         t0 = time.perf_counter()
         r = loop(art, alpha=ALPHA, mode="ftc", config=config)
         wall = time.perf_counter() - t0
@@ -388,8 +387,11 @@ def worker(kind: str, config: str, out: Path) -> None:
 
 
 def _env(cache: bool = False, root: Path = ROOT) -> dict[str, str]:
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(root),
-                                                                    os.environ.get("PYTHONPATH")])))
+    """The environment of a worker; another checkout (``--before``) goes on its path, this
+    one is the installed package."""
+    env = dict(os.environ)
+    if root != ROOT:
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(root), env.get("PYTHONPATH")]))
     if cache:
         env.pop("PYTHONDONTWRITEBYTECODE", None)
     return env

@@ -40,6 +40,7 @@ from . import (  # noqa: F401 (DEFAULT_OUT, DEFAULT_PORTABLE_OUT: re-exported)
     model_description,
     provenance,
 )
+from .errors import LoaderBuildError
 from .libpython import shared_libpython
 
 HERE = Path(__file__).resolve().parent
@@ -80,8 +81,6 @@ REAL_LIBRARY_SUFFIX = ".pythonfmu.so"  # pythonfmu's library, renamed beside the
 RUNTIME_FILE = "python-runtime.txt"
 
 
-class LoaderBuildError(RuntimeError):
-    """The C loader could not be compiled (one-line reason)."""
 
 
 def interpreter() -> str:

@@ -15,6 +15,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .errors import ElfError
+
 SHT_GNU_VERNEED = 0x6FFFFFFE
 SHT_DYNAMIC = 6
 DT_NULL, DT_NEEDED = 0, 1
@@ -25,10 +27,6 @@ DEBIAN_GLIBC = (((2, 28), "Debian 10"), ((2, 31), "Debian 11"), ((2, 36), "Debia
                 ((2, 41), "Debian 13"))
 UBUNTU_LTS_GLIBC = (((2, 27), "Ubuntu 18.04"), ((2, 31), "Ubuntu 20.04"),
                     ((2, 35), "Ubuntu 22.04"), ((2, 39), "Ubuntu 24.04"))
-
-
-class ElfError(ValueError):
-    """Not a 64-bit little-endian ELF file, or a malformed one (names the file)."""
 
 
 def _sections(data: bytes, where: str) -> list[tuple[int, ...]]:

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import elf_versions
+from .errors import RuntimeBundleError
 
 HERE = Path(__file__).resolve().parent
 CACHE = HERE.parent / "build" / "portable"
@@ -65,10 +66,6 @@ NUMPY_EXCLUDED_SUFFIXES = (".pyi", ".h", ".c", ".pxd", ".pyx", ".a", ".txt", ".c
 # versions); libstdc++ and libgcc_s come with GCC and are named in the floor too
 SYSTEM_LIBRARIES = ("libc.so", "libm.so", "libpthread.so", "libdl.so", "librt.so",
                     "libutil.so", "ld-linux-x86-64.so", "libstdc++.so", "libgcc_s.so")
-
-
-class RuntimeBundleError(RuntimeError):
-    """The building Python cannot be bundled (one-line reason)."""
 
 
 @dataclass(frozen=True)

@@ -21,25 +21,23 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from controller_study import SIGMA, alpha_of, road_of
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from analysis.metrics import performance_index  # noqa: E402
-from fmus.core.controller_ecu import ControllerEcu  # noqa: E402
-from fmus.core.fafe import FafeEstimator  # noqa: E402
-from fmus.core.fafe_sensors import SensorFafeEstimator  # noqa: E402
-from fmus.core.lpv_controller import DEFAULT_MU, LpvController  # noqa: E402
-from fmus.core.model import TABLE1  # noqa: E402
-from fmus.core.quarter_car import QuarterCar  # noqa: E402
-from fmus.core.sensors import Sensors  # noqa: E402
-from fmus.core.suspension_observer import SuspensionObserver  # noqa: E402
-from studies.controller_study import SIGMA, alpha_of, road_of  # noqa: E402
-from synthesis import artifact as art_io  # noqa: E402
+from fmus.core.controller_ecu import ControllerEcu
+from fmus.core.design import Design
+from fmus.core.fafe import FafeEstimator
+from fmus.core.fafe_sensors import SensorFafeEstimator
+from fmus.core.lpv_controller import DEFAULT_MU, LpvController
+from fmus.core.model import TABLE1
+from fmus.core.quarter_car import QuarterCar
+from fmus.core.sensors import Sensors
+from fmus.core.suspension_observer import SuspensionObserver
+from fmus.metrics import performance_index
+from synthesis import artifact as art_io
 
 P = TABLE1
 BUMPS = [dict(road="bump", height=hgt, speed=v) for hgt in (0.03, 0.06)
@@ -57,21 +55,21 @@ def row_name(row: dict) -> str:
     return f"ISO {row['cls']} {row['speed']} km/h s{row['seed']}"
 
 
-def run(art: dict, row: dict, mode: str, config: str, h: float = 1e-3) -> dict:
+def run(art: Design, row: dict, mode: str, config: str, h: float = 1e-3) -> dict:
     """One run; mode: ftc | nominal | oracle | c0 | c_min."""
     road, T = road_of(row)
     alpha = alpha_of(row)
     plant = QuarterCar(P)
     n = int(round(T / h))
     lpv = mode in LPV_MODES
-    law = LpvController(art["controller"], P, mu=DEFAULT_MU,
-                        rho_min=art["controller"]["rho_min"],
-                        rho_max=art["controller"]["rho_max"],
+    law = LpvController(art.controller, P, mu=DEFAULT_MU,
+                        rho_min=art.controller.rho_min,
+                        rho_max=art.controller.rho_max,
                         fault_tolerant=mode in ("ftc", "oracle")) if lpv else None
     est = None
     if mode == "ftc":
-        est = (SensorFafeEstimator(art["observer"]["sensors"], P) if config == "realistic"
-               else FafeEstimator(art["observer"], P))
+        est = (SensorFafeEstimator(art.observer.sensors, P) if config == "realistic"
+               else FafeEstimator(art.observer, P))
     if lpv:
         ecu = ControllerEcu(law, P, "sensors" if config == "realistic" else "state",
                             SuspensionObserver(P) if config == "realistic" else None)
@@ -287,7 +285,7 @@ def main(argv=None) -> int:
                     help="recompute only these runs into the existing JSON (e.g. "
                          "realistic/ftc)")
     ns = ap.parse_args(argv)
-    art = art_io.read()
+    art = art_io.load()
     rows = BUMPS + ISO
     if ns.quick:
         rows = [r for r in rows if r.get("height", 0.03) == 0.03

@@ -2,22 +2,18 @@
 
     nice -n 10 .venv/bin/python studies/controller_sine.py
 
-The linear design's Bode plot (synthesis/bode.png) shows the unconstrained law; here the
+The linear design's Bode plot (docs/figures/bode.png) shows the unconstrained law; here the
 plant's damper can only dissipate (alpha proj_D), so at low frequency the car follows the
 road as a passive one does.
 """
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
+import controller_study as cs
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import controller_study as cs  # noqa: E402
-
-from synthesis import artifact as art_io  # noqa: E402
+from synthesis import artifact as art_io
 
 
 def amplitude_ratio(f: float, mode, design=None, config: str = "paper", A: float = 0.03,
@@ -35,7 +31,7 @@ def amplitude_ratio(f: float, mode, design=None, config: str = "paper", A: float
 
 
 if __name__ == "__main__":
-    d = art_io.read()["controller"]
+    d = art_io.load().controller
     for f in (0.1, 0.3, 1.0):
         print(f"{f:4.1f} Hz: LPV paper {amplitude_ratio(f, ('lpv', 'nominal'), d):.4f}, "
               f"realistic {amplitude_ratio(f, ('lpv', 'nominal'), d, 'realistic'):.4f}, "

@@ -11,21 +11,18 @@ alpha (oracle) or a given function of time.
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from analysis.metrics import performance_index  # noqa: E402
-from fmus.core.controller_ecu import ControllerEcu  # noqa: E402
-from fmus.core.lpv_controller import DEFAULT_MU, LpvController  # noqa: E402
-from fmus.core.model import TABLE1  # noqa: E402
-from fmus.core.quarter_car import QuarterCar  # noqa: E402
-from fmus.core.road import PAPER_BUMP_LENGTH, Iso8608Road, bump, bump_duration  # noqa: E402
-from fmus.core.sensors import DEFAULT_SIGMA, Sensors  # noqa: E402
-from fmus.core.suspension_observer import SuspensionObserver  # noqa: E402
+from fmus.core.controller_ecu import ControllerEcu
+from fmus.core.design import ControllerDesign
+from fmus.core.lpv_controller import DEFAULT_MU, LpvController
+from fmus.core.model import TABLE1
+from fmus.core.quarter_car import QuarterCar
+from fmus.core.road import PAPER_BUMP_LENGTH, Iso8608Road, bump, bump_duration
+from fmus.core.sensors import DEFAULT_SIGMA, Sensors
+from fmus.core.suspension_observer import SuspensionObserver
+from fmus.metrics import performance_index
 
 P = TABLE1
 SIGMA = (DEFAULT_SIGMA["zdef"], DEFAULT_SIGMA["zs_ddot"], DEFAULT_SIGMA["zus_ddot"])
@@ -47,7 +44,7 @@ def alpha_of(row: dict):
     return lambda t: float(a)
 
 
-def simulate(row: dict, mode, design: dict | None = None, *, config: str = "paper",
+def simulate(row: dict, mode, design: ControllerDesign | None = None, *, config: str = "paper",
              h: float = 1e-3, mu: float = DEFAULT_MU, schedule=None, alpha_hat=None,
              record: bool = False, sensor_seed: int = 11, alpha_floor: float = 0.2) -> dict:
     """mode: ('passive', c) | ('lpv', 'nominal' | 'ftc'); alpha_hat None: the true alpha."""
@@ -59,8 +56,8 @@ def simulate(row: dict, mode, design: dict | None = None, *, config: str = "pape
     out = {k: np.zeros(n + 1) for k in keys}
     ctrl = None
     if mode[0] == "lpv":
-        ctrl = LpvController(design, P, mu=mu, rho_min=design["rho_min"],
-                             rho_max=design["rho_max"], fault_tolerant=(mode[1] == "ftc"),
+        ctrl = LpvController(design, P, mu=mu, rho_min=design.rho_min,
+                             rho_max=design.rho_max, fault_tolerant=(mode[1] == "ftc"),
                              schedule=schedule, alpha_floor=alpha_floor)
         ecu = ControllerEcu(ctrl, P, "sensors" if config == "realistic" else "state",
                             SuspensionObserver(P) if config == "realistic" else None)
@@ -138,8 +135,8 @@ __all__ = ["ALPHAS", "BUMPS", "ISO", "J", "P", "fmt", "parts", "reference", "sim
            "math"]
 
 
-def design_for(weights=None, **changes) -> dict:
-    """artifact["controller"] for the given weights (synthesis.pipeline's LMI and layout)."""
+def design_for(weights=None, **changes) -> ControllerDesign:
+    """The controller design for the given weights (synthesis.pipeline's LMI and layout)."""
     from dataclasses import replace
 
     from synthesis import pipeline
@@ -147,6 +144,4 @@ def design_for(weights=None, **changes) -> dict:
 
     w = replace(weights or DEFAULT_WEIGHTS, **changes)
     lmi = pipeline.design_lmi(P, w, caps=())
-    d = pipeline.controller_design(P, w, lmi.K0, lmi.K1, lmi.gamma)
-    return {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v)
-            for k, v in d.items()}
+    return pipeline.controller_design(P, w, lmi.K0, lmi.K1, lmi.gamma)

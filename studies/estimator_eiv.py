@@ -17,24 +17,18 @@ on ms zs_ddot_m + ks zdef_m = -alpha Fc with five regressors:
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from fmus.core.controller_ecu import ControllerEcu  # noqa: E402
-from fmus.core.damper_efficiency import force_posterior  # noqa: E402
-from fmus.core.deflection_rate import filtered_rate_error  # noqa: E402
-from fmus.core.fafe_sensors import SensorFafeEstimator  # noqa: E402
-from fmus.core.lowpass import LowPass  # noqa: E402
-from fmus.core.lpv_controller import DEFAULT_MU, LpvController  # noqa: E402
-from fmus.core.model import TABLE1, project  # noqa: E402
-from fmus.core.quarter_car import QuarterCar  # noqa: E402
-from synthesis.artifact import read  # noqa: E402
-from synthesis.closed_loop import (  # noqa: E402
+from fmus.core.controller_ecu import ControllerEcu
+from fmus.core.damper_efficiency import force_posterior
+from fmus.core.deflection_rate import filtered_rate_error
+from fmus.core.fafe_sensors import SensorFafeEstimator
+from fmus.core.lowpass import LowPass
+from fmus.core.lpv_controller import DEFAULT_MU, LpvController
+from fmus.core.model import TABLE1, project
+from fmus.core.quarter_car import QuarterCar
+from synthesis.artifact import load
+from synthesis.closed_loop import (
     road_function,
     sensors_core,
     step_and_measure,
@@ -46,16 +40,16 @@ ROADS = {"1 cm bump, 10 km/h": {"profile": 1, "bump_height": 0.01, "speed": 10.0
 
 
 def collect(road: dict, alpha: float, seed: int, t_end: float = 4.5) -> dict:
-    art = read()
+    art = load()
     p = TABLE1
     plant = QuarterCar(p)
-    c = art["controller"]
+    c = art.controller
     # LPV-FTC on the sensors through its own observer, as in the realistic configuration
-    ecu = ControllerEcu(LpvController(c, p, mu=DEFAULT_MU, rho_min=c["rho_min"],
-                                      rho_max=c["rho_max"], fault_tolerant=True), p, "sensors")
+    ecu = ControllerEcu(LpvController(c, p, mu=DEFAULT_MU, rho_min=c.rho_min,
+                                      rho_max=c.rho_max, fault_tolerant=True), p, "sensors")
     sens = sensors_core({"seed": seed})
     # learning off: a gate no suspension reaches
-    est = SensorFafeEstimator(art["observer"]["sensors"], p, zdef_gate=1.0)
+    est = SensorFafeEstimator(art.observer.sensors, p, zdef_gate=1.0)
     at = road_function(road)
     f_c = est.tuning["f_regression"]
     var, var_f = filtered_rate_error(est.rate, H, LowPass(f_c, 1).coefficients(H))

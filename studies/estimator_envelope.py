@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
@@ -35,15 +34,14 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from fmus.core.model import TABLE1
+from fmus.core.road import PAPER_BUMP_LENGTH
+from fmus.core.sensors import DEFAULT_SIGMA
+from fmus.metrics import settle_time
+from synthesis.artifact import load
+from synthesis.closed_loop import simulate
 
-from analysis.metrics import settle_time  # noqa: E402
-from fmus.core.model import TABLE1  # noqa: E402
-from fmus.core.road import PAPER_BUMP_LENGTH  # noqa: E402
-from fmus.core.sensors import DEFAULT_SIGMA  # noqa: E402
-from synthesis.artifact import read  # noqa: E402
-from synthesis.closed_loop import simulate  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 CLASSES = "ABCD"
 SPEEDS = (30, 60, 90)
@@ -149,7 +147,7 @@ def _sensors(row: dict) -> dict:
 
 def run(row: dict) -> dict:
     """One run: the figures of its group and a decimated alpha_hat(t)."""
-    art = read()
+    art = load()
     plant_p = replace(TABLE1, ms=TABLE1.ms * row["mass"])
     kw = dict(mode="ftc", h=row["h"], t_end=row["t_end"], config=row["config"],
               road=row["road"], fault=row["fault"], plant_p=plant_p)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from fmus import provenance
+from fmus.core.design import ControllerDesign
 from fmus.core.model import TABLE1, QuarterCarParameters
 
 from . import artifact as art_io
@@ -36,7 +37,7 @@ def _band_peak(A, B, C, D, f_lo: float, f_hi: float, row: int) -> float:
 
 
 def controller_design(p: QuarterCarParameters, w: Weights, K0: np.ndarray,
-                      K1: np.ndarray, gam) -> dict:
+                      K1: np.ndarray, gam) -> ControllerDesign:
     """artifact["controller"]: what the controller core needs (fmus/core/lpv_controller.py).
 
     The weighting filters run on the measured signals: B_eta has one column per plant state
@@ -54,14 +55,11 @@ def controller_design(p: QuarterCarParameters, w: Weights, K0: np.ndarray,
     A_eta[0:2, :] -= np.outer(bq, a_row[4:])
     B_eta[0:2, :4] -= np.outer(bq, a_row[:4])
     B_eta[0:2, 4] = bq
-    return {
-        "state_order": list(gp.STATE_NAMES),
-        "force_unit": w.force_unit, "rho_min": w.rho_min, "rho_max": w.rho_max,
-        "c_base": gp.base_damping(p, w), "c0": p.c0,
-        "A_eta": A_eta, "B_eta": B_eta, "B_eta_v": g.B2[4:, 0],
-        "K_rho_min": K0[0], "K_rho_max": K1[0],
-        "gamma_bound": [float(gam[0]), float(gam[1])],
-    }
+    return ControllerDesign(
+        state_order=tuple(gp.STATE_NAMES), force_unit=w.force_unit, rho_min=w.rho_min,
+        rho_max=w.rho_max, c_base=gp.base_damping(p, w), c0=p.c0, A_eta=A_eta, B_eta=B_eta,
+        B_eta_v=g.B2[4:, 0], K_rho_min=K0[0], K_rho_max=K1[0],
+        gamma_bound=(float(gam[0]), float(gam[1])))
 
 
 def verification_grid(g: gp.GeneralizedPlant, K0: np.ndarray, K1: np.ndarray, gam,
@@ -203,7 +201,7 @@ def build_artifact(p: QuarterCarParameters = TABLE1, w: Weights = DEFAULT_WEIGHT
     return {
         "schema_version": art_io.SCHEMA_VERSION,
         "parameters": p.as_dict(), "weights": w.as_dict(),
-        "controller": controller, "observer": obs, "verification": verification,
+        "controller": controller.as_dict(), "observer": obs, "verification": verification,
         "solver": {"name": "CLARABEL", "status": d.status,
                    "pole_radius": POLE_RADIUS},
         "environment": provenance.environment().as_dict(),
@@ -224,8 +222,10 @@ def summary(a: dict, wall: float | None = None) -> dict:
     }
 
 
-def synthesize(out: Path | None = art_io.DEFAULT_PATH, plots: bool = True) -> dict:
-    """Run the synthesis, write the artifact (and Bode plots beside it); return the summary."""
+def synthesize(out: Path | None = art_io.DEFAULT_PATH, plots: bool = True,
+               figures: Path | None = None) -> dict:
+    """Run the synthesis, write the artifact and the Bode plots and level scan (into
+    ``figures``, default beside the artifact); return the summary."""
     t0 = time.perf_counter()
     stages = Stages(N_STAGES + (1 if out is not None and plots else 0))
     try:
@@ -234,30 +234,31 @@ def synthesize(out: Path | None = art_io.DEFAULT_PATH, plots: bool = True) -> di
         wall = time.perf_counter() - t0
         if out is not None:
             stages.stage("artifact and Bode plots")
-            _write(a, Path(out), plots)
+            _write(a, Path(out), plots, Path(figures) if figures else Path(out).parent)
     finally:
         stages.close()
     return summary(a, wall)
 
 
-def _write(a: dict, out: Path, plots: bool) -> None:
-    """The artifact, and beside it the Bode plots and the level scan."""
+def _write(a: dict, out: Path, plots: bool, figures: Path) -> None:
+    """The artifact, and in ``figures`` the Bode plots and the level scan."""
     out.parent.mkdir(parents=True, exist_ok=True)
     art_io.write(a, out)
     if plots:
+        figures.mkdir(parents=True, exist_ok=True)
         from .bode import plot, plot_level_scan
 
         p, w = TABLE1, DEFAULT_WEIGHTS
-        K0 = np.array(a["controller"]["K_rho_min"])[None, :]
-        K1 = np.array(a["controller"]["K_rho_max"])[None, :]
+        c = ControllerDesign.from_dict(a["controller"])
+        K0, K1 = c.K_rho_min[None, :], c.K_rho_max[None, :]
         curves = {"LPV rho_min": gp.physical_channels(p, w, K0),
                   "LPV rho_max": gp.physical_channels(p, w, K1)}
         for name, c in (("c_min", p.c_min), ("c0", p.c0), ("c_max", p.c_max)):
             curves[f"passive {name}"] = gp.passive_channels(p, c)
-        plot(curves, out.with_name("bode.png"))
+        plot(curves, figures / "bode.png")
         v = a["verification"]
         plot_level_scan(v["level_scan"], v["level_cap_factor"], v["passive_level"],
-                        out.with_name("level_scan.png"))
+                        figures / "level_scan.png")
 
 
 # where `semiactive-ftc synthesize` writes unless told otherwise: never over the committed
@@ -266,19 +267,22 @@ DEFAULT_OUT = Path("results/synthesis/artifact.json")
 
 
 def main_synthesize(argv: list[str] | None = None) -> int:
-    """CLI: semiactive-ftc synthesize [--out FILE] [--json]."""
+    """CLI: semiactive-ftc synthesize [--out FILE] [--figures DIR] [--json]."""
     ap = argparse.ArgumentParser(
         prog="semiactive-ftc synthesize",
         description="Run the LMI designs and their checks; write the artifact with the Bode "
-        "plots and the level scan beside it. The FMUs are built from the committed "
-        "synthesis/artifact.json: replace it only with --out synthesis/artifact.json.")
+        "plots and the level scan beside it (or in --figures). The FMUs are built from the "
+        "committed synthesis/artifact.json: replace it only with --out "
+        "synthesis/artifact.json.")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                    help="artifact JSON path (default %(default)s; bode.png and "
-                    "level_scan.png go beside it)")
+                    help="artifact JSON path (default %(default)s)")
+    ap.add_argument("--figures", type=Path, default=None, metavar="DIR",
+                    help="folder of bode.png and level_scan.png (default: beside the "
+                    "artifact; the README's are docs/figures)")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ns = ap.parse_args(argv)
     try:
-        s = synthesize(ns.out)
+        s = synthesize(ns.out, figures=ns.figures)
     except Exception as exc:  # one-line reason, non-zero exit
         print(f"synthesize: {exc}", file=sys.stderr)
         return 1

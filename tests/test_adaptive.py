@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fmus.errors import MasterError
 from master.engine.adaptive import simulate_adaptive, summary
 from master.engine.cosim import simulate
 from master.engine.fmi import stepping
-from master.engine.slave import MasterError
 from master.scenarios import bump_system
 
 QUIET = {"sink": lambda *a: None}

@@ -16,17 +16,6 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("fmus", "master", "synthesis")
 LIMITS = {"function": 80, "class": 300}
 
-# Known offenders in areas being split right now; the change that splits one removes its
-# entry (test_allowed_entries_are_still_offenders fails on an entry left behind).
-ALLOWED = {
-    # one class, five concerns: registration and output cache, pythonfmu containment, the
-    # loader's fast-path offer, state serialisation
-    "fmus/slaves/base.py:FtcSlave",
-    # every subcommand's arguments in one function
-    "master/app/cli.py:build_parser",
-}
-
-
 @dataclass(frozen=True)
 class Definition:
     """A function or class: where (``path:Outer.name``), what, how many lines."""
@@ -77,17 +66,11 @@ def _largest(defs: list[Definition]) -> str:
 
 def test_no_function_over_80_lines_and_no_class_over_300() -> None:
     defs = definitions()
-    over = sorted((d for d in defs if d.over and d.where not in ALLOWED),
-                  key=lambda d: -d.lines)
-    report = _largest([d for d in defs if d.where not in ALLOWED])
+    over = sorted((d for d in defs if d.over), key=lambda d: -d.lines)
+    report = _largest(defs)
     print(report)
     assert not over, (f"over the limits ({LIMITS}): "
                       + ", ".join(f"{d.where} ({d.lines})" for d in over) + f"; {report}")
-
-
-def test_allowed_entries_are_still_offenders() -> None:
-    over = {d.where for d in definitions() if d.over}
-    assert not ALLOWED - over, f"remove from ALLOWED: {sorted(ALLOWED - over)}"
 
 
 def test_sizes_count_from_the_definition_to_its_last_line() -> None:

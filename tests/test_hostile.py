@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fmus.errors import MasterError
 from master.engine.cosim import simulate
 from master.engine.results import read_csv
-from master.engine.slave import MasterError
 from master.interop import ssp
 from master.scenarios import passive_system
 from tests.processes import wait_cpu
@@ -270,11 +270,12 @@ def test_simulate_exits_130_on_ctrl_c_and_keeps_the_partial_csv_beside(good, tmp
 
 def test_ctrl_c_outside_any_run_is_one_line(monkeypatch, capsys):
     from master.app import cli
+    from master.app.commands import host_env
 
     def boom(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "_cmd_host_env", boom)
+    monkeypatch.setattr(host_env, "run", boom)
     assert cli.main(["host-env"]) == 130
     assert capsys.readouterr().err == "semiactive-ftc: interrupted (Ctrl-C)\n"
 

@@ -27,6 +27,7 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
 from ..core import native
+from ..core.design import Design
 from . import fast_path, pythonfmu_fixes
 from .fmu_state import FmuState
 from .pythonfmu_fixes import SafeAccess
@@ -247,11 +248,11 @@ class FtcSlave(FmuState, RealVariables, SafeAccess, Fmi2Slave):
         """Current value of a declared parameter, as float."""
         return float(getattr(self, name))
 
-    def design(self) -> dict:
+    def design(self) -> Design:
         """The synthesis artifact bundled in the FMU's resources (``artifact.json``)."""
         if getattr(self, "_design_cache", None) is None:
             if not self.resources:
                 raise ValueError("no resources folder: the synthesis artifact is missing")
             path = Path(self.resources) / DESIGN_RESOURCE
-            self._design_cache = json.loads(path.read_text())
+            self._design_cache = Design.from_dict(json.loads(path.read_text()))
         return self._design_cache

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..engine.slave import MasterError
+from fmus.errors import MasterError
 
 
 def ensure_fmus(fmu_dir: Path | str | None, *, quiet: bool = False,
@@ -17,7 +17,7 @@ def ensure_fmus(fmu_dir: Path | str | None, *, quiet: bool = False,
     each rebuild announced on stderr (unless ``quiet``). Any other folder holds the user's
     own FMUs: it must exist, and nothing in it is built or overwritten.
     """
-    from fmus.build import ARTIFACT, DEFAULT_OUT, DEFAULT_PORTABLE_OUT, build_all
+    from fmus.build import DEFAULT_OUT, DEFAULT_PORTABLE_OUT, build_all
 
     default = DEFAULT_PORTABLE_OUT if portable else DEFAULT_OUT
     folder = default if fmu_dir is None else Path(fmu_dir)
@@ -26,12 +26,7 @@ def ensure_fmus(fmu_dir: Path | str | None, *, quiet: bool = False,
             raise MasterError(f"--fmus {str(folder)!r}: no such folder (FMUs are built only "
                               f"into the default folder {default})")
         return folder
-    if not ARTIFACT.is_file():
-        from synthesis import synthesize
-
-        if not quiet:
-            print(f"synthesis artifact {ARTIFACT} missing: synthesizing ...", file=sys.stderr)
-        synthesize(ARTIFACT)
+    ensure_artifact(quiet=quiet)
 
     def announce(model: str, path: Path, rebuilt: bool) -> None:
         if rebuilt and not quiet:
@@ -39,6 +34,19 @@ def ensure_fmus(fmu_dir: Path | str | None, *, quiet: bool = False,
 
     build_all(folder, on_build=announce, portable=portable)
     return folder
+
+
+def ensure_artifact(*, quiet: bool = False) -> None:
+    """The synthesis artifact the FMUs are built from, synthesized (without its figures)
+    if it is missing."""
+    from fmus.build import ARTIFACT
+
+    if not ARTIFACT.is_file():
+        from synthesis import synthesize
+
+        if not quiet:
+            print(f"synthesis artifact {ARTIFACT} missing: synthesizing ...", file=sys.stderr)
+        synthesize(ARTIFACT, plots=False)
 
 
 def require(fmu_dir: Path, *models: str) -> None:

@@ -43,12 +43,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fmus.errors import MasterError
+
 from .cosim import ALGORITHMS
 from .exchange import Network, Stage
 from .fmi import CallsFactory
 from .results import Result
 from .run import Progress, Run, check_times
-from .slave import LogSink, MasterError, Slave
+from .slave import LogSink, Slave
 from .system import System
 
 ERROR_ESTIMATE = "zero-order-hold input defect |u(t+h) - u_held| at every connected input"

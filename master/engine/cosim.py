@@ -29,13 +29,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fmus.errors import MasterError
+
 from .exchange import Network
 from .fmi import CallsFactory
 from .order import describe_loops
 from .program import StepFn, StepProgram
 from .results import Result
 from .run import Progress, Run, check_times
-from .slave import LogSink, MasterError, SlavePool
+from .slave import LogSink, SlavePool
 from .system import System
 
 ALGORITHMS = ("gauss-seidel", "jacobi")

@@ -19,10 +19,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from fmus.errors import MasterError
+
 from .fmi import Calls, fail
 from .order import algebraic_loops, describe_loops, feedthrough_of
 from .recorder import Recorder
-from .slave import MasterError, Slave
+from .slave import Slave
 from .system import Connection, System
 
 

@@ -8,8 +8,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fmus.errors import MasterError
+
 from .results import Result
-from .slave import MasterError, Slave
+from .slave import Slave
 from .system import Connection
 
 if TYPE_CHECKING:

@@ -23,11 +23,12 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 
 from fmus import provenance
+from fmus.errors import MasterError
 
 from .exchange import Network
 from .fmi import Calls, CallsFactory
 from .results import Result
-from .slave import STATUS, LogSink, MasterError, Slave, SlavePool, Terminated, stderr_sink
+from .slave import STATUS, LogSink, Slave, SlavePool, Terminated, stderr_sink
 from .system import System
 
 Progress = Callable[[float, float], None]  # (time done, run length) [s]

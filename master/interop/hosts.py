@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fmus.errors import InteropError
 from fmus.libpython import shared_libpython
 
 from ..engine.results import Result, read_csv, write
@@ -42,10 +43,6 @@ from ..engine.system import Connection
 
 TOOLS = ("ours", "libcosim", "ecospy", "ecos-cli", "omsimulator-cli", "omsimulator-python")
 PARAMETER_SET = "initialValues"  # master.interop.ssp.PARAMETER_SET; Ecos applies sets by name only
-
-
-class InteropError(RuntimeError):
-    """A third-party tool failed (one-line reason)."""
 
 
 # -- environment for non-Python hosts ---------------------------------------------------

@@ -35,6 +35,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
+from fmus.errors import SspError
 from fmus.portable import is_portable
 
 from ..engine import values
@@ -56,10 +57,6 @@ OSP_ANNOTATION = "com.opensimulationplatform"
 OMS_ANNOTATION = "org.openmodelica"
 SSD_NAME = "SystemStructure.ssd"
 FMU_MIME = "application/x-fmu-sharedlibrary"
-
-
-class SspError(ValueError):
-    """An SSD/SSP file that this master cannot run (one-line reason)."""
 
 
 @dataclass

@@ -14,11 +14,11 @@ import json
 import threading
 import time
 
-from analysis import metrics
-from fmus import provenance
+from fmus import metrics, provenance
+from fmus.errors import MasterError
 
 from ..engine.cosim import simulate
-from ..engine.slave import MasterError, SlavePool
+from ..engine.slave import SlavePool
 from ..scenarios import overrides
 from ..scenarios.modes import mode_system
 from . import shipping
@@ -69,7 +69,7 @@ def run_task(task: Task) -> dict:
         sink = _FirstError()
         try:
             if task.metrics and task.metrics != metrics_digest():
-                raise MasterError(f"this worker's analysis/metrics.py ({metrics_digest()}) "
+                raise MasterError(f"this worker's fmus/metrics.py ({metrics_digest()}) "
                                   f"is not the client's ({task.metrics}): install the same "
                                   "semiactive-ftc on the workers")
             system = mode_system(task.mode, shipping.fmu_folder(task.digest), task.config)
