@@ -9,5 +9,5 @@ from setuptools import Extension, setup
 setup(ext_modules=[Extension(
     "fmus.core._kernels", ["fmus/core/_kernels.c"], optional=True,
     # IEEE double arithmetic in the written order (no fused multiply-add): the kernels
-    # reproduce the Python cores' operations (tests/test_native.py).
+    # reproduce the Python cores' operations (tests/cores/test_kernels.py).
     extra_compile_args=["-std=c11", "-O2", "-ffp-contract=off", "-Wall", "-Wextra"])])

@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 step() { printf '[test.sh %s] %s\n' "$(date +%H:%M:%S)" "$*" >&2; }  # progress of the set-up
 # Debian run-time libraries pip cannot install: Intel TBB 12 (ecospy) and libxml2 +
-# libminizip1 (the reference simulator fmusim of tests/test_fmi_checkers.py); gcc builds
+# libminizip1 (the reference simulator fmusim of tests/interop/test_fmi_checkers.py); gcc builds
 # the FMUs' loader (fmus/loader/).
 missing=()
 ldconfig -p | grep -q 'libtbb\.so\.12' || missing+=(libtbb12)
@@ -13,7 +13,7 @@ ldconfig -p | grep -q 'libxml2\.so\.2' || missing+=(libxml2)
 ldconfig -p | grep -q 'libminizip\.so\.1' || missing+=(libminizip1)
 command -v gcc >/dev/null || missing+=(gcc)
 # Debian's own python3.11 (libpython linked into the executable) is one of the Python
-# hosts tests/test_loader.py runs the FMUs in, from a venv made from it.
+# hosts tests/loader/test_loader.py runs the FMUs in, from a venv made from it.
 if [ -x /usr/bin/python3.11 ] && ! /usr/bin/python3.11 -c "import ensurepip" 2>/dev/null; then
     missing+=(python3.11-venv)
 fi
@@ -32,7 +32,7 @@ if [ -x /usr/bin/python3.11 ]; then
     .venv-system/bin/pip install -q \
         "$(.venv/bin/python -c 'import fmpy; print("fmpy==" + fmpy.__version__)')" \
         "$(.venv/bin/python -c 'import numpy; print("numpy==" + numpy.__version__)')"
-    # a Python host with a numpy other than the project's: tests/test_portable.py checks that
+    # a Python host with a numpy other than the project's: tests/loader/test_portable.py checks that
     # a portable FMU runs in the host's own Python and numpy there
     step "creating .venv-other-numpy (Debian's python3.11 with fmpy and numpy 2.2.6)"
     /usr/bin/python3.11 -m venv .venv-other-numpy

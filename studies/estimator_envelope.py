@@ -1,7 +1,7 @@
 """The fault estimator on the operating envelope (issue 14), in-process.
 
 Runs the monolithic reference loop (synthesis/closed_loop.py, bit-identical to the FMU
-co-simulation at the same step, tests/test_reference.py) over the grid of the issue, FTC
+co-simulation at the same step, tests/synthesis/test_reference.py) over the grid of the issue, FTC
 in the loop, and writes results/envelope/estimator.{json,md} and estimator_alpha_hat.png:
 
 * realistic configuration (Sensors, estimator in sensors mode, controller on estimates),

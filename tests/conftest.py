@@ -16,6 +16,14 @@ def fmu_dir() -> Path:
 
 
 @pytest.fixture(scope="session")
+def passive_ssp(tmp_path_factory, fmu_dir: Path) -> Path:
+    """A good SSP archive (the passive c0 car on the bump) for tests to spoil."""
+    from master.interop import ssp
+
+    return ssp.export("passive_c0", "ftc", tmp_path_factory.mktemp("ssp") / "p.ssp", fmu_dir)
+
+
+@pytest.fixture(scope="session")
 def portable_fmu_dir() -> Path:
     """The portable FMUs (``build --portable``), built once: stale ones only, from the
     runtime archive cached under build/portable."""

@@ -3,7 +3,7 @@
  * Each function is the per-step arithmetic of one Python core, written out in C with the
  * same floating-point operations, so that a communication step costs a few hundred
  * nanoseconds instead of tens of microseconds of interpreted Python and small numpy
- * calls. The Python cores stay the reference: tests/test_native.py checks each kernel
+ * calls. The Python cores stay the reference: tests/cores/test_kernels.py checks each kernel
  * against them (bit-identical where the Python is scalar code, within a stated tolerance
  * where it is numpy linear algebra, whose summation order differs).
  *

@@ -50,7 +50,7 @@ with an operator built once per (h, model): Phi = Phi0 + Fc bFd e_alpha' is affi
 held healthy force Fc, so they are quadratic polynomials in Fc, [z, Fc z, Fc^2 z, 1] @ L.
 What remains per step is the 2 x 2 inverse (scalars) and the rank-2 term W S^-1 W'. In
 exact arithmetic this is the filter of (9)-(10) above (Joseph form correction, then
-prediction); in floating point it differs by rounding (tests/test_algorithms.py: within
+prediction); in floating point it differs by rounding (tests/master/test_algorithms.py: within
 1e-9 relative on the states and covariances over 400 mixed steps, and the bump runs of
 `semiactive-ftc run bump` within 1e-9 of the Joseph-form filters).
 

@@ -24,7 +24,7 @@ estimate at that sample, from the state only (no direct feed-through) except f_h
 
 With the compiled kernels (fmus/core/native.py) a step is ``sensors_step`` of _kernels.c:
 the same operations on the whole state packed in one array (``_st``, layout ``_ST_*``),
-bit-identical (tests/test_native.py). The parts ``rate``, ``eff``, ``vs``, ``zs`` are then
+bit-identical (tests/cores/test_kernels.py). The parts ``rate``, ``eff``, ``vs``, ``zs`` are then
 unpacked from it when read, and packed again before the next step.
 """
 

@@ -1,7 +1,7 @@
 """The compiled per-step kernels of the cores (``_kernels.c``), if they can be loaded.
 
 ``KERNELS`` is the extension module, or None (then ``REASON`` says why and every core runs
-its Python reference code, same results within the tolerances of tests/test_native.py).
+its Python reference code, same results within the tolerances of tests/cores/test_kernels.py).
 ``pip install -e .`` compiles it in place (setup.py); ``semiactive-ftc build`` compiles it
 into every FMU beside the bundled cores. ``SFTC_PURE_PYTHON=1`` in the environment selects
 the Python reference code (for comparisons and debugging). A core takes ``KERNELS`` when it

@@ -17,7 +17,7 @@ acceleration) is the physical value at the end of the step, not the one of the s
 
 The step is RK4 over :meth:`QuarterCar.derivative` (:meth:`QuarterCar.step_reference`, the
 readable Python reference) or the same arithmetic compiled (``plant_rk4`` of
-fmus/core/_kernels.c, bit-identical: tests/test_native.py).
+fmus/core/_kernels.c, bit-identical: tests/cores/test_kernels.py).
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ step, a set of its inputs, a restored state; after a set only its outputs with d
 direct feed-through), and links and recorder share what was read; each destination gets
 all its connected inputs in one ``fmi2SetReal``, issued only when one of its sources
 changed. The values exchanged are exactly those of reading and writing every connection
-every time (tests/test_algorithms.py, bit for bit).
+every time (tests/master/test_algorithms.py, bit for bit).
 """
 
 from __future__ import annotations

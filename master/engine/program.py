@@ -11,7 +11,7 @@ Before each set of a destination's inputs the program copies every one of its li
 the sources' output buffers (the exchange copies only those of changed sources; the
 others hold what they held), before a driven input's set it evaluates the signal; the
 recorded row comes last. The same FMI calls with the same arguments in the same order:
-the results are bit-identical (tests/test_algorithms.py), and a call that fails raises as
+the results are bit-identical (tests/master/test_algorithms.py), and a call that fails raises as
 the exchange would.
 """
 

@@ -3,7 +3,7 @@ representative row of the envelope (realistic configuration: Sensors with defaul
 estimator in sensors mode, LPV-FTC on the estimates), asserting the acceptance figure.
 
 In-process (synthesis/closed_loop.py, the same cores as the FMUs and bit-identical to their
-co-simulation, tests/test_realistic_configuration.py); the whole envelope is
+co-simulation, tests/master/test_realistic_configuration.py); the whole envelope is
 studies/estimator_envelope.py."""
 
 from __future__ import annotations

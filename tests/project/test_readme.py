@@ -34,8 +34,8 @@ from pathlib import Path
 import pytest
 
 from master.interop.hosts import shared_tool
+from tests.paths import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 SHELL = {"bash", "sh", "shell", "zsh", "console"}
 PYTHON = {"python", "py", "python3"}

@@ -16,7 +16,8 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.paths import ROOT
+
 SMOKE = ROOT / "sweeps" / "smoke.toml"
 
 
@@ -249,7 +250,7 @@ def test_smoke_on_a_cluster_with_a_worker_killed_mid_sweep(cluster, smoke_one_wo
     sweep = subprocess.Popen([sys.executable, "-m", "master", "sweep", str(SMOKE), "--out",
                               str(out), "--scheduler", address, "--fmus", str(fmu_dir)],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             cwd=Path(__file__).resolve().parents[1])
+                             cwd=ROOT)
     try:
         victim, seen = None, set()
         deadline = time.monotonic() + 300

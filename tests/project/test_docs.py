@@ -16,8 +16,8 @@ from master.app import interface_doc
 from master.app.cli import main
 from master.engine.system import Connection
 from master.scenarios import SCENARIOS, describe
+from tests.paths import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "docs" / "interfaces.md"
 
 

@@ -10,8 +10,7 @@ import pytest
 from master.sweep import plan as plan_mod
 from master.sweep import shipping, table
 from master.sweep.spec import SpecError, load, parse_only, points
-
-ROOT = Path(__file__).resolve().parents[1]
+from tests.paths import ROOT
 
 
 def _spec(tmp_path: Path, text: str) -> Path:

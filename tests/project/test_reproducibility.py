@@ -17,8 +17,8 @@ from packaging.markers import default_environment
 from packaging.requirements import Requirement
 
 from fmus import provenance
+from tests.paths import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 
 
@@ -79,7 +79,7 @@ def test_no_path_of_a_machine_in_the_repository():
                            check=True).stdout.decode().split("\0")
     hits = []
     for name in filter(None, files):
-        if name == "tests/test_reproducibility.py":
+        if name == "tests/project/test_reproducibility.py":
             continue  # the pattern and its examples (tested below)
         path = ROOT / name
         if not path.is_file() or path.suffix in (".png", ".fmu", ".ssp", ".parquet"):

@@ -129,7 +129,7 @@ def test_omsimulator_runs_the_portable_bump_without_python(fmu_dir, portable, tm
         mine, SIGNALS, launcher=hidden_python.launcher(tmp_path),
         env=hidden_python.environment(tmp_path / "home"))
     ours = interop.run_ours(normal, SIGNALS, algorithm="omsimulator")
-    tol = dict.fromkeys(SIGNALS, 1e-9)  # as tests/test_omsimulator.py
+    tol = dict.fromkeys(SIGNALS, 1e-9)  # as tests/interop/test_omsimulator.py
     tol["controller.F_req"] = 1e-9 * float(np.max(np.abs(ours["controller.F_req"])))
     diffs = interop.max_differences(ours, res, SIGNALS)
     assert all(diffs[s] <= tol[s] for s in SIGNALS), (diffs, tol)
