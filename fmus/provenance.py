@@ -8,6 +8,7 @@ package (direct and transitive) of one environment; ``scripts/lock.sh`` refreshe
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import hashlib
 import platform
@@ -72,6 +73,9 @@ class Environment:
     lock_sha256: str | None = None  # of constraints.txt beside the sources, if present
     locked: bool = False  # every installed pinned package at exactly its locked version
     lock_mismatches: tuple[str, ...] = ()  # "name: installed X, locked Y" (first few)
+    # the OpenBLAS kernel numpy's BLAS chose for this CPU (OPENBLAS_CORETYPE overrides it):
+    # the same versions round differently on another kernel, so exact bytes need both
+    blas_kernel: str = "unknown"
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -93,6 +97,31 @@ def lock_mismatches(pins: dict[str, str]) -> list[str]:
     return out
 
 
+# the name of openblas_get_corename in the builds numpy ships (scipy-openblas, 64-bit
+# integers, prefixed) and in a plain OpenBLAS
+_CORENAME = ("scipy_openblas_get_corename64_", "scipy_openblas_get_corename",
+             "openblas_get_corename64_", "openblas_get_corename")
+
+
+def blas_kernel() -> str:
+    """The OpenBLAS core type (``Haswell``, ``SkylakeX``, ``Zen``, ...) numpy's BLAS runs,
+    or ``unknown`` for a numpy without OpenBLAS."""
+    import numpy
+
+    libs = Path(numpy.__file__).resolve().parent.parent / "numpy.libs"
+    for lib in sorted(libs.glob("*openblas*.so*")):
+        try:
+            handle = ctypes.CDLL(str(lib))
+        except OSError:
+            continue
+        for name in _CORENAME:
+            fn = getattr(handle, name, None)
+            if fn is not None:
+                fn.restype = ctypes.c_char_p
+                return (fn() or b"unknown").decode().strip()
+    return "unknown"
+
+
 @functools.cache
 def environment() -> Environment:
     """This process's environment (computed once per process)."""
@@ -106,4 +135,4 @@ def environment() -> Environment:
         python=platform.python_version(),
         platform=f"{sys.platform}-{platform.machine()}",
         packages=packages, lock_sha256=digest, locked=locked,
-        lock_mismatches=tuple(mismatches[:10]))
+        lock_mismatches=tuple(mismatches[:10]), blas_kernel=blas_kernel())

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import copy
 import json
+import os
+import subprocess
+import sys
 
 import cvxpy as cp
 import numpy as np
@@ -171,8 +174,12 @@ def test_fresh_synthesis_is_the_committed_design(art, committed):
                                     certificate.bump_metrics(fresh)) == []
 
 
-def test_committed_artifact_is_current_in_the_locked_environment(art, committed):
-    """In the environment of constraints.txt the synthesis gives the committed bytes."""
+def test_committed_artifact_is_current_in_the_locked_environment(committed, tmp_path):
+    """In the environment of constraints.txt, on the OpenBLAS kernel that made it, the
+    synthesis gives the committed bytes. The same versions round differently on another
+    kernel (Haswell's and SkylakeX's gains differ in the 3rd digit, within what the
+    certificate allows), so the synthesis runs here with ``OPENBLAS_CORETYPE`` set to the
+    artifact's kernel, which any CPU that has its instructions can run."""
     env = provenance.environment()
     if not env.locked:
         pytest.skip("exact comparison only in the locked environment; this one differs: "
@@ -180,7 +187,19 @@ def test_committed_artifact_is_current_in_the_locked_environment(art, committed)
     assert committed["environment"]["lock_sha256"] == env.lock_sha256, (
         "constraints.txt changed since the artifact was made: semiactive-ftc synthesize "
         "--out synthesis/artifact.json")
-    assert art_io.dumps(art) == art_io.DEFAULT_PATH.read_text()
+    kernel = committed["environment"]["blas_kernel"]
+    script = ("import sys; from fmus import provenance; from synthesis import artifact, "
+              "build_artifact\nif provenance.blas_kernel() != sys.argv[2]: sys.exit(3)\n"
+              "a = build_artifact(); a.pop('_wall_time_s')\n"
+              "open(sys.argv[1], 'w').write(artifact.dumps(a))")
+    out = tmp_path / "artifact.json"
+    r = subprocess.run([sys.executable, "-c", script, str(out), kernel], capture_output=True,
+                       text=True, timeout=900, env=dict(os.environ, OPENBLAS_CORETYPE=kernel))
+    if r.returncode == 3:
+        pytest.skip(f"this CPU cannot run the artifact's OpenBLAS kernel {kernel}")
+    assert r.returncode == 0, r.stderr
+    assert out.read_text() == art_io.DEFAULT_PATH.read_text(), (
+        f"the synthesis on kernel {kernel} does not give the committed bytes")
 
 
 def test_certificate_names_a_planted_figure(committed):
@@ -241,6 +260,7 @@ def test_gains_that_change_the_closed_loop_fail_with_the_figure(committed):
 def test_artifact_records_its_environment(committed):
     env = committed["environment"]
     assert env["python"].count(".") == 2 and env["lock_sha256"]
+    assert env["blas_kernel"] not in ("", "unknown")
     for name in ("cvxpy", "clarabel", "numpy", "scipy"):
         assert env["packages"][name], name
 
