@@ -21,6 +21,8 @@ import pytest
 from master.interop import hosts as interop
 from master.interop import ssp
 
+pytestmark = pytest.mark.interop
+
 BAD = {
     "negative_mass": ("plant", "ms", -315.0),
     "huge_damping_request": ("controller", "c", 1e9),  # F_req leaves its range at the bump

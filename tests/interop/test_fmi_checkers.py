@@ -32,6 +32,8 @@ from tests.checkers import (
     read,
 )
 
+pytestmark = [pytest.mark.interop, pytest.mark.needs_tools]
+
 
 def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, cwd=cwd, env=clean_env(), capture_output=True, text=True,

@@ -23,6 +23,8 @@ from fmpy.ssp.ssd import get_connections, read_ssd
 from master.interop import hosts as interop
 from master.interop import ssp
 
+pytestmark = pytest.mark.interop
+
 SIGNALS = ["plant.zs", "plant.zdef", "estimator.alpha_hat", "controller.F_req",
            "plant.F_req"]
 

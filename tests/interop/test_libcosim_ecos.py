@@ -28,6 +28,8 @@ import pytest
 from master.interop import hosts as interop
 from master.interop import ssp
 
+pytestmark = pytest.mark.interop
+
 PLANT = ["plant.zs", "plant.zdef"]
 BUMP = PLANT + ["estimator.alpha_hat"]
 

@@ -21,7 +21,8 @@ from master.interop import ssp
 
 SIGNALS = ["plant.zs", "plant.zdef", "estimator.alpha_hat", "controller.F_req"]
 HOME, WHERE = interop.shared_tool("SFTC_OMSIMULATOR", "omsimulator")
-pytestmark = pytest.mark.skipif(HOME is None, reason=f"OMSimulator not found: {WHERE}")
+pytestmark = [pytest.mark.interop, pytest.mark.needs_tools,
+              pytest.mark.skipif(HOME is None, reason=f"OMSimulator not found: {WHERE}")]
 
 
 @pytest.fixture(scope="module")

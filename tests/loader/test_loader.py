@@ -33,6 +33,7 @@ FMUSIM, FMUSIM_WHERE = shared_tool("SFTC_FMUSIM", "fmi-checkers/fmusim")
 SYSTEM_PYTHON = Path(os.environ.get("SFTC_SYSTEM_PYTHON")
                      or ROOT / ".venv-system" / "bin" / "python")
 SIGNALS = ["plant.zs", "plant.zdef", "estimator.alpha_hat"]
+pytestmark = pytest.mark.interop  # Python hosts other than this one, C hosts
 
 # Runs the bump archive with fmpy's simulate_ssp in the Python that executes it, then
 # lists the libpython files mapped into that process.
@@ -137,6 +138,7 @@ BROKEN = {
 }
 
 
+@pytest.mark.needs_tools
 @pytest.mark.skipif(FMUSIM is None, reason=f"fmusim not found: {FMUSIM_WHERE}")
 @pytest.mark.parametrize("case", sorted(BROKEN))
 def test_missing_python_pieces_fail_cleanly_in_a_c_host(fmu_dir, tmp_path, case):

@@ -33,7 +33,8 @@ from master.interop.hosts import ROOT, clean_env
 from tests import checkers as ck
 from tests import hidden_python
 
-pytestmark = pytest.mark.skipif(bool(hidden_python.REASON), reason=hidden_python.REASON)
+pytestmark = [pytest.mark.interop,
+              pytest.mark.skipif(bool(hidden_python.REASON), reason=hidden_python.REASON)]
 OTHER_PYTHON = Path(os.environ.get("SFTC_OTHER_NUMPY_PYTHON")
                     or ROOT / ".venv-other-numpy" / "bin" / "python")
 SIGNALS = ["plant.zs", "plant.zdef", "estimator.alpha_hat", "controller.F_req"]
@@ -67,6 +68,7 @@ def _dirs(tmp: Path, *names: str) -> list[Path]:
     return out
 
 
+@pytest.mark.needs_tools
 @pytest.mark.skipif(ck.FMUCHECK is None, reason=f"fmuCheck.linux64 not found: {ck.FMUCHECK_WHERE}")
 @pytest.mark.parametrize("model", ck.MODELS)
 def test_fmucheck_without_python(fmu_dir, portable, inputs, tmp_path, model):
@@ -83,6 +85,7 @@ def test_fmucheck_without_python(fmu_dir, portable, inputs, tmp_path, model):
     assert (mine / "out.csv").read_text() == (ref / "out.csv").read_text()
 
 
+@pytest.mark.needs_tools
 @pytest.mark.skipif(ck.FMUSIM is None, reason=f"fmusim not found: {ck.FMUSIM_WHERE}")
 @pytest.mark.parametrize("model", ck.MODELS)
 def test_fmusim_without_python(fmu_dir, portable, inputs, tmp_path, model):
@@ -103,6 +106,7 @@ def test_fmusim_without_python(fmu_dir, portable, inputs, tmp_path, model):
     assert (mine / "out.csv").read_text() == (ref / "out.csv").read_text()
 
 
+@pytest.mark.needs_tools
 @pytest.mark.skipif(ck.FMUSIM is None, reason=f"fmusim not found: {ck.FMUSIM_WHERE}")
 def test_normal_fmu_without_python_says_what_to_do(fmu_dir, tmp_path):
     """The control: in the namespace the normal FMU finds no Python, and its one message
@@ -118,6 +122,7 @@ def test_normal_fmu_without_python_says_what_to_do(fmu_dir, tmp_path):
         assert words in logged[0], (words, logged[0])
 
 
+@pytest.mark.needs_tools
 def test_omsimulator_runs_the_portable_bump_without_python(fmu_dir, portable, tmp_path):
     home, _ = interop.shared_tool("SFTC_OMSIMULATOR", "omsimulator")
     if home is None:

@@ -303,6 +303,7 @@ def test_runnable_blocks_work_from_a_fresh_copy(tmp_path):
     assert log[-1] == "@@ all runnable blocks passed"
 
 
+@pytest.mark.needs_tools
 @pytest.mark.parametrize("tool", sorted({b.needs for b in parse_blocks(
     README.read_text(encoding="utf-8")) if b.needs}))
 def test_blocks_of_third_party_tools_ran(tool):
