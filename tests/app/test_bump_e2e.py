@@ -33,6 +33,7 @@ def bump(tmp_path_factory, fmu_dir):
     return out, metrics
 
 
+@pytest.mark.slow
 def test_every_run_and_figure_is_written(bump):
     out, metrics = bump
     assert set(metrics) == set(RUNS)

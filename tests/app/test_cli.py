@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from master.engine.results import read_csv
 from tests.processes import wait_cpu
 
@@ -14,6 +16,7 @@ def _cli(*args, cwd=None):
                           text=True, cwd=cwd, timeout=600)
 
 
+@pytest.mark.slow
 def test_run_passive_writes_csv_metrics_and_plot(tmp_path, fmu_dir):
     out = tmp_path / "passive"
     r = _cli("run", "passive", "--out", str(out), "--fmus", str(fmu_dir), "--quiet")
@@ -35,6 +38,7 @@ def test_bad_step_exits_nonzero_with_one_line_reason(tmp_path, fmu_dir):
     assert "communication step -1.0 s is not allowed" in r.stderr
 
 
+@pytest.mark.slow
 def test_same_command_twice_gives_byte_identical_csvs(tmp_path, fmu_dir):
     for name in ("a", "b"):
         r = _cli("run", "passive", "--out", str(tmp_path / name), "--fmus", str(fmu_dir),
@@ -44,6 +48,7 @@ def test_same_command_twice_gives_byte_identical_csvs(tmp_path, fmu_dir):
         assert (tmp_path / "a" / csv).read_bytes() == (tmp_path / "b" / csv).read_bytes()
 
 
+@pytest.mark.slow
 def test_help_on_every_subcommand():
     for sub in ([], ["build"], ["run"], ["synthesize"], ["convergence"], ["export-ssp"],
                 ["simulate"], ["host-env"], ["cross-check"]):
@@ -51,6 +56,7 @@ def test_help_on_every_subcommand():
         assert r.returncode == 0 and "usage" in r.stdout
 
 
+@pytest.mark.slow
 def test_export_ssp_then_simulate_it(tmp_path, fmu_dir):
     ssp_file = tmp_path / "bump_nominal.ssp"
     r = _cli("export-ssp", "bump", "--mode", "nominal", "--out", str(ssp_file), "--fmus",
@@ -87,6 +93,7 @@ def test_host_env_puts_only_package_folders_on_pythonpath():
     assert str(exe.parent) not in entries, entries
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_cleanly_and_keeps_partial_results(tmp_path, fmu_dir):
     """SIGINT mid-run: exit 130, every FMU freed, the CSV so far written beside the
     results folder (OUT.incomplete), marked incomplete."""
@@ -108,6 +115,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_partial_results(tmp_path, fmu_dir):
     assert [p.name for p in tmp_path.glob(".*")] == [".rough.lock"]  # no staging left
 
 
+@pytest.mark.slow
 def test_ctrl_c_in_the_adaptive_master_is_clean_too(tmp_path, fmu_dir):
     import signal
 

@@ -7,6 +7,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 from tests.paths import ROOT
 
 EXAMPLES = ROOT / "examples"
@@ -18,6 +20,7 @@ def _headless_env() -> dict[str, str]:
     return env
 
 
+@pytest.mark.slow
 def test_bump_python_api_example_runs_and_plots(tmp_path, fmu_dir):
     r = subprocess.run([sys.executable, str(EXAMPLES / "bump_python_api.py")], cwd=tmp_path,
                        env=_headless_env(), capture_output=True, text=True, timeout=300)
@@ -33,6 +36,7 @@ def test_bump_python_api_example_runs_and_plots(tmp_path, fmu_dir):
     assert len(alphas) == 2 and all(abs(a - 0.5) < 0.05 for a in alphas)
 
 
+@pytest.mark.slow
 def test_example_takes_the_fmu_folder_and_output_name(tmp_path, fmu_dir):
     out = tmp_path / "figs" / "mine.png"
     out.parent.mkdir()

@@ -72,6 +72,7 @@ def _inputs(n: int = 6000, h: float = 1e-3, seed: int = 3):
     return out
 
 
+@pytest.mark.slow
 def test_plant_kernel_equals_the_python_stages_bit_for_bit(pure) -> None:
     from fmus.core.quarter_car import QuarterCar
 

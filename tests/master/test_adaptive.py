@@ -79,6 +79,7 @@ def test_bad_options_and_clean_failure(fmu_dir: Path) -> None:
     assert err.value.result is not None and not err.value.result.complete
 
 
+@pytest.mark.slow
 def test_accuracy_against_reference(fmu_dir: Path) -> None:
     from master.app.convergence import reference
 

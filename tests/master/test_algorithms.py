@@ -226,6 +226,7 @@ def _cli(*args):
                           text=True, timeout=600)
 
 
+@pytest.mark.slow
 def test_cli_adaptive_run_has_statistics_on_screen_and_in_metadata(tmp_path, fmu_dir):
     out = tmp_path / "p"
     r = _cli("run", "passive", "--out", str(out), "--fmus", str(fmu_dir), "--stop", "2",
@@ -244,6 +245,7 @@ def test_cli_adaptive_run_has_statistics_on_screen_and_in_metadata(tmp_path, fmu
     assert q.stderr == ""
 
 
+@pytest.mark.slow
 def test_cli_algorithm_options_and_order_command(tmp_path, fmu_dir):
     r = _cli("run", "passive", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--stop", "1",
              "--algorithm", "jacobi", "--quiet")

@@ -86,6 +86,7 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.slow
 def test_fast_cores_agree_with_the_reference_computation(monkeypatch, case):
     kw, tol_run, tol_end = CASES[case]
     fast, ref = _run(monkeypatch, False, **kw), _run(monkeypatch, True, **kw)

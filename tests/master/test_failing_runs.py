@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import zipfile
 
+import pytest
+
 from master.engine.results import read_csv
 from tests.ssp_archives import one_line, rewrite, simulate_cli
 
@@ -27,6 +29,7 @@ def test_fmu_error_mid_run_keeps_partial_results(passive_ssp, tmp_path):
     assert 1.0 < t_fail < 1.5 and f"t = {t_fail:g} s" in line
 
 
+@pytest.mark.slow
 def test_process_exit_after_fmu_use_does_not_abort(passive_ssp):
     """pythonfmu 0.7.0 frees its interpreter state twice at process exit (SIGABRT,
     "corrupted double-linked list") unless our exit handler runs first

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -26,6 +27,7 @@ def _in_domain(F, v, alpha):
     return (F >= lo - 1e-9) & (F <= hi + 1e-9)
 
 
+@pytest.mark.slow
 def test_600_s_rough_road_with_switching_fault_stays_physical(fmu_dir):
     run = rough_runs(fmu_dir)[0]
     res = simulate(run.system, ROUGH_STOP, 1e-3, output_interval=0.01)

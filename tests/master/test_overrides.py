@@ -80,6 +80,7 @@ def test_typed_values_from_a_spec_are_strict(fmu_dir):
             overrides.resolve({ref: value}, systems)
 
 
+@pytest.mark.slow
 def test_run_set_changes_the_run(tmp_path, fmu_dir):
     """passive c_min is linear (F = alpha c_min zdef_dot): twice the bump height gives
     exactly twice the peaks; the fault level set replaces both runs' alpha."""

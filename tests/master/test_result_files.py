@@ -11,6 +11,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from master.engine.results import read_csv
 from tests.processes import wait_cpu
 from tests.ssp_archives import cli, one_line
@@ -30,6 +32,7 @@ def _metrics_bytes(folder: Path) -> bytes:
     return (folder / "metrics.json").read_bytes()
 
 
+@pytest.mark.slow
 def test_a_planted_symlink_is_never_written_through(fmu_dir, tmp_path):
     out = tmp_path / "p"
     assert cli("run", "passive", "--out", str(out), "--fmus", str(fmu_dir), "--stop", "2",
@@ -47,6 +50,7 @@ def test_a_planted_symlink_is_never_written_through(fmu_dir, tmp_path):
     assert json.loads(_metrics_bytes(out))["runs"]["passive_cmin"]["peak_zs"] > 0
 
 
+@pytest.mark.slow
 def test_files_are_created_with_the_usual_mode(fmu_dir, tmp_path):
     out = tmp_path / "p"
     assert cli("run", "passive", "--out", str(out), "--fmus", str(fmu_dir), "--stop", "1",
@@ -70,6 +74,7 @@ def _wait_running(p: subprocess.Popen, cpu: float = 4.0) -> None:
     wait_cpu(p, cpu)
 
 
+@pytest.mark.slow
 def test_an_interrupted_run_never_replaces_a_complete_one(fmu_dir, tmp_path):
     out = tmp_path / "set"
     assert cli("run", "passive", "--out", str(out), "--fmus", str(fmu_dir), "--stop", "1",
@@ -95,6 +100,7 @@ def test_a_second_writer_is_refused_while_one_runs(fmu_dir, tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_killed_run_leaves_the_set_consistent_and_is_cleaned_up(fmu_dir, tmp_path):
     out = tmp_path / "set"
     assert cli("run", "passive", "--out", str(out), "--fmus", str(fmu_dir), "--stop", "1",
@@ -111,6 +117,7 @@ def test_a_killed_run_leaves_the_set_consistent_and_is_cleaned_up(fmu_dir, tmp_p
     assert not list(tmp_path.glob(".set.staging-*"))  # removed by the next run
 
 
+@pytest.mark.slow
 def test_sigterm_is_taken_like_ctrl_c_and_cleans_its_temporary_files(fmu_dir, tmp_path):
     tmp = tmp_path / "tmp"
     tmp.mkdir()
@@ -125,6 +132,7 @@ def test_sigterm_is_taken_like_ctrl_c_and_cleans_its_temporary_files(fmu_dir, tm
     assert list(tmp.iterdir()) == []  # extracted FMUs removed
 
 
+@pytest.mark.slow
 def test_simulate_exits_130_on_ctrl_c_and_keeps_the_partial_csv_beside(passive_ssp, tmp_path):
     tmp = tmp_path / "tmp"
     tmp.mkdir()

@@ -71,6 +71,7 @@ def test_algebraic_loop_iterated_on_request_agrees_with_its_sources(passive_ssp,
     ('<ssv:Real value="30.0" />', '<ssv:Real value="-30" />',
      "road.speed = -30.0 is outside its declared range [1e-06, inf] km/h"),
 ])
+@pytest.mark.slow
 def test_start_values_are_typed_and_range_checked(passive_ssp, tmp_path, old, new, text):
     bad = rewrite(passive_ssp, tmp_path / "v.ssp", lambda s: s.replace(old, new, 1))
     line = one_line(cli("simulate", str(bad), "--quiet"))

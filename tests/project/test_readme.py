@@ -283,6 +283,7 @@ def test_every_shell_and_python_block_is_classified():
     assert any(b.marker == "runnable" for b in blocks), "the README has no runnable block"
 
 
+@pytest.mark.slow
 def test_runnable_blocks_work_from_a_fresh_copy(tmp_path):
     """Every runnable block, those of absent third-party tools left out (the next test
     reports them as skipped)."""

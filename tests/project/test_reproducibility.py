@@ -12,6 +12,7 @@ import tomllib
 from importlib import metadata
 from pathlib import Path
 
+import pytest
 import yaml
 from packaging.markers import default_environment
 from packaging.requirements import Requirement
@@ -128,6 +129,7 @@ def test_version_names_the_release_python_and_lock():
     assert "constraints.txt" in line or "the lock's versions" in line
 
 
+@pytest.mark.slow
 def test_run_metadata_records_the_environment(tmp_path, fmu_dir):
     out = tmp_path / "p"
     r = subprocess.run([sys.executable, "-m", "master", "run", "passive", "--out", str(out),

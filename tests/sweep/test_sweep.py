@@ -39,6 +39,7 @@ def smoke_one_worker(tmp_path_factory, fmu_dir) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_smoke_table_summary_and_figures(smoke_one_worker):
     out = smoke_one_worker
     t = pq.read_table(out / "runs.parquet")
@@ -73,6 +74,7 @@ def test_smoke_table_summary_and_figures(smoke_one_worker):
     assert (out / "summary.png").is_file()
 
 
+@pytest.mark.slow
 def test_row_equals_run_with_the_same_set(smoke_one_worker, tmp_path, fmu_dir):
     """The sweep's row of a point has exactly the metrics of `run bump --set` of it."""
     rows = pq.read_table(smoke_one_worker / "runs.parquet").to_pylist()
@@ -92,6 +94,7 @@ def test_row_equals_run_with_the_same_set(smoke_one_worker, tmp_path, fmu_dir):
             assert mine[mode][key] == value, (mode, key)
 
 
+@pytest.mark.slow
 def test_two_workers_give_the_same_table(smoke_one_worker, tmp_path, fmu_dir):
     r = _cli("sweep", str(SMOKE), "--out", str(tmp_path), "--workers", "2", "--fmus",
              str(fmu_dir))
@@ -101,6 +104,7 @@ def test_two_workers_give_the_same_table(smoke_one_worker, tmp_path, fmu_dir):
         content(smoke_one_worker / "runs.parquet"))
 
 
+@pytest.mark.slow
 def test_rerun_skips_the_runs_done(smoke_one_worker, tmp_path, fmu_dir):
     import shutil
 
@@ -126,6 +130,7 @@ modes = ["ftc", "passive-cmin"]
 """
 
 
+@pytest.mark.slow
 def test_a_failing_run_is_a_row_not_the_end(tmp_path, fmu_dir):
     spec = tmp_path / "bad.toml"
     spec.write_text(BAD)
@@ -149,6 +154,7 @@ def test_a_failing_run_is_a_row_not_the_end(tmp_path, fmu_dir):
     assert "6 runs: 2 run now, 4 reused, 2 failed" in r.stdout
 
 
+@pytest.mark.slow
 def test_a_second_sweep_into_the_same_folder_is_refused(tmp_path, fmu_dir):
     """Two sweeps into one folder would each rewrite the table from their own view."""
     import fcntl
@@ -171,6 +177,7 @@ def test_a_second_sweep_into_the_same_folder_is_refused(tmp_path, fmu_dir):
     assert (out / "runs.parquet").is_file()
 
 
+@pytest.mark.slow
 def test_traces_only_when_asked(tmp_path, fmu_dir):
     spec = tmp_path / "one.toml"
     spec.write_text('[sweep]\nstop = 0.5\nmodes = ["passive-c0"]\n')
@@ -242,6 +249,7 @@ def cluster(tmp_path):
             fh.close()
 
 
+@pytest.mark.slow
 def test_smoke_on_a_cluster_with_a_worker_killed_mid_sweep(cluster, smoke_one_worker,
                                                            tmp_path, fmu_dir):
     address, client = cluster

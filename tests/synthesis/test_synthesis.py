@@ -29,6 +29,7 @@ def art() -> dict:
     return a
 
 
+@pytest.mark.slow
 def test_vertex_norms_below_bounds(art):
     v = art["verification"]
     assert art["solver"]["status"] == "optimal"
@@ -108,6 +109,7 @@ def test_road_offset_moves_nothing_at_dc(art):
     assert G[0] < 1e-3 and G[0] < G[1]
 
 
+@pytest.mark.slow
 def test_hinf_norm_matches_dense_sweep():
     A = np.array([[0.0, 1.0], [-100.0, -2.0]])
     B = np.array([[0.0], [100.0]])
@@ -144,6 +146,7 @@ def test_theorem1_reported_infeasible(art):
     assert "cannot be satisfied" in th["reason"]
 
 
+@pytest.mark.slow
 def test_artifact_reproducible(art, tmp_path):
     again = build_artifact()
     again.pop("_wall_time_s")
@@ -174,6 +177,7 @@ def test_fresh_synthesis_is_the_committed_design(art, committed):
                                     certificate.bump_metrics(fresh)) == []
 
 
+@pytest.mark.slow
 def test_committed_artifact_is_current_in_the_locked_environment(committed, tmp_path):
     """In the environment of constraints.txt, on the OpenBLAS kernel that made it, the
     synthesis gives the committed bytes. The same versions round differently on another
@@ -202,6 +206,7 @@ def test_committed_artifact_is_current_in_the_locked_environment(committed, tmp_
         f"the synthesis on kernel {kernel} does not give the committed bytes")
 
 
+@pytest.mark.slow
 def test_certificate_names_a_planted_figure(committed):
     planted = copy.deepcopy(committed)
     planted["verification"]["vertex_bound"][0] = 4.0  # below the gain's norm 4.218
@@ -235,6 +240,7 @@ def _with_gains(art: dict, scale0: np.ndarray, scale1: np.ndarray) -> dict:
     return json.loads(art_io.dumps(out))
 
 
+@pytest.mark.slow
 def test_gains_perturbed_like_another_solver_release_pass(committed):
     """Gains 0.5 % off in every component (another optimum of the same LMI would differ by
     that much in its small components) still certify and give the same closed loop."""
@@ -248,6 +254,7 @@ def test_gains_perturbed_like_another_solver_release_pass(committed):
                                     certificate.bump_metrics(other)) == []
 
 
+@pytest.mark.slow
 def test_gains_that_change_the_closed_loop_fail_with_the_figure(committed):
     n = len(committed["controller"]["K_rho_min"])
     other = _with_gains(committed, np.full(n, 0.7), np.ones(n))
@@ -272,6 +279,7 @@ def test_figures_go_where_asked(tmp_path, committed):
                                                                      "level_scan.png"]
 
 
+@pytest.mark.slow
 def test_synthesize_writes_a_new_file_by_default(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     before = art_io.DEFAULT_PATH.read_bytes()
