@@ -8,6 +8,7 @@ reference loop (``synthesis.closed_loop``) alike, so both report the same number
 from __future__ import annotations
 
 import json
+from dataclasses import asdict, dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -162,20 +163,81 @@ COLUMNS = (Column("peak_zs", "m"), Column("rms_zs", "m"), Column("peak_zus", "m"
 COMPARISONS = (("ftc", "nominal"), ("ftc_healthy", "nominal_healthy"))
 
 
-def table_json(scenario: str, runs: dict[str, dict]) -> str:
+Start = float | int | bool
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """What one run was: its label, every start value that differs from the FMUs'
+    defaults and the ``--set`` values applied to it (``instance.variable -> value``)."""
+
+    label: str
+    start_values: dict[str, Start] = field(default_factory=dict)
+    overrides: dict[str, Start] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ScenarioSetup:
+    """What a result set was computed from: the scenario, its configuration (``paper`` or
+    ``realistic``), the command, the co-simulation options, the ``--set`` assignments as
+    given and each run's :class:`RunSetup`."""
+
+    scenario: str
+    configuration: str
+    command: str = ""
+    options: dict[str, object] = field(default_factory=dict)
+    overrides: tuple[str, ...] = ()
+    runs: dict[str, RunSetup] = field(default_factory=dict)
+
+
+def table_json(scenario: str, runs: dict[str, dict], setup: ScenarioSetup | None = None) -> str:
     """``metrics.json``: ``{scenario, environment, runs: {run: metrics}}``, the environment
-    that computed them (:func:`fmus.provenance.environment`)."""
-    doc = {"scenario": scenario, "environment": provenance.environment().as_dict(),
-           "runs": runs}
+    that computed them (:func:`fmus.provenance.environment`) and, given ``setup``, its
+    fields (``configuration``, ``command``, ``options``, ``overrides`` and ``setup``: per
+    run its label, start values and overrides)."""
+    doc: dict = {"scenario": scenario, "environment": provenance.environment().as_dict(),
+                 "runs": runs}
+    if setup is not None:
+        doc.update(configuration=setup.configuration, command=setup.command,
+                   options=setup.options, overrides=list(setup.overrides),
+                   setup={name: asdict(r) for name, r in setup.runs.items()})
     return json.dumps(doc, indent=2, sort_keys=True) + "\n"
 
 
-def table_markdown(runs: dict[str, dict]) -> str:
-    """``metrics.md``: one row per run over the :data:`COLUMNS` some run has, then a
-    "% vs" row for each pair of :data:`COMPARISONS` in the table."""
+def _assignments(values: dict[str, Start]) -> str:
+    def text(v: Start) -> str:
+        if isinstance(v, bool):
+            return str(v).lower()
+        if isinstance(v, float) and v.is_integer() and abs(v) < 1e15:
+            return str(int(v))
+        return repr(v)
+
+    return ", ".join(f"`{k}={text(v)}`" for k, v in values.items()) or "-"
+
+
+def setup_markdown(setup: ScenarioSetup) -> list[str]:
+    """The head of ``metrics.md``: what was run, then one row per run."""
+    opts = ", ".join(f"{k} {v}" for k, v in setup.options.items() if v is not None)
+    given = ", ".join(f"`{o}`" for o in setup.overrides) or "none"
+    lines = [f"# Scenario `{setup.scenario}` ({setup.configuration} configuration)", ""]
+    if setup.command:
+        lines += ["```", setup.command, "```", ""]
+    lines += [f"Options: {opts or 'defaults'}. Overrides given (`--set`): {given}.", "",
+              "| run | what | overrides applied | start values that differ from the FMUs' "
+              "defaults |", "|---|---|---|---|"]
+    lines += [f"| {name} | {r.label} | {_assignments(r.overrides)} | "
+              f"{_assignments(r.start_values)} |" for name, r in setup.runs.items()]
+    return lines + ["", "## Metrics (SI units)", ""]
+
+
+def table_markdown(runs: dict[str, dict], setup: ScenarioSetup | None = None) -> str:
+    """``metrics.md``: what was run (given ``setup``), then one row per run over the
+    :data:`COLUMNS` some run has, then a "% vs" row for each pair of :data:`COMPARISONS`
+    in the table."""
     cols = [c for c in COLUMNS if any(c.key in m for m in runs.values())]
-    lines = ["| run | " + " | ".join(f"{c.key} ({c.unit})" for c in cols) + " |",
-             "|---" * (len(cols) + 1) + "|"]
+    lines = setup_markdown(setup) if setup is not None else []
+    lines += ["| run | " + " | ".join(f"{c.key} ({c.unit})" for c in cols) + " |",
+              "|---" * (len(cols) + 1) + "|"]
     for name, m in runs.items():
         cells = ["-" if m.get(c.key) is None else f"{m[c.key]:.4g}" for c in cols]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")

@@ -20,6 +20,12 @@ FMUS_HELP = (f"folder of the FMUs to run (default {DEFAULT_OUT}, built where sta
 SET_HELP = ("start value of a parameter or unconnected input of any instance, "
             "INSTANCE.VARIABLE=VALUE, parsed with its declared type and checked against "
             "its range (repeatable; e.g. --set road.speed=50 --set fault.alpha0=0.7)")
+RUN_SET_HELP = ("start value of a parameter or unconnected input, [RUN:]INSTANCE.VARIABLE="
+                "VALUE, parsed with its declared type and checked against its range; "
+                "without RUN: every run whose instance declares it, except the healthy "
+                "runs' fault (they stay healthy); RUN: a run name or shell pattern "
+                "(ftc_healthy:fault.alpha0=0.9, '*:fault.alpha0=0.7'); repeatable, applied "
+                "in order; 'describe SCENARIO' lists what can be set")
 ITERATE_HELP = ("resolve algebraic loops (cycles of direct feed-through, refused by "
                 "default) by fixed-point iteration of the connections at every "
                 "communication point, at most N passes; a loop that does not converge "

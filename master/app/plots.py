@@ -21,15 +21,28 @@ import matplotlib.pyplot as plt  # noqa: E402
 from ..engine.results import FILE_MODE, Result  # noqa: E402
 
 
+def describe(fig) -> dict[str, str]:
+    """PNG text of a figure: ``Title`` its suptitle, ``Description`` the panels' titles and
+    the legends' entries, one per line (what a reader or a test can check without
+    looking at the pixels)."""
+    parts = [ax.get_title() for ax in fig.axes if ax.get_title()]
+    for legend in [*fig.legends, *(ax.get_legend() for ax in fig.axes)]:
+        if legend is not None:
+            parts += [t.get_text() for t in legend.get_texts()]
+    title = fig.get_suptitle() if hasattr(fig, "get_suptitle") else ""
+    return {"Title": title, "Description": "\n".join(dict.fromkeys(parts))}
+
+
 def save(fig, path: Path, dpi: int = 110) -> Path:
-    """Save ``fig`` as PNG at ``path`` atomically (mode: the usual one of a new file)."""
+    """Save ``fig`` as PNG at ``path`` atomically (mode: the usual one of a new file), its
+    titles and legends in the PNG's text (:func:`describe`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
     try:
         os.fchmod(fd, FILE_MODE)
         with os.fdopen(fd, "wb") as f:
-            fig.savefig(f, dpi=dpi, format="png")
+            fig.savefig(f, dpi=dpi, format="png", metadata=describe(fig))
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

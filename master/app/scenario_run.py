@@ -75,14 +75,43 @@ def simulate_run(run: Run, opts: RunOptions, stop: float, progress=None,
     return res
 
 
-def _write_tables(folder: Path, scenario: str, table: dict[str, dict]) -> None:
-    results.atomic_write(folder / "metrics.json", metrics.table_json(scenario, table))
-    results.atomic_write(folder / "metrics.md", metrics.table_markdown(table))
+def setup(scenario: str, runs: list[Run], opts: RunOptions, given: tuple[str, ...] = (),
+          command: str = "") -> metrics.ScenarioSetup:
+    """What the result set is computed from, read from the runs after every ``--set``."""
+    from ..scenarios import labels
+
+    options = {"algorithm": opts.algorithm, "order": opts.order, "step": opts.step,
+               "stop": opts.stop, "rtol": opts.rtol, "atol": opts.atol, "h_min": opts.h_min,
+               "h_max": opts.h_max}
+    return metrics.ScenarioSetup(
+        scenario, runs[0].config if runs else "paper", command,
+        {k: v for k, v in options.items() if v is not None}, tuple(given),
+        {r.name: metrics.RunSetup(r.label, labels.non_defaults(r.system), dict(r.overrides))
+         for r in runs})
+
+
+def _describe(res: results.Result, scenario: str, run: Run,
+              s: metrics.ScenarioSetup) -> None:
+    """The run's JSON says what it was: scenario, configuration, label, start values
+    differing from the FMUs' defaults, the overrides applied and those given."""
+    own = s.runs[run.name]
+    res.metadata.update(scenario=scenario, run=run.name, configuration=s.configuration,
+                        label=own.label, start_values=own.start_values,
+                        overrides=own.overrides, overrides_given=list(s.overrides),
+                        command=s.command)
+
+
+def _write_tables(folder: Path, scenario: str, table: dict[str, dict],
+                  s: metrics.ScenarioSetup | None = None) -> None:
+    results.atomic_write(folder / "metrics.json", metrics.table_json(scenario, table, s))
+    results.atomic_write(folder / "metrics.md", metrics.table_markdown(table, s))
 
 
 def run_scenario(scenario: str, runs: list[Run], out: Path, opts: RunOptions,
-                 pool: SlavePool | None = None) -> list[str]:
+                 pool: SlavePool | None = None,
+                 about: metrics.ScenarioSetup | None = None) -> list[str]:
     """Every run into one result set; the names of the files written into ``out``.
+    ``about``: what is run (default: :func:`setup` of the runs, no overrides given).
 
     ``out`` is replaced as a whole when all runs and figures are done, or left alone: a
     failed run raises :class:`MasterError` saying where the partial set is
@@ -90,6 +119,7 @@ def run_scenario(scenario: str, runs: list[Run], out: Path, opts: RunOptions,
     from ..engine.adaptive import summary
     from . import figures
 
+    about = about or setup(scenario, runs, opts)
     rs = results.ResultSet(out)  # lock, staging folder: an unwritable out fails now
     try:
         table: dict[str, dict] = {}
@@ -104,12 +134,15 @@ def run_scenario(scenario: str, runs: list[Run], out: Path, opts: RunOptions,
                 if opts.algorithm == "adaptive" and not opts.quiet:
                     print(f"  {summary(res)}", file=sys.stderr)
             except MasterError as e:
-                raise _failed(run, e, rs, out, scenario, table) from None
+                if e.result is not None:
+                    _describe(e.result, scenario, run, about)
+                raise _failed(run, e, rs, out, scenario, table, about) from None
+            _describe(res, scenario, run, about)
             results.write(res, rs.path(f"{run.name}.csv"))
-            table[run.name] = metrics.run_metrics(res, None if run.alpha != run.alpha
-                                                  else run.alpha)
+            alpha = run.alpha
+            table[run.name] = metrics.run_metrics(res, None if alpha != alpha else alpha)
             done.append((run, res))
-        _write_tables(rs.staging, scenario, table)
+        _write_tables(rs.staging, scenario, table, about)
         pngs = figures.scenario_figures(scenario, done, rs.staging)
         rs.commit()
     finally:
@@ -120,12 +153,12 @@ def run_scenario(scenario: str, runs: list[Run], out: Path, opts: RunOptions,
 
 
 def _failed(run: Run, e: MasterError, rs: results.ResultSet, out: Path, scenario: str,
-            table: dict[str, dict]) -> MasterError:
+            table: dict[str, dict], about: metrics.ScenarioSetup) -> MasterError:
     """Keep what the runs so far recorded (``out.incomplete``); the error to raise."""
     if e.result is not None:
         results.write(e.result, rs.path(f"{run.name}.csv"))
     if table:
-        _write_tables(rs.staging, scenario, table)
+        _write_tables(rs.staging, scenario, table, about)
     where = rs.abandon()
     kept = f"results so far, marked incomplete, in {where}; " if where else "nothing was written; "
     return MasterError(f"run {run.name} failed: {e} ({kept}{out} is unchanged)", e.result,

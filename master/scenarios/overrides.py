@@ -12,6 +12,7 @@ a TOML integer is taken for a Real, a TOML boolean never for a number.
 
 from __future__ import annotations
 
+import fnmatch
 import math
 import re
 from collections.abc import Iterable, Mapping
@@ -188,9 +189,58 @@ def apply(system: System, overrides: Mapping[str, Value]) -> System:
     return system
 
 
+def _declares(system: System, ref: str) -> bool:
+    inst_name, _, var = ref.partition(".")
+    return any(i.name == inst_name and var in declared(i.fmu) for i in system.instances)
+
+
+def split_run(text: str) -> tuple[str | None, str]:
+    """``"ftc_healthy:fault.alpha0=0.9"`` -> ``("ftc_healthy", "fault.alpha0=0.9")``; no
+    ``RUN:`` prefix -> ``(None, text)``."""
+    head, sep, rest = text.partition(":")
+    if sep and "=" not in head:
+        return head.strip(), rest
+    return None, text
+
+
+def _targets(runs: list, pattern: str | None, ref: str, text: str) -> list:
+    """The runs an assignment applies to: those ``pattern`` names (a run name or a shell
+    pattern), else every run that does not pin the instance."""
+    if pattern is not None:
+        hit = [r for r in runs if fnmatch.fnmatchcase(r.name, pattern)]
+        if not hit:
+            raise OverrideError(f"--set {text!r}: no run {pattern!r}; the runs: "
+                                f"{', '.join(r.name for r in runs)}")
+        return hit
+    inst = ref.partition(".")[0]
+    hit = [r for r in runs if inst not in r.pinned]
+    if not hit:
+        raise OverrideError(f"--set {text!r}: every run pins instance {inst!r}; name the "
+                            f"runs, e.g. {runs[0].name}:{text}")
+    return hit
+
+
 def apply_to_runs(runs: list, assignments: Iterable[str]) -> dict[str, Value]:
-    """``run SCENARIO --set ...``: resolve against every run's system and apply."""
-    overrides = resolve(list(assignments), [r.system for r in runs])
-    for r in runs:
-        apply(r.system, overrides)
-    return overrides
+    """``run SCENARIO --set [RUN:]INSTANCE.VAR=VALUE ...``: check each assignment against
+    the runs it applies to and set it on them, in the order given.
+
+    Without ``RUN:`` an assignment applies to every run whose instance declares the
+    variable, except where the run pins the instance (a healthy run's ``fault``); with
+    ``RUN:`` (a run name or a shell pattern, ``*_healthy``, ``*``) only to the runs it
+    names, pinned or not. Each run records what it got in ``run.overrides``. Returns the
+    assignments as given (``[RUN:]INSTANCE.VAR``) -> typed value."""
+    runs = list(runs)
+    given: dict[str, Value] = {}
+    for text in assignments:
+        pattern, assignment = split_run(text)
+        ref, _ = parse_assignment(assignment)
+        value = resolve([assignment], [r.system for r in runs])[ref]
+        targets = _targets(runs, pattern, ref, text)
+        if pattern is not None:  # the named runs must declare it too
+            value = resolve([assignment], [r.system for r in targets])[ref]
+        for r in targets:
+            if _declares(r.system, ref):
+                apply(r.system, {ref: value})
+                r.overrides[ref] = value
+        given[f"{pattern}:{ref}" if pattern is not None else ref] = value
+    return given

@@ -1,4 +1,4 @@
-"""The scenarios of DESIGN.md as systems of FMU instances."""
+"""The scenarios of the paper's section 5 and of the project as systems of FMU instances."""
 
 from __future__ import annotations
 
@@ -22,13 +22,39 @@ STEP = 1e-3
 
 @dataclass
 class Run:
-    """One named run of a scenario: its system and the true fault alpha."""
+    """One named run of a scenario: its system and what it is.
+
+    ``what`` is the label's template: ``{fault}`` and ``{road}`` stand for the fault profile
+    and the road in words, read from the instances' start values when asked (after any
+    ``--set``). ``pinned``: instances whose values define the run (a healthy run's
+    ``fault``); a ``--set`` that does not name the run leaves them alone."""
 
     name: str
     system: System
-    alpha: float
-    label: str = ""
+    what: str
+    pinned: tuple[str, ...] = ()
+    config: str = "paper"  # the configuration of CONFIGS the system is built in
     extra: dict = field(default_factory=dict)
+    overrides: dict = field(default_factory=dict)  # the --set values applied to this run
+
+    @property
+    def label(self) -> str:
+        from . import labels
+
+        return self.what.format(fault=labels.fault_text(self.system),
+                                road=labels.road_text(self.system))
+
+    @property
+    def alpha(self) -> float:
+        """The true alpha of a constant fault profile, NaN if it varies."""
+        from . import labels
+
+        return labels.constant_alpha(self.system)
+
+
+def _pinned(alpha: float) -> tuple[str, ...]:
+    """A healthy run keeps its fault: it is the reference the leak is compared with."""
+    return ("fault",) if alpha >= 1.0 else ()
 
 
 def passive_system(fmu_dir: Path, alpha: float, name: str = "passive") -> System:
@@ -45,10 +71,10 @@ def passive_runs(fmu_dir: Path, config: str = "paper") -> list[Run]:
     controller: the same in both configurations)."""
     check_config(config)
     return [
-        Run("passive_cmin", passive_system(fmu_dir, 0.5, "passive_cmin"), 0.5,
-            "passive c_min, alpha = 0.5"),
-        Run("passive_cmin_healthy", passive_system(fmu_dir, 1.0, "passive_cmin_healthy"), 1.0,
-            "passive c_min, alpha = 1"),
+        Run("passive_cmin", passive_system(fmu_dir, 0.5, "passive_cmin"),
+            "passive c_min, {fault}"),
+        Run("passive_cmin_healthy", passive_system(fmu_dir, 1.0, "passive_cmin_healthy"),
+            "passive c_min, {fault}", _pinned(1.0)),
     ]
 
 
@@ -90,7 +116,7 @@ def _sources(fmu_dir: Path, alpha: float) -> list[Instance]:
 
 def bump_system(fmu_dir: Path, alpha: float, fault_tolerant: bool, name: str,
                 config: str = "paper") -> System:
-    """The FMUs of DESIGN.md's signal flow, in one of two configurations.
+    """The FMUs of the paper's signal flow (Fig. 4), in one of two configurations.
 
     ``paper``: the estimator (paper mode) reads the plant's noise-free zdef, zdef_dot and
     the controller the plant's true state and the road height, as in the paper.
@@ -168,19 +194,20 @@ def bump_runs(fmu_dir: Path, config: str = "paper") -> list[Run]:
     check_config(config)
     runs = []
     for suffix, alpha in (("", 0.5), ("_healthy", 1.0)):
-        tag = f"alpha = {alpha:g}" + (", on the sensors" if config == "realistic" else "")
+        tag = "{fault}" + (", on the sensors" if config == "realistic" else "")
+        pin = _pinned(alpha)
         runs += [
             Run(f"nominal{suffix}",
-                bump_system(fmu_dir, alpha, False, f"nominal{suffix}", config), alpha,
-                f"LPV nominal without FTC, {tag}"),
+                bump_system(fmu_dir, alpha, False, f"nominal{suffix}", config),
+                f"LPV nominal without FTC, {tag}", pin, config),
             Run(f"ftc{suffix}", bump_system(fmu_dir, alpha, True, f"ftc{suffix}", config),
-                alpha, f"LPV-FTC, {tag}"),
+                f"LPV-FTC, {tag}", pin, config),
             Run(f"passive_c0{suffix}",
-                passive_damper_system(fmu_dir, alpha, TABLE1.c0, f"passive_c0{suffix}"), alpha,
-                f"passive c0, alpha = {alpha:g}"),
+                passive_damper_system(fmu_dir, alpha, TABLE1.c0, f"passive_c0{suffix}"),
+                "passive c0, {fault}", pin, config),
         ]
     runs.append(Run("passive_cmin", passive_damper_system(fmu_dir, 0.5, None, "passive_cmin"),
-                    0.5, "passive c_min, alpha = 0.5"))
+                    "passive c_min, {fault}", config=config))
     return runs
 
 
@@ -197,10 +224,8 @@ def rough_runs(fmu_dir: Path, config: str = "paper") -> list[Run]:
     system = bump_system(fmu_dir, 1.0, True, name, config)
     system.instance("road").start_values.update(ROUGH_ROAD)
     system.instance("fault").start_values.update(ROUGH_FAULT)
-    label = (f"LPV-FTC, ISO 8608 D at {ROUGH_ROAD['speed']:g} km/h, alpha 1 <-> "
-             f"{ROUGH_FAULT['alpha1']:g} every {ROUGH_SWITCH:g} s ({config} configuration)")
-    return [Run(name, system, float("nan"), label,
-                extra={"stop": ROUGH_STOP, "output_interval": 0.01})]
+    return [Run(name, system, f"LPV-FTC, {{road}}, {{fault}} ({config} configuration)",
+                config=config, extra={"stop": ROUGH_STOP, "output_interval": 0.01})]
 
 
 def rough_realistic_runs(fmu_dir: Path) -> list[Run]:

@@ -82,9 +82,12 @@ def test_typed_values_from_a_spec_are_strict(fmu_dir):
 
 def test_run_set_changes_the_run(tmp_path, fmu_dir):
     """passive c_min is linear (F = alpha c_min zdef_dot): twice the bump height gives
-    exactly twice the peaks; the fault level set replaces both runs' alpha."""
+    exactly twice the peaks; the fault level set replaces the leaking run's alpha, the
+    healthy run stays healthy unless it is named (``RUN:`` or a pattern)."""
     for name, extra in (("a", []), ("b", ["--set", "road.bump_height=0.06"]),
-                        ("c", ["--set", "fault.alpha0=0.8"])):
+                        ("c", ["--set", "fault.alpha0=0.8"]),
+                        ("d", ["--set", "*:fault.alpha0=0.8"]),
+                        ("e", ["--set", "passive_cmin_healthy:fault.alpha0=0.9"])):
         assert main(["run", "passive", "--fmus", str(fmu_dir), "--out", str(tmp_path / name),
                      "--quiet", "--stop", "3", *extra]) == 0
     a = json.loads((tmp_path / "a" / "metrics.json").read_text())["runs"]
@@ -92,8 +95,24 @@ def test_run_set_changes_the_run(tmp_path, fmu_dir):
     for run in ("passive_cmin", "passive_cmin_healthy"):
         for key in ("peak_zs", "peak_zus", "peak_zdef", "rms_zs_ddot"):
             assert b[run][key] == pytest.approx(2 * a[run][key], rel=1e-9)
-        alpha = read_csv(tmp_path / "c" / f"{run}.csv")["fault.alpha"]
-        assert (alpha == 0.8).all()
+    def alpha(folder: str, run: str) -> set[float]:
+        return set(read_csv(tmp_path / folder / f"{run}.csv")["fault.alpha"].tolist())
+
+    assert alpha("c", "passive_cmin") == {0.8} and alpha("c", "passive_cmin_healthy") == {1.0}
+    assert alpha("d", "passive_cmin") == alpha("d", "passive_cmin_healthy") == {0.8}
+    assert alpha("e", "passive_cmin") == {0.5} and alpha("e", "passive_cmin_healthy") == {0.9}
+    meta = json.loads((tmp_path / "c" / "passive_cmin_healthy.json").read_text())
+    assert meta["overrides"] == {} and meta["overrides_given"] == ["fault.alpha0=0.8"]
+
+
+def test_set_addressed_to_runs_is_checked_against_them(capsys, tmp_path, fmu_dir):
+    err = _errors(capsys, "run", "passive", "--fmus", str(fmu_dir), "--out", str(tmp_path),
+                  "--quiet", "--set", "passive_healthy:fault.alpha0=0.9")
+    assert "no run 'passive_healthy'" in err and "passive_cmin_healthy" in err
+    err = _errors(capsys, "run", "bump", "--fmus", str(fmu_dir), "--out", str(tmp_path),
+                  "--quiet", "--set", "passive_c0:controller.mu=3")
+    assert "controller has no parameter or input 'mu'" in err
+    assert not list(tmp_path.iterdir())
 
 
 def test_run_set_applies_to_every_run_that_has_the_instance(fmu_dir):
@@ -102,12 +121,27 @@ def test_run_set_applies_to_every_run_that_has_the_instance(fmu_dir):
     assert got == {"controller.mu": 80.0, "road.speed": 45.0}
     for r in runs:
         assert r.system.instance("road").start_values["speed"] == 45.0
+        assert r.overrides.get("road.speed") == 45.0
         ctrl = [i for i in r.system.instances if i.name == "controller"]
         lpv = ctrl and ctrl[0].fmu.name == "LpvFtcController.fmu"
         assert (ctrl[0].start_values.get("mu") == 80.0) if lpv else \
             (not ctrl or "mu" not in ctrl[0].start_values)
     with pytest.raises(overrides.OverrideError, match="no instance 'controller'"):
         overrides.apply_to_runs(passive_runs(fmu_dir), ["controller.c=3000"])
+
+
+def test_healthy_runs_keep_their_fault_unless_named(fmu_dir):
+    runs = bump_runs(fmu_dir)
+    overrides.apply_to_runs(runs, ["fault.shape=2", "fault.alpha1=0.3",
+                                   "ftc_healthy:fault.alpha0=0.95"])
+    for r in runs:
+        fault = r.system.instance("fault").start_values
+        if r.name.endswith("_healthy"):
+            assert fault["shape"] == 1 and r.alpha == (0.95 if r.name == "ftc_healthy" else 1)
+            assert r.label.endswith("alpha = 0.95" if r.name == "ftc_healthy" else "alpha = 1")
+        else:
+            assert fault["shape"] == 2 and r.alpha != r.alpha  # a step: not constant
+            assert r.label.endswith("alpha 0.5 -> 0.3 at 0 s"), r.label
 
 
 def test_export_ssp_writes_the_set_values(tmp_path, fmu_dir):

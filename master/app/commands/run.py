@@ -4,6 +4,8 @@ folder (:mod:`master.app.scenario_run`)."""
 from __future__ import annotations
 
 import argparse
+import hashlib
+import shlex
 from pathlib import Path
 
 from fmus.errors import MasterError
@@ -19,8 +21,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("run", help="co-simulate a scenario with the fmpy master")
     options.add_scenario(p)
-    p.add_argument("--out", default=None, help="results folder (default results/SCENARIO, "
-                   "results/SCENARIO_ALGORITHM[_derived] for another scheme)")
+    p.add_argument("--out", default=None, help="results folder (default results/SCENARIO; "
+                   "a run that differs from the scenario's own, by --set, --step, --stop, "
+                   "--algorithm or --order, goes to a folder of its own named after the "
+                   "differences, e.g. results/bump_fault.alpha0=0.7_road.speed=60)")
     p.add_argument("--step", type=float, default=STEP, help="communication step in s "
                    "(default %(default)s)")
     p.add_argument("--stop", type=float, default=None, help=f"stop time in s (default "
@@ -45,16 +49,60 @@ def register(sub: argparse._SubParsersAction) -> None:
                       "in each run's JSON)")
     options.add_iterate_loops(p)
     options.add_strict(p)
-    options.add_set(p)
+    options.add_set(p, options.RUN_SET_HELP)
     p.set_defaults(func=run)
 
 
-def default_out(args: argparse.Namespace) -> Path:
-    """results/SCENARIO for the default scheme, else results/SCENARIO_ALGORITHM[_derived]:
-    another scheme never overwrites the default run's results."""
-    tag = "" if args.algorithm == "gauss-seidel" else f"_{args.algorithm}"
-    tag += "_derived" if args.order == "derived" else ""
-    return Path(f"results/{args.scenario}{tag}")
+MAX_NAME = 100  # longest folder name spelled out; a longer one ends in a digest
+
+
+def _text(value: object) -> str:
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
+        return str(int(value))
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def variant(args: argparse.Namespace, given: dict[str, object] | None = None) -> list[str]:
+    """How the run differs from the scenario's own: ``jacobi``, ``derived``,
+    ``step=0.0005``, ``stop=3``, ``road.speed=60`` (assignments sorted by name, a run
+    pattern spelled ``RUN-``): the parts of its default folder name."""
+    parts = [] if args.algorithm == "gauss-seidel" else [args.algorithm]
+    parts += ["derived"] if args.order == "derived" else []
+    parts += [] if args.step == STEP else [f"step={_text(args.step)}"]
+    parts += [] if args.stop is None else [f"stop={_text(args.stop)}"]
+    parts += [f"{ref.replace(':', '-').replace('*', 'all').replace('?', '_')}={_text(v)}"
+              for ref, v in sorted((given or {}).items())]
+    return parts
+
+
+def default_out(args: argparse.Namespace, given: dict[str, object] | None = None) -> Path:
+    """results/SCENARIO for the scenario as it is, else results/SCENARIO_PART_PART...
+    (:func:`variant`): a variant never overwrites the scenario's own results, and the
+    same variant always goes to the same folder."""
+    name = "_".join([args.scenario, *variant(args, given)])
+    name = name.replace("/", "-")
+    if len(name) > MAX_NAME:
+        digest = hashlib.sha256(name.encode()).hexdigest()[:10]
+        name = f"{name[:MAX_NAME - 11]}-{digest}"
+    return Path("results") / name
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The ``semiactive-ftc run`` command that reproduces this run, for the records."""
+    argv = ["semiactive-ftc", "run", args.scenario]
+    defaults = {"step": STEP, "stop": None, "algorithm": "gauss-seidel", "order": "declared",
+                "rtol": None, "atol": None, "h_min": None, "h_max": None, "iterate_loops": 0,
+                "fmus": None, "out": None}
+    for key, default in defaults.items():
+        value = getattr(args, key)
+        if value != default:
+            argv += [f"--{key.replace('_', '-')}", _text(value)]
+    argv += ["--strict"] if args.strict else []
+    for assignment in args.set:
+        argv += ["--set", assignment]
+    return shlex.join(argv)
 
 
 def parse_atol(text: str | None) -> float | dict[str, float] | None:
@@ -95,14 +143,15 @@ def _check_adaptive(args: argparse.Namespace) -> None:
 def run(args: argparse.Namespace) -> int:
     from ...engine.slave import SlavePool
     from ...scenarios import SCENARIOS, overrides
+    from .. import summary
     from ..fmu_files import ensure_fmus
-    from ..scenario_run import RunOptions, inputs, run_scenario
+    from ..scenario_run import RunOptions, inputs, run_scenario, setup
 
     _check_adaptive(args)
-    out = Path(args.out) if args.out else default_out(args)
     fmu_dir = ensure_fmus(args.fmus, quiet=args.quiet)
     runs = SCENARIOS[args.scenario](fmu_dir)
-    overrides.apply_to_runs(runs, args.set)
+    given = overrides.apply_to_runs(runs, args.set)
+    out = Path(args.out) if args.out else default_out(args, given)
     atol = parse_atol(args.atol)
     if isinstance(atol, dict):
         known = set().union(*(inputs(r.system) for r in runs))
@@ -114,7 +163,9 @@ def run(args: argparse.Namespace) -> int:
                       order=args.order, rtol=args.rtol, atol=atol, h_min=args.h_min,
                       h_max=args.h_max, iterate_loops=args.iterate_loops, strict=args.strict,
                       quiet=args.quiet)
+    about = setup(args.scenario, runs, opts, tuple(args.set), command_line(args))
     with SlavePool() as pool:  # the runs share instances: fmi2Reset between runs
-        names = run_scenario(args.scenario, runs, out, opts, pool)
-    print(f"results in {out}/: " + ", ".join(names))
+        names = run_scenario(args.scenario, runs, out, opts, pool, about)
+    alphas = {r.name: (None if r.alpha != r.alpha else r.alpha) for r in runs}
+    print("\n".join(summary.lines(out, names, alphas)))
     return 0
