@@ -40,7 +40,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     for command in COMMANDS:
         command.register(sub)
+    _describe_subcommands(sub)
     return parser
+
+
+def _describe_subcommands(sub: argparse._SubParsersAction) -> None:
+    """``semiactive-ftc CMD --help`` opens with a description: the command's own, else
+    the line ``semiactive-ftc --help`` lists it with."""
+    for action in getattr(sub, "_choices_actions", ()):
+        parser = sub.choices.get(action.dest)
+        if parser is not None and parser.description is None and action.help:
+            parser.description = action.help[:1].upper() + action.help[1:] + "."
 
 
 def _terminate(signum, frame) -> None:

@@ -51,6 +51,25 @@ def test_help_on_every_subcommand():
         assert r.returncode == 0 and "usage" in r.stdout
 
 
+def test_every_subcommand_help_opens_with_a_description():
+    import argparse
+
+    from master.app.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert {"build", "cross-check", "host-env", "convergence", "docs"} <= set(sub.choices)
+    for name, p in sub.choices.items():
+        assert p.description and len(p.description) > 20, name
+        usage, _, rest = p.format_help().partition("\n\n")
+        assert rest.split("\n\n")[0].strip()[:15] == p.description[:15], name
+
+
+def test_host_env_help_says_it_is_optional():
+    r = _cli("host-env", "--help")
+    assert "No host needs them" in " ".join(r.stdout.split())
+
+
 def test_export_ssp_then_simulate_it(tmp_path, fmu_dir):
     ssp_file = tmp_path / "bump_nominal.ssp"
     r = _cli("export-ssp", "bump", "--mode", "nominal", "--out", str(ssp_file), "--fmus",

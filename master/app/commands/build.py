@@ -11,7 +11,13 @@ from .. import options
 def register(sub: argparse._SubParsersAction) -> None:
     from fmus import DEFAULT_OUT, DEFAULT_PORTABLE_OUT
 
-    p = sub.add_parser("build", help="build every FMU (rebuilds only stale ones)")
+    p = sub.add_parser(
+        "build", help="build every FMU (rebuilds only stale ones)",
+        description=f"Build the seven FMUs (QuarterCar, RoadProfile, FaultProfile, "
+        f"FafeEstimator, LpvFtcController, PassiveDamper, Sensors) into {DEFAULT_OUT}/, "
+        "rebuilding only those older than their sources; the designs they bundle are "
+        "synthesized first if missing. The other commands build the FMUs they need "
+        "themselves.")
     p.add_argument("--out", default=None, help=f"output folder (default {DEFAULT_OUT}; "
                    f"with --portable {DEFAULT_PORTABLE_OUT})")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")

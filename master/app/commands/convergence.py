@@ -9,8 +9,13 @@ from .. import options
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("convergence", help="co-simulation vs the monolithic reference at "
-                       "communication steps 4, 2, 1, 0.5 ms (table and log-log plot)")
+    p = sub.add_parser(
+        "convergence", help="co-simulation vs the monolithic reference at communication "
+        "steps 4, 2, 1, 0.5 ms (table and log-log plot)",
+        description="Run the bump through the FMUs at communication steps 4, 2, 1 and "
+        "0.5 ms and compare each with the monolithic reference (the same closed loop in "
+        "one process without FMUs, at 0.1 ms): the largest deviation of zs, zdef and "
+        "alpha_hat and the observed order, per mode, as JSON, Markdown and a log-log plot.")
     p.add_argument("--out", default="results/convergence", help="folder (default %(default)s)")
     p.add_argument("--alpha", type=float, default=0.5, help="true damper efficiency "
                    "(default %(default)s)")

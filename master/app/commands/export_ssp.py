@@ -16,7 +16,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("export-ssp", help="write a self-contained SSP 1.0 archive of a "
                        "scenario for third-party tools")
     p.add_argument("scenario", choices=sorted(SCENARIOS),
-                   help="bump: the paper's four FMUs; passive: the c_min damper (F_req = 0); "
+                   help="bump: the paper's loop in five FMUs (QuarterCar, FafeEstimator, "
+                   "LpvFtcController, RoadProfile, FaultProfile; six with --config "
+                   "realistic: and Sensors); passive: the c_min damper (F_req = 0); "
                    "passive_c0: the PassiveDamper FMU with c0")
     p.add_argument("--mode", choices=["nominal", "ftc"], default="ftc",
                    help="controller mode of the bump scenario (default %(default)s)")
