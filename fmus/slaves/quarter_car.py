@@ -7,12 +7,18 @@ from ..core.model import TABLE1, QuarterCarParameters
 from .base import FtcSlave, SetHook, Var
 
 _FORCE_INPUTS = ("F_req", "alpha")  # inputs with direct feed-through to F_sa
+# Masses and stiffnesses must be > 0 (QuarterCarParameters.problems); FMI 2.0 ranges are
+# closed, so the declared minimum is the smallest value taken as positive, and
+# fmi2SetReal / --set refuse 0 before the first step.
+POSITIVE = 1e-6
 
 VARIABLES = (
-    Var("ms", "parameter", "kg", "Sprung (body) mass, Table 1", TABLE1.ms, min=0.0),
-    Var("mus", "parameter", "kg", "Unsprung (wheel) mass, Table 1", TABLE1.mus, min=0.0),
-    Var("ks", "parameter", "N/m", "Suspension spring stiffness, Table 1", TABLE1.ks, min=0.0),
-    Var("kt", "parameter", "N/m", "Tyre stiffness, Table 1", TABLE1.kt, min=0.0),
+    Var("ms", "parameter", "kg", "Sprung (body) mass, Table 1", TABLE1.ms, min=POSITIVE),
+    Var("mus", "parameter", "kg", "Unsprung (wheel) mass, Table 1", TABLE1.mus,
+        min=POSITIVE),
+    Var("ks", "parameter", "N/m", "Suspension spring stiffness, Table 1", TABLE1.ks,
+        min=POSITIVE),
+    Var("kt", "parameter", "N/m", "Tyre stiffness, Table 1", TABLE1.kt, min=POSITIVE),
     Var("c_min", "parameter", "N.s/m", "Softest damper coefficient: lower edge of the "
         "dissipative domain D", TABLE1.c_min, min=0.0),
     Var("c_max", "parameter", "N.s/m", "Hardest damper coefficient: upper edge of the "

@@ -38,6 +38,8 @@ def _errors(capsys, *argv) -> str:
     ("road.seed=2147483648", ["out of range", "road.seed is an Integer in [0, 2147483647]"]),
     ("controller.fault_tolerant=1", ["not a Boolean", "true or false"]),
     ("plant.zs=0.1", ["an output of QuarterCar", "takes no start value"]),
+    ("plant.ms=0", ["out of range", "plant.ms is a Real (kg) in [1e-06, inf)"]),
+    ("plant.kt=0", ["out of range", "plant.kt is a Real (N/m) in [1e-06, inf)"]),
     ("plant.alpha=0.5", ["connected to fault.alpha"]),
     ("road.speed", ["expected INSTANCE.VARIABLE=VALUE"]),
     ("speed=3", ["expected INSTANCE.VARIABLE=VALUE"]),
