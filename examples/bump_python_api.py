@@ -4,7 +4,11 @@ Five FMU instances (road, fault, plant, estimator, controller) connected into on
 run twice with a 50 % damper leak, LPV nominal and LPV-FTC, with the fixed-step
 Gauss-Seidel master; prints the peak body displacement of each run and writes a figure.
 
-    .venv/bin/python examples/bump_python_api.py [--out bump_api.png] [--fmus DIR]
+    .venv/bin/python examples/bump_python_api.py [--out FILE.png] [--fmus DIR]
+
+The figure goes to results/examples/bump_api.png under the current folder unless --out
+names another file (results/ is ignored by git: the example never adds files to a
+checkout).
 
 Without --fmus it builds the FMUs into build/fmus/ (stale ones only) and uses those.
 """
@@ -49,7 +53,8 @@ def bump_system(fmus: Path, fault_tolerant: bool, alpha: float) -> System:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="bump_api.png", help="figure (default %(default)s)")
+    parser.add_argument("--out", default="results/examples/bump_api.png",
+                        help="figure (default %(default)s)")
     parser.add_argument("--fmus", default=None, help="folder of the FMUs (default: build "
                         "them into build/fmus/)")
     args = parser.parse_args()
@@ -75,6 +80,7 @@ def main() -> None:
         ax.legend(loc="upper right", fontsize="small")
     fig.suptitle("3 cm bump at 30 km/h, 50 % damper leak")
     fig.tight_layout()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)
     print(f"figure: {args.out}")
 

@@ -10,6 +10,7 @@ message, which is one line naming the culprit (variable, allowed range, file)::
     ├── LoaderBuildError (RuntimeError)   the FMUs' C loader could not be compiled
     ├── SynthesisError (RuntimeError)     a convex problem was not solved to 'optimal'
     ├── OutputError (OSError)             an output that cannot or must not be written
+    ├── InputError (OSError)              an input file missing or not what it should be
     ├── SspError (ValueError)             an SSD/SSP file this master cannot run
     ├── InteropError (RuntimeError)       a third-party host failed
     └── MasterError (RuntimeError)        a co-simulation failure (with the partial result)
@@ -45,6 +46,11 @@ class SynthesisError(SemiactiveFtcError, RuntimeError):
 class OutputError(SemiactiveFtcError, OSError):
     """An output path that cannot be written, one that would overwrite an input, or one
     that another run or sweep is writing right now."""
+
+
+class InputError(SemiactiveFtcError, OSError):
+    """An input file that does not exist or cannot be read as what it should be (a result
+    CSV, ...); the message names the file."""
 
 
 class SspError(SemiactiveFtcError, ValueError):

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fmus.errors import InputError
+
 from ..engine.results import Result, read_csv
 
 MAX_DEFAULT = 32  # columns plotted when --vars is not given
@@ -80,6 +82,25 @@ def groups(columns: Sequence[str], units: dict[str, str]) -> list[tuple[str, lis
     return [(UNKNOWN if k.startswith(UNKNOWN) else k, cols) for k, cols in out.items()]
 
 
+def read(path: Path) -> Result:
+    """A result CSV, or :class:`InputError` naming the file."""
+    if not path.is_file():
+        raise InputError(f"{path}: no such file" if not path.exists() else
+                         f"{path}: not a file")
+    try:
+        return read_csv(path)
+    except (ValueError, OSError, IndexError) as e:
+        raise InputError(f"{path}: not a result CSV (time, then instance.variable "
+                         f"columns): {e}") from None
+
+
+def in_result_set(out: Path) -> Path | None:
+    """The folder of ``out`` if it is a run's result set (it holds ``metrics.json``),
+    which the next ``run`` into it replaces as a whole."""
+    folder = Path(out).parent
+    return folder if (folder / "metrics.json").is_file() else None
+
+
 def _ylabel(unit: str) -> str:
     return "dimensionless" if unit == "1" else unit
 
@@ -98,7 +119,7 @@ def plot(csvs: Sequence[Path], out: Path | None = None, variables: Sequence[str]
 
         fmu_dir = DEFAULT_OUT
     paths = [Path(p) for p in csvs]
-    results = [read_csv(p) for p in paths]
+    results = [read(p) for p in paths]
     columns = list(dict.fromkeys(n for r in results for n in r.names[1:]))
     chosen, left_out = select(columns, variables, results)
     if left_out:
@@ -130,4 +151,9 @@ def plot(csvs: Sequence[Path], out: Path | None = None, variables: Sequence[str]
                  + ("".join(f"\n{n}" for n in notes) if notes else ""), fontsize="medium")
     fig.tight_layout()
     out = Path(out) if out is not None else paths[0].with_suffix(".png")
+    folder = in_result_set(out)
+    if folder is not None:
+        print(f"semiactive-ftc plot: {folder}/ is a run's result set; the next run into "
+              "it replaces the folder, this figure with it (--out to keep it elsewhere)",
+              file=sys.stderr)
     return save(fig, out)

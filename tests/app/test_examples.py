@@ -22,7 +22,8 @@ def test_bump_python_api_example_runs_and_plots(tmp_path, fmu_dir):
     r = subprocess.run([sys.executable, str(EXAMPLES / "bump_python_api.py")], cwd=tmp_path,
                        env=_headless_env(), capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
-    png = tmp_path / "bump_api.png"
+    png = tmp_path / "results" / "examples" / "bump_api.png"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]  # nothing else added
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     peaks = dict(re.findall(r"^(LPV nominal|LPV-FTC): peak \|zs\| = ([0-9.]+) m", r.stdout,
                             re.M))
@@ -40,7 +41,7 @@ def test_example_takes_the_fmu_folder_and_output_name(tmp_path, fmu_dir):
                         str(fmu_dir), "--out", str(out)], cwd=tmp_path, env=_headless_env(),
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert out.is_file() and not (tmp_path / "bump_api.png").exists()
+    assert out.is_file() and not (tmp_path / "results").exists()
 
 
 def test_examples_are_ruff_clean():

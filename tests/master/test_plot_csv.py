@@ -124,7 +124,12 @@ def test_bad_input_is_one_clear_line(tmp_path, csv, capsys):
     err = capsys.readouterr().err
     assert "plant.nope" in err and "matches no column" in err
     assert main(["plot", str(tmp_path / "missing.csv")]) == 1
-    assert "missing.csv" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err == f"semiactive-ftc: {tmp_path / 'missing.csv'}: no such file\n"
+    (tmp_path / "junk.csv").write_text("time,plant.zs\n1,2,3\nnot,numbers\n")
+    assert main(["plot", str(tmp_path / "junk.csv")]) == 1
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "junk.csv: not a result CSV" in err
     assert not list(tmp_path.glob(".*.png"))  # no temporary file left behind
 
 
@@ -132,3 +137,12 @@ def test_an_incomplete_result_still_plots(tmp_path):
     csv = _result_csv(tmp_path / "partial.csv", ["plant.zs"], [np.sin],
                       {"complete": False, "error": "plant: fmi2DoStep returned Discard"})
     assert plot_csv.plot([csv]) == tmp_path / "partial.png"
+
+
+def test_a_figure_in_a_run_results_folder_says_the_next_run_replaces_it(csv, capsys):
+    assert main(["plot", str(csv)]) == 0
+    assert "result set" not in capsys.readouterr().err
+    (csv.parent / "metrics.json").write_text("{}")
+    assert main(["plot", str(csv)]) == 0
+    err = capsys.readouterr().err
+    assert f"{csv.parent}/ is a run's result set" in err and "--out" in err

@@ -17,7 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "comma-separated, repeatable; default: every column that varies (at "
                    "most 32)")
     p.add_argument("--out", default=None, help="PNG to write (default: the first CSV's "
-                   "name with .png)")
+                   "name with .png; in a run's results folder it goes when the next run "
+                   "into that folder replaces it, which plot then says)")
     options.add_fmus(p, "folder of FMUs whose modelDescription gives the units (default: "
                      "the build folder, if it exists; nothing is built)")
     p.set_defaults(func=run)
