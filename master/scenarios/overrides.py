@@ -61,13 +61,20 @@ def allowed(v) -> str:
     """What variable ``v`` accepts, e.g. ``a Real (km/h) in [1e-06, inf)``."""
     if v.type == "Boolean":
         return "a Boolean (true or false)"
-    lo, hi = _bounds(v)
     unit = getattr(v, "unit", None)
     unit = " (dimensionless)" if unit == "1" else f" ({unit})" if unit else ""
+    return f"{'an' if v.type == 'Integer' else 'a'} {v.type}{unit} in {range_text(v)}"
+
+
+def range_text(v) -> str:
+    """The values a Real or Integer variable accepts, ``[1e-06, inf)``; Boolean: ``-``."""
+    if v.type == "Boolean":
+        return "true, false"
+    lo, hi = _bounds(v)
     num = (lambda x: str(int(x))) if v.type == "Integer" else (lambda x: f"{x:g}")
     left = "(-inf" if lo == -math.inf else f"[{num(lo)}"
     right = "inf)" if hi == math.inf else f"{num(hi)}]"
-    return f"{'an' if v.type == 'Integer' else 'a'} {v.type}{unit} in {left}, {right}"
+    return f"{left}, {right}"
 
 
 def _bounds(v) -> tuple[float, float]:
@@ -234,10 +241,10 @@ def apply_to_runs(runs: list, assignments: Iterable[str]) -> dict[str, Value]:
     for text in assignments:
         pattern, assignment = split_run(text)
         ref, _ = parse_assignment(assignment)
-        value = resolve([assignment], [r.system for r in runs])[ref]
         targets = _targets(runs, pattern, ref, text)
-        if pattern is not None:  # the named runs must declare it too
-            value = resolve([assignment], [r.system for r in targets])[ref]
+        # checked against every run, or only against the runs named
+        value = resolve([assignment], [r.system for r in (runs if pattern is None
+                                                          else targets)])[ref]
         for r in targets:
             if _declares(r.system, ref):
                 apply(r.system, {ref: value})

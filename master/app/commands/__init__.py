@@ -5,6 +5,7 @@ from . import (
     build,
     convergence,
     cross_check,
+    describe,
     docs,
     export_ssp,
     host_env,
@@ -17,5 +18,5 @@ from . import (
 )
 
 # in the order of ``semiactive-ftc --help``
-COMMANDS = (build, synthesize, run, order, export_ssp, sweep, simulate, cross_check, host_env,
-            convergence, docs, plot)
+COMMANDS = (build, synthesize, run, describe, order, export_ssp, sweep, simulate, cross_check,
+            host_env, convergence, docs, plot)
