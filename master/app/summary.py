@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from fmus.metrics import relative_change
+from fmus.metrics import ALARM, ALPHA_BAND, relative_change
 
 HEADLINE = (("peak_zs", "peak |zs|", "m"), ("peak_zdef", "peak |zdef|", "m"),
             ("rms_zs_ddot", "RMS zs_ddot", "m/s²"))
@@ -14,6 +14,10 @@ HEADLINE = (("peak_zs", "peak |zs|", "m"), ("peak_zdef", "peak |zdef|", "m"),
 
 def _num(x: float | None, unit: str = "") -> str:
     return "-" if x is None else f"{x:.4g}{' ' + unit if unit else ''}"
+
+
+def _count(n: int, what: str) -> str:
+    return f"{n} {what}{'' if n == 1 else 's'}"
 
 
 def _comparison(m: dict, a: str, b: str) -> str:
@@ -25,16 +29,22 @@ def _comparison(m: dict, a: str, b: str) -> str:
 
 
 def _estimate(name: str, m: dict, true: float | None) -> str:
-    if "alpha_hat_final" not in m and "alpha_hat_mae" not in m:
-        return ""
-    text = f"alpha_hat of {name}: {_num(m.get('alpha_hat_final'))} at the end"
-    if true is not None:
-        settle = m.get("alpha_hat_settle_time")
-        text += f" (true {true:g}), " + ("never settled" if settle is None else
-                                         f"within 0.05 from {settle:.3g} s")
+    """alpha_hat against the truth: where it ended and settled (a constant fault), how far
+    it was from alpha(t) over the second half and when it detected the fault."""
+    parts = []
+    if m.get("alpha_hat_final") is not None:
+        end = f"{m['alpha_hat_final']:.4g} at the end"
+        if true is not None:
+            settle = m.get("alpha_hat_settle_time")
+            end += f" (true {true:g}), " + ("never settled" if settle is None else
+                                            f"within {ALPHA_BAND:g} from {settle:.3g} s")
+        parts.append(end)
     if m.get("alpha_hat_mae") is not None:
-        text += f"; mean |error| over the second half {m['alpha_hat_mae']:.3g}"
-    return text
+        parts.append(f"mean |alpha_hat - alpha| {m['alpha_hat_mae']:.3g} over the second half")
+    if m.get("alpha_hat_detect_time") is not None:
+        parts.append(f"fault detected (alpha_hat < {ALARM:g}) "
+                     f"{m['alpha_hat_detect_time']:.3g} s after its onset")
+    return f"alpha_hat of {name}: " + "; ".join(parts) if parts else ""
 
 
 def lines(out: Path, names: list[str], alphas: dict[str, float | None]) -> list[str]:
@@ -43,7 +53,7 @@ def lines(out: Path, names: list[str], alphas: dict[str, float | None]) -> list[
     m, given = doc["runs"], doc.get("overrides") or []
     head = "ftc" if "ftc" in m else next(iter(m))
     what = (f"{doc['scenario']} ({doc.get('configuration', 'paper')} configuration), "
-            f"{len(m)} runs, " + (f"--set {' '.join(given)}" if given else "no --set"))
+            f"{_count(len(m), 'run')}, " + (f"--set {' '.join(given)}" if given else "no --set"))
     headline = f"{head}: " + ", ".join(f"{name} {_num(m[head].get(k), unit)}"
                                        for k, name, unit in HEADLINE)
     out_lines = [what, headline]
@@ -53,6 +63,6 @@ def lines(out: Path, names: list[str], alphas: dict[str, float | None]) -> list[
     if estimate:
         out_lines.append(estimate)
     figures = sum(n.endswith(".png") for n in names)
-    out_lines.append(f"results in {out}/: {len(m)} runs (CSV + JSON), metrics.json, "
-                     f"metrics.md, {figures} figure{'s' if figures != 1 else ''}")
+    out_lines.append(f"results in {out}/: {_count(len(m), 'run')} (CSV + JSON), "
+                     f"metrics.json, metrics.md, {_count(figures, 'figure')}")
     return out_lines
