@@ -61,12 +61,14 @@ def legend_below(fig, axes, ncol: int | None = None) -> None:
                 handles.append(h)
                 labels.append(lab)
     if handles:
-        fig.legend(handles, labels, loc="lower center", fontsize="small", frameon=False,
-                   ncol=ncol or min(len(labels), 3))
-        rows = -(-len(labels) // (ncol or min(len(labels), 3)))
+        ncol = ncol or min(len(labels), 3)
+        rows = -(-len(labels) // ncol)
         # room for the legend in inches (about 0.2 in per row of small text), whatever the
-        # figure's height
-        fig.tight_layout(rect=(0, (0.15 + 0.2 * rows) / fig.get_figheight(), 1, 1))
+        # figure's height; the legend hangs from the axes' lower edge, not the figure's
+        bottom = (0.15 + 0.2 * rows) / fig.get_figheight()
+        fig.tight_layout(rect=(0, bottom, 1, 1))
+        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, bottom),
+                   fontsize="small", frameon=False, ncol=ncol)
     else:
         fig.tight_layout()
 
