@@ -81,7 +81,7 @@ def test_out_of_range_start_value_is_refused_before_the_run(fmu_dir, freed):
     system = passive_system(fmu_dir, 0.5)
     system.instance("plant").start_values["ms"] = -315.0
     with pytest.raises(MasterError, match=r"plant\.ms = -315\.0 is outside its declared "
-                                          r"range \[0(\.0)?, inf\] kg") as e:
+                                          r"range \[1e-06, inf\] kg") as e:
         simulate(system, 1.0, 1e-3, sink=lambda *a: None)
     assert e.value.result is not None and len(e.value.result.data) == 0
     _assert_all_freed(freed)
