@@ -154,6 +154,10 @@ def _scenario_md(name: str, runs: list[Run], numbers: dict[tuple, int],
         lines.append(f"| `{run.name}` | {run.label} | {numbers[_key(run.system)]} | "
                      f"{fmt_value(stop)} | {every} | {own} |")
     lines.append("")
+    for inst in sorted({i for r in runs for i in r.pinned}):
+        names = ", ".join(f"`{r.name}`" for r in runs if inst in r.pinned)
+        lines += [f"{names} keep their `{inst}` under `run {name} --set {inst}.VAR=VALUE`; "
+                  f"`--set RUN:{inst}.VAR=VALUE` (a run name or pattern) sets it there.", ""]
     return lines
 
 
