@@ -151,7 +151,10 @@ def run(args: argparse.Namespace) -> int:
     fmu_dir = ensure_fmus(args.fmus, quiet=args.quiet)
     runs = SCENARIOS[args.scenario](fmu_dir)
     given = overrides.apply_to_runs(runs, args.set)
-    out = Path(args.out) if args.out else default_out(args, given)
+    own_stop = {r.extra.get("stop", STOP_TIME) for r in runs}
+    naming = args if own_stop != {args.stop} else argparse.Namespace(**{**vars(args),
+                                                                         "stop": None})
+    out = Path(args.out) if args.out else default_out(naming, given)
     atol = parse_atol(args.atol)
     if isinstance(atol, dict):
         known = set().union(*(inputs(r.system) for r in runs))
