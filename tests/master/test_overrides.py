@@ -50,6 +50,8 @@ def test_run_refuses_bad_names_and_values_in_one_line(capsys, tmp_path, fmu_dir,
                   "--quiet", "--set", assignment)
     for w in words:
         assert w in err, err
+    hint = "('semiactive-ftc describe bump' lists what --set can set)"
+    assert err.endswith(hint) == (assignment in ("road.sped=3", "rod.speed=3")), err
     assert not list(tmp_path.iterdir()), "nothing may run before the check"
 
 

@@ -8,7 +8,7 @@ import hashlib
 import shlex
 from pathlib import Path
 
-from fmus.errors import MasterError
+from fmus.errors import MasterError, OverrideError
 
 from ...scenarios import STEP, STOP_TIME
 from .. import options
@@ -150,7 +150,13 @@ def run(args: argparse.Namespace) -> int:
     _check_adaptive(args)
     fmu_dir = ensure_fmus(args.fmus, quiet=args.quiet)
     runs = SCENARIOS[args.scenario](fmu_dir)
-    given = overrides.apply_to_runs(runs, args.set)
+    try:
+        given = overrides.apply_to_runs(runs, args.set)
+    except OverrideError as e:  # a name it does not know: say where the names are
+        if "no instance" not in str(e) and "has no parameter" not in str(e):
+            raise
+        raise OverrideError(f"{e} ('semiactive-ftc describe {args.scenario}' lists what "
+                            "--set can set)") from None
     own_stop = {r.extra.get("stop", STOP_TIME) for r in runs}
     naming = args if own_stop != {args.stop} else argparse.Namespace(**{**vars(args),
                                                                          "stop": None})
