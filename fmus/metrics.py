@@ -14,6 +14,8 @@ import numpy as np
 
 from . import provenance
 
+GRAVITY = 9.81  # [m/s^2] for the static tyre load (ms + mus) g
+TRAVEL_LIMIT = 0.08  # [m] default usable deflection either side of the static position
 ALPHA_BAND = 0.05  # alpha_hat is "settled" once it stays within this of the true alpha
 ALARM = 0.9  # alpha_hat below this: a fault is detected (a false alarm while healthy)
 HEALTHY = 1.0 - 1e-9  # alpha(t) at least this: the damper is healthy
@@ -77,9 +79,11 @@ def tracking_metrics(t, alpha_hat, alpha) -> dict[str, float | None]:
 
 
 def signal_metrics(t, zs, zus, zdef, zs_ddot, F_tire, alpha_hat=None,
-                   alpha: float | None = None) -> dict[str, float | None]:
-    """Peaks and time-weighted RMS values over the whole run; estimator metrics if it was in
-    the loop."""
+                   alpha: float | None = None, *, static_load: float | None = None,
+                   travel_limit: float = TRAVEL_LIMIT) -> dict[str, float | None]:
+    """Peaks and time-weighted RMS values over the whole run, the field's comfort, road
+    holding and travel figures (:func:`field_metrics`); estimator metrics if it was in the
+    loop."""
     t = np.asarray(t, dtype=float)
     m: dict[str, float | None] = {
         "peak_zs": float(np.max(np.abs(zs))),
@@ -90,6 +94,8 @@ def signal_metrics(t, zs, zus, zdef, zs_ddot, F_tire, alpha_hat=None,
         "peak_zs_ddot": float(np.max(np.abs(zs_ddot))),
         "rms_F_tire": rms(t, F_tire),
     }
+    m.update(field_metrics(t, zs_ddot, F_tire, zdef, static_load=static_load,
+                           travel_limit=travel_limit))
     if alpha_hat is not None and alpha is not None:
         m["alpha_hat_final"] = float(alpha_hat[-1])
         m["alpha_hat_settle_time"] = settle_time(t, np.asarray(alpha_hat), alpha)
@@ -116,7 +122,8 @@ def performance_index(m: dict, reference: dict) -> dict[str, float]:
             "zdef": ratios["peak_zdef"], "F_tire": ratios["rms_F_tire"]}
 
 
-def run_metrics(result, alpha: float | None = None) -> dict[str, float | None]:
+def run_metrics(result, alpha: float | None = None, *,
+                travel_limit: float = TRAVEL_LIMIT) -> dict[str, float | None]:
     """:func:`signal_metrics` of a co-simulation result (``result.data``: a structured array
     with ``time`` and ``plant.*`` fields, as :class:`master.engine.results.Result` holds).
 
@@ -130,7 +137,8 @@ def run_metrics(result, alpha: float | None = None) -> dict[str, float | None]:
     if trace is not None and trace.size and np.all(trace == trace[0]):
         alpha = float(trace[0])
     m = signal_metrics(d["time"], d["plant.zs"], d["plant.zus"], d["plant.zdef"],
-                       d["plant.zs_ddot"], d["plant.F_tire"], alpha_hat, alpha)
+                       d["plant.zs_ddot"], d["plant.F_tire"], alpha_hat, alpha,
+                       travel_limit=travel_limit)
     if alpha_hat is not None and trace is not None:
         m.update(tracking_metrics(d["time"], alpha_hat, trace))
     return m
@@ -155,6 +163,8 @@ class Column(NamedTuple):
 COLUMNS = (Column("peak_zs", "m"), Column("rms_zs", "m"), Column("peak_zus", "m"),
            Column("peak_zdef", "m"), Column("rms_zs_ddot", "m/s²"),
            Column("peak_zs_ddot", "m/s²"), Column("rms_F_tire", "N"),
+           Column("wk_rms_zs_ddot", "m/s²"), Column("rms_tyre_load", "1"),
+           Column("travel_used", "1"),
            Column("alpha_hat_final", "1", False), Column("alpha_hat_settle_time", "s", False),
            Column("alpha_hat_mae", "1", False), Column("alpha_hat_detect_time", "s", False),
            Column("alpha_hat_false_alarm", "1", False))
@@ -190,3 +200,151 @@ def table_markdown(runs: dict[str, dict]) -> str:
 def _percent(new: float | None, ref: float | None) -> str:
     change = relative_change(new, ref)
     return "-" if change is None else f"{change:+.1f}"
+
+
+# -- the field's figures: ISO 2631-1 comfort, road holding, travel ----------------------------
+class Weighting(NamedTuple):
+    """Parameters of an ISO 2631-1:1997 Annex A frequency weighting (Table A.2; the same in
+    ISO 8041:2005): band-limiting high-pass f1 and low-pass f2 (second-order Butterworth,
+    Q1 = Q2 = 1/sqrt 2), acceleration-velocity transition (f3, f4, Q4), upward step
+    (f5, Q5, f6, Q6) and gain K [Hz, 1]."""
+
+    f1: float
+    f2: float
+    f3: float
+    f4: float
+    q4: float
+    f5: float
+    q5: float
+    f6: float
+    q6: float
+    k: float
+
+
+# W_k, vertical whole-body vibration (ISO 2631-1:1997 Table A.2).
+WK = Weighting(f1=0.4, f2=100.0, f3=12.5, f4=12.5, q4=0.63, f5=2.37, q5=0.91, f6=3.35,
+               q6=0.91, k=1.0)
+_Q_BUTTER = 1.0 / np.sqrt(2.0)
+
+
+def weighting_sections(w: Weighting = WK) -> list[tuple[tuple, tuple, float]]:
+    """The analog weighting as second-order sections ``(b, a, f_warp)``: H_i(s) =
+    (b0 s^2 + b1 s + b2) / (a0 s^2 + a1 s + a2) (ISO 2631-1 eq. A.1-A.4: high-pass H_h,
+    low-pass H_l, transition H_t, upward step H_s), f_warp the frequency [Hz] at which its
+    digital form is matched exactly (:func:`digital_sections`). The product times K is
+    H(s)."""
+    w1, w2, w3, w4, w5, w6 = (2.0 * np.pi * f for f in (w.f1, w.f2, w.f3, w.f4, w.f5, w.f6))
+    return [((1.0, 0.0, 0.0), (1.0, w1 / _Q_BUTTER, w1 * w1), w.f1),  # s^2 / (...)
+            ((0.0, 0.0, w2 * w2), (1.0, w2 / _Q_BUTTER, w2 * w2), w.f2),
+            ((0.0, w4 * w4 / w3, w4 * w4), (1.0, w4 / w.q4, w4 * w4), w.f4),
+            ((1.0, w5 / w.q5, w5 * w5), (1.0, w6 / w.q6, w6 * w6), np.sqrt(w.f5 * w.f6))]
+
+
+def analog_weighting(f, w: Weighting = WK) -> np.ndarray:
+    """|H(j 2 pi f)| of the analog weighting (ISO 2631-1 Annex A)."""
+    s = 2j * np.pi * np.asarray(f, dtype=float)
+    h = np.full(s.shape, w.k, dtype=complex)
+    for b, a, _ in weighting_sections(w):
+        h *= np.polyval(b, s) / np.polyval(a, s)
+    return np.abs(h)
+
+
+def digital_sections(fs: float, w: Weighting = WK) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The weighting at sampling rate ``fs`` [Hz]: each analog section by the bilinear
+    transform prewarped at its f_warp (s = c (1 - 1/z) / (1 + 1/z), c = w_warp / tan(w_warp
+    / (2 fs))), as (b, a) of b0 + b1/z + b2/z^2 over 1 + a1/z + a2/z^2. The band-limiting
+    low-pass is left out where f2 is not below 0.45 fs: the samples hold nothing above
+    fs / 2 to limit (a 100 Hz record leaves the weighting from 45 Hz up unapplied)."""
+    if not (np.isfinite(fs) and fs > 0.0):
+        raise ValueError(f"sampling rate fs = {fs!r} is not allowed: must be finite and > 0 Hz")
+    out = []
+    for b, a, f_warp in weighting_sections(w):
+        if f_warp >= 0.45 * fs:
+            if f_warp == w.f2:
+                continue
+            raise ValueError(f"sampling rate fs = {fs!r} Hz is not allowed for the weighting: "
+                             f"must be above {f_warp / 0.45:.4g} Hz")
+        ww = 2.0 * np.pi * f_warp
+        c = ww / np.tan(ww / (2.0 * fs))
+
+        bz, az = _z_poly(b, c), _z_poly(a, c)
+        out.append((bz / az[0], az / az[0]))
+    return out
+
+
+def _z_poly(p, c: float) -> np.ndarray:
+    """p0 s^2 + p1 s + p2 at s = c (1 - 1/z) / (1 + 1/z), times (1 + 1/z)^2: in 1/z."""
+    return np.array([p[0] * c * c + p[1] * c + p[2], 2.0 * (p[2] - p[0] * c * c),
+                     p[0] * c * c - p[1] * c + p[2]])
+
+
+def digital_weighting(f, fs: float, w: Weighting = WK) -> np.ndarray:
+    """|H(e^(j 2 pi f / fs))| of :func:`digital_sections` (what :func:`weighted` applies)."""
+    zi = np.exp(-2j * np.pi * np.asarray(f, dtype=float) / fs)  # 1 / z
+    h = np.full(zi.shape, w.k, dtype=complex)
+    for b, a in digital_sections(fs, w):
+        h *= (b[0] + b[1] * zi + b[2] * zi * zi) / (a[0] + a[1] * zi + a[2] * zi * zi)
+    return np.abs(h)
+
+
+def weighted(x, fs: float, w: Weighting = WK) -> np.ndarray:
+    """The samples ``x`` (evenly spaced at ``fs``) through the digital weighting, from rest
+    (direct form II transposed, one section after the other)."""
+    y = np.asarray(x, dtype=float).copy()
+    for b, a in digital_sections(fs, w):
+        b0, b1, b2 = (float(v) for v in b)
+        a1, a2 = float(a[1]), float(a[2])
+        s1 = s2 = 0.0
+        out = np.empty_like(y)
+        for i, xi in enumerate(y.tolist()):
+            yi = b0 * xi + s1
+            s1 = b1 * xi - a1 * yi + s2
+            s2 = b2 * xi - a2 * yi
+            out[i] = yi
+        y = out
+    return w.k * y
+
+
+def _uniform(t, x) -> tuple[np.ndarray, float]:
+    """``x(t)`` on an even grid: as recorded when it is one (steps equal within 1e-6 of the
+    step), else linearly interpolated at the median recorded step (the variable-step
+    master's records: its dense phases are not resampled finer than the typical step)."""
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    dt = np.diff(t)
+    h = float(np.median(dt))
+    if np.all(np.abs(dt - h) <= 1e-6 * h):
+        return x, 1.0 / h
+    grid = np.arange(t[0], t[-1] + 0.5 * h, h)
+    return np.interp(grid, t, x), 1.0 / h
+
+
+def wk_rms(t, zs_ddot, w: Weighting = WK) -> float | None:
+    """ISO 2631-1 frequency-weighted RMS acceleration a_w (eq. 1) of the body acceleration
+    over the whole run, W_k (vertical) by default; None for fewer than 3 samples."""
+    t = np.asarray(t, dtype=float)
+    if len(t) < 3 or not t[-1] > t[0]:
+        return None
+    x, fs = _uniform(t, zs_ddot)
+    return float(np.sqrt(np.mean(np.square(weighted(x, fs, w)))))
+
+
+def field_metrics(t, zs_ddot, F_tire, zdef, *, static_load: float | None = None,
+                  travel_limit: float = TRAVEL_LIMIT) -> dict[str, float | None]:
+    """The figures a suspension engineer compares controllers with:
+
+    * ``wk_rms_zs_ddot``: ISO 2631-1 W_k-weighted RMS body acceleration [m/s^2] (comfort);
+    * ``rms_tyre_load``: RMS dynamic tyre force over the static load, default (ms + mus) g
+      of Table 1 (road holding; 1 would mean the tyre leaves the road on average);
+    * ``travel_used``: peak |zdef| over ``travel_limit`` (default TRAVEL_LIMIT = 80 mm
+      either side; above 1 the suspension would hit its bump stops)."""
+    if static_load is None:
+        from .core.model import TABLE1
+
+        static_load = (TABLE1.ms + TABLE1.mus) * GRAVITY
+    for name, v in (("static_load", static_load), ("travel_limit", travel_limit)):
+        if not (np.isfinite(v) and v > 0.0):
+            raise ValueError(f"{name} = {v!r} is not allowed: must be finite and > 0")
+    return {"wk_rms_zs_ddot": wk_rms(t, zs_ddot),
+            "rms_tyre_load": rms(t, F_tire) / float(static_load),
+            "travel_used": float(np.max(np.abs(zdef))) / float(travel_limit)}

@@ -67,4 +67,5 @@ def test_signal_metrics_signs_and_keys():
     assert m["peak_zs"] == pytest.approx(0.02, rel=1e-6)
     assert m["alpha_hat_final"] == 0.5 and m["alpha_hat_settle_time"] == 0.0
     assert set(m) == {"peak_zs", "rms_zs", "peak_zus", "peak_zdef", "rms_zs_ddot",
-                      "peak_zs_ddot", "rms_F_tire", "alpha_hat_final", "alpha_hat_settle_time"}
+                      "peak_zs_ddot", "rms_F_tire", "wk_rms_zs_ddot", "rms_tyre_load",
+                      "travel_used", "alpha_hat_final", "alpha_hat_settle_time"}
