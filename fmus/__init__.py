@@ -3,7 +3,7 @@
 Package API::
 
     from fmus import DEFAULT_OUT, build_all
-    build_all(DEFAULT_OUT)  # the seven FMUs into build/fmus/, stale ones only
+    build_all(DEFAULT_OUT)  # the eight FMUs into build/fmus/, stale ones only
 
 ``fmus.errors`` holds the exceptions of every package (one hierarchy), ``fmus.metrics``
 the run metrics and tables, ``fmus.core`` the numerical cores the FMUs wrap.

@@ -67,6 +67,8 @@ SPECS: tuple[FmuSpec, ...] = (
     FmuSpec("FafeEstimator", "fafe_estimator", "FafeEstimatorSlave", (ARTIFACT,)),
     FmuSpec("LpvFtcController", "lpv_ftc_controller", "LpvFtcControllerSlave", (ARTIFACT,)),
     FmuSpec("PassiveDamper", "passive_damper", "PassiveDamperSlave"),
+    FmuSpec("BaselineController", "baseline_controller", "BaselineControllerSlave",
+            (ARTIFACT,)),
     FmuSpec("Sensors", "sensors", "SensorsSlave"),
     FmuSpec("FaultProfile", "fault_profile", "FaultProfileSlave"),
 )

@@ -173,6 +173,36 @@ MODELS: dict[str, ModelDoc] = {
              "damper with coefficient c (the damper itself still clips it onto D).",
         equations=(("eq. (2)", "F_req = c zdef_dot  (default c = c0 = (c_min + c_max) / 2)"),),
         icon="damper", color="#937860"),
+    "BaselineController": ModelDoc(
+        role="The field's semi-active laws, the baselines of the benchmark: skyhook "
+             "(continuous and on-off), groundhook, hybrid SH-GH, ADD, SH-ADD and clipped-"
+             "optimal LQ, chosen by the parameter law. They read only the sensors, through "
+             "the LPV controller's observer of x = [zdef, zs_dot, zus - zr, zus_dot], and "
+             "optionally pass their force through the LPV-FTC controller's FTC layer with "
+             "the estimator's alpha_hat. It samples like an ECU: the request is computed in "
+             "doStep and held.",
+        equations=(
+            ("skyhook (1)", "Fd = c_sky zs_dot"),
+            ("on-off (2), ADD (5)", "Fd = c_max v if zs_dot v > 0 (ADD: zs_ddot v > 0), "
+                                    "else c_min v;  v = zs_dot - zus_dot"),
+            ("groundhook (3), hybrid (4)", "Fd = -c_gnd zus_dot;  Fd = c_hyb (beta zs_dot - "
+                                           "(1 - beta) zus_dot)"),
+            ("SH-ADD (6)", "on-off on zs_dot v while zs_ddot^2 <= (2 pi f_mix)^2 zs_dot^2, on "
+                           "zs_ddot v otherwise (Savaresi, Spelta 2007)"),
+            ("LQ (7)", "Fd = -K x,  K the LQR gain of the road-relative model with the "
+                       "damper force as input, cost lq_acc zs_ddot^2 + lq_tyre (kt zt)^2 + "
+                       "lq_zdef zdef^2 + (F / 1000 N)^2"),
+            ("FTC layer", "g = max(alpha_hat, alpha_floor)^kappa,  F_req = proj_{g^lam D}(Fd) "
+                          "/ g  (nominal: F_req = proj_D(Fd))"),
+        ),
+        notes=(
+            "The observer, the FTC schedule (kappa, lam) and the sensor inputs are the "
+            "LpvFtcController's, declared once; the gains' defaults are tuned (README "
+            "'Baseline controllers').",
+            "No output has direct feed-through: every output is computed in doStep from the "
+            "inputs at that call and held until the next one.",
+        ),
+        icon="controller", color="#a05195"),
     "Sensors": ModelDoc(
         role="What a car measures of the plant: the suspension height sensor (zdef) and "
              "accelerometers on the body (zs_ddot) and the wheel carrier (zus_ddot), with "

@@ -63,7 +63,7 @@ DYNAMIC = Experiment(0.0, 1.0, 1e-3)
 ROAD = Experiment(0.0, 2.0, 2e-3)
 EXPERIMENTS = {"QuarterCar": DYNAMIC, "RoadProfile": ROAD, "FafeEstimator": DYNAMIC,
                "LpvFtcController": DYNAMIC, "PassiveDamper": DYNAMIC, "Sensors": DYNAMIC,
-               "FaultProfile": ROAD}
+               "FaultProfile": ROAD, "BaselineController": DYNAMIC}
 
 
 def _loop_trajectory(exp: Experiment) -> dict[str, np.ndarray]:
@@ -97,6 +97,9 @@ INPUT_NOTES = {
                         "estimator's alpha_hat of that loop (measurements = 1, paper; the "
                         "sensor inputs carry the true zdef, zs_ddot, zus_ddot, ignored).",
     "PassiveDamper": "zdef_dot (= zs_dot - zus_dot) of that loop.",
+    "BaselineController": "the loop's true zdef, zs_ddot and zus_ddot as its sensor "
+                          "inputs and the estimator's alpha_hat (law 1, skyhook, without "
+                          "FTC).",
     "Sensors": "the true zdef, zs_ddot and zus_ddot of that loop (default noise, seed 1).",
 }
 
