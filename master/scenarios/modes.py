@@ -5,7 +5,11 @@
 * ``oracle-ftc``: the FTC controller fed the true alpha (``fault.alpha``) instead of
   alpha_hat; the estimator still runs in the loop, so its tracking is still recorded;
 * ``passive-c0``: the PassiveDamper FMU with c = c0 (no estimator, no controller law);
-* ``passive-cmin``: F_req = 0, the soft damper c_min.
+* ``passive-cmin``: F_req = 0, the soft damper c_min;
+* a baseline law (``skyhook``, ``skyhook-onoff``, ``groundhook``, ``hybrid``, ``add``,
+  ``sh-add``, ``lq``: the BaselineController FMU) and the same law with the LPV-FTC
+  controller's FTC layer (``skyhook-ftc``, ...): realistic configuration only (the laws
+  read the sensors through the observer, never the true state).
 
 ``config`` is the system configuration of :func:`~master.scenarios.systems.bump_system`
 (``"paper"``: the controller and estimator read the plant directly). Any other value is
@@ -19,13 +23,17 @@ from __future__ import annotations
 import inspect
 from pathlib import Path
 
+from fmus.core.baseline_laws import LAWS
 from fmus.errors import ModeError
 
 from ..engine.system import Connection, System
 from . import systems
 
-MODES = ("ftc", "nominal", "oracle-ftc", "passive-c0", "passive-cmin")
+BASELINE_MODES = {name + suffix: (law, suffix == "-ftc") for law, name in LAWS.items()
+                  for suffix in ("", "-ftc")}
+MODES = ("ftc", "nominal", "oracle-ftc", "passive-c0", "passive-cmin", *BASELINE_MODES)
 PAPER = "paper"
+REALISTIC = "realistic"
 
 
 def _bump(fmu_dir: Path, fault_tolerant: bool, name: str, config: str) -> System:
@@ -66,6 +74,12 @@ def mode_system(mode: str, fmu_dir: Path, config: str = PAPER, name: str | None 
 
         c = TABLE1.c0 if mode == "passive-c0" else None
         return systems.passive_damper_system(fmu_dir, 1.0, c, name)
+    if mode in BASELINE_MODES:
+        if config != REALISTIC:
+            raise ModeError(f"mode {mode!r} runs on the sensors only: config must be "
+                            f"{REALISTIC!r}, not {config!r}")
+        law, ftc = BASELINE_MODES[mode]
+        return systems.baseline_system(fmu_dir, 1.0, law, ftc, name)
     raise ModeError(f"mode {mode!r} is not known; modes: {', '.join(MODES)}")
 
 

@@ -147,6 +147,24 @@ def bump_system(fmu_dir: Path, alpha: float, fault_tolerant: bool, name: str,
     return System(name, instances, conns, outputs)
 
 
+BASELINE_OUTPUTS = ("F_req", "Fd", "kappa", "zdef_hat", "zs_dot_hat", "zt_hat",
+                    "zus_dot_hat")
+
+
+def baseline_system(fmu_dir: Path, alpha: float, law: int, fault_tolerant: bool,
+                    name: str) -> System:
+    """The realistic bump system with the BaselineController (law ``law``, fmus/core/
+    baseline_laws.py) in the LPV controller's place: the same Sensors, estimator and
+    connections, so the law reads only the measurements and alpha_hat."""
+    system = bump_system(fmu_dir, alpha, fault_tolerant, name, "realistic")
+    ctrl = system.instance("controller")
+    ctrl.fmu = Path(fmu_dir) / "BaselineController.fmu"
+    ctrl.start_values = {"law": int(law), "fault_tolerant": bool(fault_tolerant)}
+    system.outputs = [o for o in system.outputs if not o.startswith("controller.")] + [
+        f"controller.{v}" for v in BASELINE_OUTPUTS]
+    return system
+
+
 def passive_damper_system(fmu_dir: Path, alpha: float, c: float | None, name: str) -> System:
     """Plant + road with a passive damper request F_req = c zdef_dot (None: F_req = 0)."""
     fmu_dir = Path(fmu_dir)
