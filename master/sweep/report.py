@@ -240,6 +240,10 @@ def write(out: Path, spec: Spec, rows: list[dict], metrics: list[str], wall: flo
         heatmaps.overview([(label, panel) for label, panel, _ in figures], spec,
                           out / "summary.png", f"sweep {spec.name}: {figures[0][1][0]}")
         lines[1:1] = ["", "![summary](summary.png)"]
+    from . import benchmark
+
+    if benchmark.applies(mine):
+        lines += benchmark.section(mine, spec, out, _faulty)
     failed = [r for r in mine if r.get("status") != "ok"]
     if failed:
         lines += ["## Failed runs", ""]

@@ -1,0 +1,109 @@
+"""The benchmark section of a sweep's summary: J and changes against passive c0, what FTC
+adds, the Pareto front; the benchmark spec."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from master.scenarios.modes import BASELINE_MODES, MODES
+from master.sweep import benchmark
+from master.sweep.spec import load, points
+
+ROOT = Path(__file__).resolve().parents[1]
+C0 = {"rms_zs_ddot": 1.0, "peak_zdef": 0.02, "rms_F_tire": 100.0, "wk_rms_zs_ddot": 0.5,
+      "rms_tyre_load": 0.03, "travel_used": 0.25}
+
+
+def _row(point: int, mode: str, scale: float, alpha: float = 1.0, road="bump 3 cm"):
+    r = {k: v * scale for k, v in C0.items()}
+    r.update(point=point, mode=mode, status="ok", road=road, stop=6.0,
+             params=json.dumps({"fault.alpha0": alpha, "fault.shape": 1}))
+    return r
+
+
+def _faulty(r):
+    return json.loads(r["params"])["fault.alpha0"] < 1.0
+
+
+def _rows():
+    rows = []
+    for point, alpha in ((0, 1.0), (1, 0.5)):
+        rows += [_row(point, "passive-c0", 1.0, alpha), _row(point, "nominal", 0.9, alpha),
+                 _row(point, "ftc", 0.85 if alpha < 1 else 0.9, alpha),
+                 _row(point, "skyhook", 0.95, alpha),
+                 _row(point, "skyhook-ftc", 0.97 if alpha < 1 else 0.95, alpha)]
+    return rows
+
+
+def test_j_and_changes_against_c0():
+    pts = benchmark._points(_rows(), _faulty)
+    healthy = next(m for m, f in pts if not f)
+    assert benchmark.value(healthy, "nominal", "J") == pytest.approx(0.9)
+    assert benchmark.value(healthy, "skyhook", "wk_rms_zs_ddot") == pytest.approx(-5.0)
+    assert benchmark.value(healthy, "lq", "J") is None
+    table = "\n".join(benchmark.metric_table(pts, "J"))
+    assert "| LPV | 0.900 / 0.900 | 0.900 / 0.900 | 0.900 / 0.900 | 0.850 / 0.850 |" in table
+    assert "lq" not in table  # no runs: no row
+
+
+def test_ftc_harm_counts_the_points_above_the_bound():
+    lines = "\n".join(benchmark.ftc_harm(benchmark._points(_rows(), _faulty)))
+    assert "| skyhook | 1.0211 | 1.0211 | 1 | 1 |" in lines
+    assert "| LPV | 0.9444 | 0.9444 | 0 | 1 |" in lines
+
+
+def test_best_counts_and_front():
+    lines = benchmark.best_counts(benchmark._points(_rows(), _faulty))
+    assert lines[0].endswith("ftc 1")
+    assert benchmark.front({"a": (0, 0), "b": (1, -1), "c": (1, 1)}) == {"a", "b"}
+
+
+def test_section_writes_a_pareto_figure_per_road(tmp_path):
+    rows = _rows() + [_row(2, m, s, 0.5, "ISO C") for m, s in
+                      (("passive-c0", 1.0), ("nominal", 0.9), ("skyhook", 0.8))]
+    spec = load(ROOT / "sweeps" / "benchmark.toml")
+    lines = benchmark.section(rows, spec, tmp_path, _faulty)
+    assert (tmp_path / "figures" / "pareto_bump_3_cm.png").is_file()
+    assert (tmp_path / "figures" / "pareto_ISO_C.png").is_file()
+    assert any("Pareto front" in line for line in lines)
+
+
+def test_the_benchmark_spec_runs_every_law_with_and_without_ftc():
+    spec = load(ROOT / "sweeps" / "benchmark.toml")
+    assert set(BASELINE_MODES) | {"ftc", "nominal", "passive-c0"} == set(spec.modes)
+    assert set(spec.modes) <= set(MODES)
+    pts = points(spec)
+    assert all(p.config == "realistic" for p in pts)
+    assert len(pts) == 14
+    # the held-out rows: neither the tuning's speeds (50, 60 km/h) nor its road seed 1
+    assert all(p.labels["speed"] not in (50, 60) and p.labels["seed"] != 1 for p in pts)
+
+
+def test_baseline_modes_run_on_the_sensors_only(tmp_path):
+    from fmus.errors import ModeError
+    from master.scenarios.modes import mode_system
+
+    with pytest.raises(ModeError, match="runs on the sensors only"):
+        mode_system("skyhook", tmp_path, "paper")
+    s = mode_system("lq-ftc", tmp_path, "realistic")
+    ctrl = s.instance("controller")
+    assert ctrl.fmu.name == "BaselineController.fmu"
+    assert ctrl.start_values == {"law": 7, "fault_tolerant": True}
+    # fed by the sensors and the estimate only, never by the plant's true state
+    feeds = {c.src.split(".")[0] for c in s.connections if c.dst.startswith("controller.")}
+    assert feeds == {"sensors", "estimator"}
+
+
+def test_tuned_gains_are_the_defaults():
+    """BaselineGains' defaults are the tuning's result (docs/baseline_tuning.json, written by
+    studies/tune_baselines.py)."""
+    from fmus.core.baseline_laws import BaselineGains
+
+    doc = json.loads((ROOT / "docs" / "baseline_tuning.json").read_text())
+    g = BaselineGains()
+    for law in doc["laws"].values():
+        for name, v in law["gains"].items():
+            assert getattr(g, name) == pytest.approx(v, rel=1e-3), name
