@@ -22,8 +22,8 @@ REF = "passive-c0"
 # (label, the law's mode, the same law with FTC)
 LAW_PAIRS = (("LPV", "nominal", "ftc"),
              *((name, name, f"{name}-ftc") for name in LAWS.values()))
-METRICS = ("J", "wk_rms_zs_ddot", "rms_tyre_load", "travel_used", "rms_zs_ddot",
-           "peak_zdef")
+# (peak |zdef| is travel_used times the travel limit: its changes are travel_used's)
+METRICS = ("J", "wk_rms_zs_ddot", "rms_tyre_load", "travel_used", "rms_zs_ddot")
 NO_HARM = 1.005  # J with FTC at most this times the same law's without it
 
 
