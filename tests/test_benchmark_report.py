@@ -20,7 +20,7 @@ C0 = {"rms_zs_ddot": 1.0, "peak_zdef": 0.02, "rms_F_tire": 100.0, "wk_rms_zs_ddo
 def _row(point: int, mode: str, scale: float, alpha: float = 1.0, road="bump 3 cm"):
     r = {k: v * scale for k, v in C0.items()}
     r.update(point=point, mode=mode, status="ok", road=road, stop=6.0,
-             params=json.dumps({"fault.alpha0": alpha, "fault.shape": 1}))
+             params=json.dumps({"fault.alpha0": alpha, "fault.shape": 1, "road.name": road}))
     return r
 
 
@@ -31,15 +31,20 @@ def _faulty(r):
 def _rows():
     rows = []
     for point, alpha in ((0, 1.0), (1, 0.5)):
-        rows += [_row(point, "passive-c0", 1.0, alpha), _row(point, "nominal", 0.9, alpha),
+        # the leaking c0 car of the faulty point is not J's reference: the healthy one is
+        rows += [_row(point, "passive-c0", 1.0 if alpha == 1.0 else 1.3, alpha),
+                 _row(point, "nominal", 0.9, alpha),
                  _row(point, "ftc", 0.85 if alpha < 1 else 0.9, alpha),
                  _row(point, "skyhook", 0.95, alpha),
                  _row(point, "skyhook-ftc", 0.97 if alpha < 1 else 0.95, alpha)]
     return rows
 
 
-def test_j_and_changes_against_c0():
+def test_j_and_changes_against_the_healthy_c0_car():
     pts = benchmark._points(_rows(), _faulty)
+    faulty = next(m for m, f in pts if f)
+    assert faulty["passive-c0"]["point"] == 0  # the healthy point's c0 run, same road
+    assert benchmark.value(faulty, "ftc", "J") == pytest.approx(0.85)
     healthy = next(m for m, f in pts if not f)
     assert benchmark.value(healthy, "nominal", "J") == pytest.approx(0.9)
     assert benchmark.value(healthy, "skyhook", "wk_rms_zs_ddot") == pytest.approx(-5.0)
@@ -62,7 +67,7 @@ def test_best_counts_and_front():
 
 
 def test_section_writes_a_pareto_figure_per_road(tmp_path):
-    rows = _rows() + [_row(2, m, s, 0.5, "ISO C") for m, s in
+    rows = _rows() + [_row(p, m, s, a, "ISO C") for p, a in ((2, 0.5), (3, 1.0)) for m, s in
                       (("passive-c0", 1.0), ("nominal", 0.9), ("skyhook", 0.8))]
     spec = load(ROOT / "sweeps" / "benchmark.toml")
     lines = benchmark.section(rows, spec, tmp_path, _faulty)

@@ -1,14 +1,17 @@
 """The benchmark section of ``summary.md``: every law, with and without FTC, against
 passive c0, and the comfort / road-holding Pareto figure per road type.
 
-Per point (a road, speed, seed, fault), each law's run is compared with the passive c0 run
-of the same point: the performance index J (:func:`fmus.metrics.performance_index`, 1 is
-c0) and the relative change of each field metric. Medians and the worst (largest) value
-over the healthy (alpha = 1 throughout) and the faulty points.
+Per point (a road, speed, seed, fault), each law's run is compared with the healthy passive
+c0 car on the same road (the reference of J, README "Performance index J"; on a faulty
+point, the c0 run of the healthy point with the same road): the performance index J
+(:func:`fmus.metrics.performance_index`, 1 is c0) and the relative change of each field
+metric. Medians and the worst (largest) value over the healthy (alpha = 1 throughout) and
+the faulty points.
 """
 
 from __future__ import annotations
 
+import json
 import statistics
 from pathlib import Path
 
@@ -33,13 +36,28 @@ def applies(rows: list[dict]) -> bool:
     return REF in modes and any(m in modes for _, m, _ in LAW_PAIRS[1:])
 
 
+def _road(r: dict) -> tuple:
+    """What a run's road is: its start values but the fault's, and its stop time."""
+    params = {k: v for k, v in json.loads(r["params"]).items() if not k.startswith("fault.")}
+    return r.get("stop"), json.dumps(params, sort_keys=True)
+
+
 def _points(rows: list[dict], faulty_of) -> list[tuple[dict[str, dict], bool]]:
-    """(runs of a point by mode, the point is faulty) for points with an ok c0 run."""
+    """(runs of a point by mode, the point is faulty). The reference ``REF`` of every point
+    is the healthy passive c0 car on the same road (J's definition): for a faulty point the
+    c0 run of the healthy point with the same road; points without one are left out."""
     by: dict[int, dict[str, dict]] = {}
     for r in rows:
         if r.get("status") == "ok":
             by.setdefault(r["point"], {})[r["mode"]] = r
-    return [(m, faulty_of(m[REF])) for m in by.values() if REF in m]
+    healthy = {_road(m[REF]): m[REF] for m in by.values()
+               if REF in m and not faulty_of(m[REF])}
+    out = []
+    for m in by.values():
+        if REF in m and _road(m[REF]) in healthy:
+            faulty = faulty_of(m[REF])
+            out.append(({**m, REF: healthy[_road(m[REF])]}, faulty))
+    return out
 
 
 def value(modes: dict[str, dict], mode: str, metric: str) -> float | None:
@@ -165,9 +183,9 @@ def section(rows: list[dict], spec: Spec, out: Path, faulty_of) -> list[str]:
     if not points:
         return []
     lines = ["## Benchmark: every law against passive c0", "",
-             "Per point, each run against the passive c0 run of the same point; healthy: "
-             "alpha = 1 throughout, faulty: alpha < 1 at some time. Worst is the largest "
-             "value (every metric here: lower is better).", ""]
+             "Per point, each run against the healthy passive c0 car on the same road (J's "
+             "reference); healthy: alpha = 1 throughout, faulty: alpha < 1 at some time. "
+             "Worst is the largest value (every metric here: lower is better).", ""]
     for metric in METRICS:
         lines += metric_table(points, metric)
     lines += ftc_harm(points) + best_counts(points)
