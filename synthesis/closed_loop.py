@@ -17,7 +17,10 @@ systems (master/scenarios/systems.py), two configurations:
 
 Passive runs request F_req = c zdef_dot (a passive damper senses nothing: the true rate).
 Road, fault and sensors are given as the start values of the RoadProfile, FaultProfile and
-Sensors FMUs (the same dicts configure the co-simulation systems).
+Sensors FMUs (the same dicts configure the co-simulation systems). The sensors' sigma_* and
+q_* are the declared sensor specification, which the estimator and the controller's
+observer assume too (as the scenario systems set it on all three); ``noise_factor`` makes
+the parts noisier than declared.
 """
 
 from __future__ import annotations
@@ -34,15 +37,26 @@ from fmus.core.fafe_sensors import SensorFafeEstimator
 from fmus.core.lpv_controller import DEFAULT_MU, LpvController
 from fmus.core.model import TABLE1, QuarterCarParameters
 from fmus.core.quarter_car import QuarterCar
-from fmus.core.road import PAPER_BUMP_LENGTH, PAPER_SPEED, Iso8608Road, bump, bump_duration
-from fmus.core.sensors import CHANNELS, DEFAULT_SIGMA, Sensors
+from fmus.core.road import (
+    PAPER_BUMP_LENGTH,
+    PAPER_SPEED,
+    Iso8608Road,
+    bump,
+    bump_duration,
+    bump_problems,
+    bump_train,
+)
+from fmus.core.sensors import CHANNELS, SPEC, Sensors, SensorSpec
+from fmus.core.suspension_observer import SuspensionObserver
 
 CONFIGS = ("paper", "realistic")
+MODES = ("ftc", "nominal", "oracle", "passive")
 ESTIMATOR_MODES = {"paper": 1, "sensors": 2}  # FafeEstimator parameter ``mode``
 
 # RoadProfile / FaultProfile / Sensors FMU defaults (fmus/slaves/*.py)
 _ROAD_DEFAULTS = {"profile": 1, "road_class": 4, "seed": 1, "bump_height": 0.03,
-                  "bump_start": 1.0, "bump_length": PAPER_BUMP_LENGTH, "speed": PAPER_SPEED}
+                  "bump_start": 1.0, "bump_length": PAPER_BUMP_LENGTH, "bump_count": 1,
+                  "bump_spacing": 10.0, "speed": PAPER_SPEED}
 _FAULT_DEFAULTS = {"shape": fault_profiles.CONSTANT, "alpha0": 1.0, "alpha1": 0.5, "t0": 0.0,
                    "t1": 1.0, "period": 120.0}
 
@@ -56,9 +70,14 @@ def road_function(road: dict):
     if int(r["profile"]) == 2:
         return Iso8608Road("ABCDEFGH"[int(r["road_class"]) - 1], float(r["speed"]),
                            int(r["seed"]))
-    height, start = float(r["bump_height"]), float(r["bump_start"])
+    height, start, count = float(r["bump_height"]), float(r["bump_start"]), int(r["bump_count"])
+    problems = bump_problems(height, start, float(r["bump_length"]), float(r["speed"]), count,
+                             float(r["bump_spacing"]))
+    if problems:
+        raise ValueError("; ".join(problems))
     duration = bump_duration(float(r["bump_length"]), float(r["speed"]))
-    return lambda t: bump(t, height, start, duration)
+    period = bump_duration(float(r["bump_spacing"]), float(r["speed"]))
+    return lambda t: bump_train(t, height, start, duration, count, period)
 
 
 def fault_function(fault: dict):
@@ -76,16 +95,25 @@ def fault_function(fault: dict):
     return lambda t: fault_profiles.alpha_at(t, *args)
 
 
-def sensors_core(sensors: dict | None) -> Sensors:
-    """The Sensors core of a Sensors FMU configuration (sigma_*, bias_*, q_*, seed)."""
+def declared_spec(sensors: dict | None) -> SensorSpec:
+    """The sensor specification of a Sensors FMU configuration (its sigma_*, q_*)."""
     s = dict(sensors or {})
-    allowed = ([f"{k}_{c}" for k in ("sigma", "bias", "q") for c in CHANNELS] + ["seed"])
+    allowed = ([f"{k}_{c}" for k in ("sigma", "bias", "q") for c in CHANNELS]
+               + ["seed", "noise_factor"])
     unknown = sorted(set(s) - set(allowed))
     if unknown:
         raise ValueError(f"unknown sensor parameter(s) {unknown}; allowed: {allowed}")
-    return Sensors(sigma=tuple(float(s.get(f"sigma_{c}", DEFAULT_SIGMA[c])) for c in CHANNELS),
+    return SensorSpec(**{k: float(s[k]) for k in SPEC if k in s})
+
+
+def sensors_core(sensors: dict | None) -> Sensors:
+    """The Sensors core of a Sensors FMU configuration (sigma_*, bias_*, q_*, seed,
+    noise_factor: the parts' noise over the declared sigma_*)."""
+    s = dict(sensors or {})
+    spec, factor = declared_spec(s), float(s.get("noise_factor", 1.0))
+    return Sensors(sigma=tuple(factor * getattr(spec, f"sigma_{c}") for c in CHANNELS),
                    bias=tuple(float(s.get(f"bias_{c}", 0.0)) for c in CHANNELS),
-                   quantum=tuple(float(s.get(f"q_{c}", 0.0)) for c in CHANNELS),
+                   quantum=tuple(getattr(spec, f"q_{c}") for c in CHANNELS),
                    seed=int(s.get("seed", 1)))
 
 
@@ -97,7 +125,10 @@ def simulate(artifact: Design, *, alpha: float = 0.5, mode: str = "ftc", h: floa
              sensors: dict | None = None, plant_p: QuarterCarParameters | None = None) -> dict:
     """One closed-loop run; returns time series (numpy arrays).
 
-    mode: 'ftc' | 'nominal' | 'passive' (with ``passive_c``). ``config``: 'paper' (paper
+    mode: 'ftc' | 'nominal' | 'oracle' (the FTC controller fed the true alpha of the
+    fault profile, as the sweep's oracle-ftc mode wires it: fault.alpha read before the
+    fault steps, i.e. alpha(t_k) at the sample of t_k+1) | 'passive' (with ``passive_c``).
+    ``config``: 'paper' (paper
     estimator on the noise-free zdef, zdef_dot; controller on the true state) or
     'realistic' (Sensors core; sensors-mode estimator; controller on its outputs only).
     Road: the paper's bump (``height``, ``start``, ``duration``) unless ``road`` gives
@@ -107,17 +138,23 @@ def simulate(artifact: Design, *, alpha: float = 0.5, mode: str = "ftc", h: floa
     e.g. a loaded car)."""
     if config not in CONFIGS:
         raise ValueError(f"config = {config!r} is not allowed: choose one of {CONFIGS}")
+    if mode not in MODES:
+        raise ValueError(f"mode = {mode!r} is not allowed: choose one of {MODES}")
+    oracle = mode == "oracle"
     road_at = road_function(road) if road is not None else (
         lambda t: bump(t, height, start, duration))
     alpha_at = fault_function(fault) if fault is not None else (lambda t: alpha)
     plant = QuarterCar(p if plant_p is None else plant_p)
     c = artifact.controller
     law = LpvController(c, p, mu=mu, rho_min=c.rho_min, rho_max=c.rho_max,
-                        fault_tolerant=(mode == "ftc"))
+                        fault_tolerant=mode in ("ftc", "oracle"))
     n = int(round(t_end / h))
     if config == "realistic":
-        return _realistic(artifact, plant, ControllerEcu(law, p, "sensors"), road_at,
-                          alpha_at, n, h, passive_c, p, estimator_tuning, sensors)
+        spec = declared_spec(sensors)
+        observer = SuspensionObserver(p, spec)
+        return _realistic(artifact, plant, ControllerEcu(law, p, "sensors", observer),
+                          road_at, alpha_at, n, h, passive_c, p,
+                          {**spec.__dict__, **(estimator_tuning or {})}, sensors, oracle)
     ecu = ControllerEcu(law, p, "state")
     est = FafeEstimator(artifact.observer, p, **(estimator_tuning or {}))
     kt = plant.p.kt
@@ -143,7 +180,7 @@ def simulate(artifact: Design, *, alpha: float = 0.5, mode: str = "ftc", h: floa
         x = plant.x
         zdef, zdd = x[0] - x[2], x[1] - x[3]
         est.step(h, zdef, zdd, F_req)
-        ah = est.outputs(zdef, zdd, F_req)[1]
+        ah = a_true if oracle else est.outputs(zdef, zdd, F_req)[1]
         if passive_c is None:
             ecu.sample_state(h, x[0], x[1], x[2], x[3], zr, ah)
         F_req, u, rho, eps = _controller_outputs(ecu, passive_c, x)
@@ -159,8 +196,9 @@ def _columns(keys: tuple[str, ...], rows: list[tuple]) -> dict:
 REALISTIC_KEYS = ("t", "zs", "zs_dot", "zus", "zus_dot", "zdef", "zdef_dot", "zs_ddot",
                   "zus_ddot", "zr", "F_req", "F_sa", "u", "rho", "eps", "alpha_hat", "f_hat",
                   "F_tire", "alpha", "zs_hat", "zs_dot_hat", "zus_hat", "zus_dot_hat",
-                  "zdef_hat", "zdef_dot_hat", "zt_hat", "ms_hat", "learning", "zdef_ctrl",
-                  "zs_dot_ctrl", "zt_ctrl", "zus_dot_ctrl")
+                  "zdef_hat", "zdef_dot_hat", "zt_hat", "ms_hat", "learning",
+                  "sensors_match", "noise_ratio", "zdef_ctrl", "zs_dot_ctrl", "zt_ctrl",
+                  "zus_dot_ctrl")
 
 
 def step_and_measure(plant: QuarterCar, sens: Sensors, h: float, zr: float, zr_dot: float,
@@ -184,10 +222,10 @@ def _controller_outputs(ecu: ControllerEcu, passive_c: float | None, x):
 
 
 def _realistic(artifact: Design, plant, ecu, road_at, alpha_at, n, h, passive_c, p, tuning,
-               sensors) -> dict:
+               sensors, oracle) -> dict:
     """The realistic configuration: plant -> sensors -> estimator -> controller."""
     sens = sensors_core(sensors)
-    est = SensorFafeEstimator(artifact.observer.sensors, p, **(tuning or {}))
+    est = SensorFafeEstimator(artifact.observer.sensors, p, **tuning)
     kt = plant.p.kt
     rows: list[tuple] = []  # one tuple a sample (REALISTIC_KEYS), the columns at the end
 
@@ -202,15 +240,15 @@ def _realistic(artifact: Design, plant, ecu, road_at, alpha_at, n, h, passive_c,
         acc = plant.accelerations(zr, F_req, a_true)
         rows.append((t, x[0], x[1], x[2], x[3], x[0] - x[2], zdd, acc[0], acc[1], zr, F_req,
                      plant.damper_force(zdd, F_req, a_true), u, rho, eps, o[1], o[0],
-                     kt * (x[2] - zr), a_true, o[2], o[3], o[4], o[5], o[6], o[7], o[8],
-                     o[9], o[10], *ecu.x_hat))
+                     kt * (x[2] - zr), a_true, *o[2:], *ecu.x_hat))
         if k == n:
             break
         y = step_and_measure(plant, sens, h, zr, zr_dot, F_req, a_true)
         x = plant.x
         est.step(h, y[0], y[1], y[2], F_req)
         if passive_c is None:
-            ecu.sample_sensors(h, y[0], y[1], y[2], est.outputs(F_req)[1])
+            ecu.sample_sensors(h, y[0], y[1], y[2],
+                               a_true if oracle else est.outputs(F_req)[1])
         F_req, u, rho, eps = _controller_outputs(ecu, passive_c, x)
     return _columns(REALISTIC_KEYS, rows)
 

@@ -19,6 +19,7 @@ from fmus.core.design import ObserverDesign, SensorsObserverDesign
 from fmus.core.fafe import FafeEstimator
 from fmus.core.lowpass import butterworth2
 from fmus.core.model import QuarterCarParameters
+from fmus.core.sensors import SensorSpec
 
 TUNING = {
     "alpha0": 1.0,  # prior: healthy damper
@@ -34,26 +35,28 @@ TUNING = {
 }
 
 
-# Sensors mode (fmus/core/fafe_sensors.py). Noise levels: those of the Sensors FMU's
-# defaults (fmus/core/sensors.py), per sample at 1 kHz; the rest set the gating, memory and
-# prior of the damper-efficiency estimator (fmus/core/damper_efficiency.py).
+# Sensors mode (fmus/core/fafe_sensors.py): the gating, memory and prior of the
+# damper-efficiency estimator (fmus/core/damper_efficiency.py) and the sensor check. The
+# noise it assumes is the declared sensor specification (fmus/core/sensors.py, SensorSpec),
+# not a design choice.
 SENSOR_TUNING = {
     "alpha0": 1.0,  # prior: healthy damper
-    "r_zdef_m": 1e-4,  # [m] height-sensor noise
-    "r_zs_ddot_m": 0.05,  # [m/s^2] body accelerometer noise
-    "r_zus_ddot_m": 0.5,  # [m/s^2] wheel accelerometer noise
     "q_acc_bias": 1e-4,  # [m^2/s^5] random walk of the relative-acceleration bias
     "tau_washout": 2.0,  # [s] zs_dot_hat, zs_hat forget below 1 / tau
+    "T_noise": 1.0,  # [s] window of the height-noise check
+    "noise_ratio_max": 1.3,  # largest measured / declared height-noise variance accepted
     "f_regression": 4.0,  # [Hz] low-pass of the body balance (damper motion passes)
-    "zdef_gate": 3e-4,  # [m] zdef RMS over T_gate above which alpha is learned
-    "zdef_gate_mass": 2e-3,  # [m] ... above which the sprung mass is learned too
-    "T_gate": 0.1,  # [s] window of the excitation measure
+    "snr_zdef": 10.0,  # in-band deflection power over its declared noise, minus 1
+    "snr_rate": 2.0,  # in-band rate power over its declared error, minus 1
+    "zdef_gate_mass": 5e-4,  # [m] deflection RMS (noise removed) to learn the mass too
+    "T_gate": 0.1,  # [s] window of the excitation measures
     "T_alpha": 0.3,  # [s] forgetting time of alpha (tracks a step in < 1 s)
     "T_mass": 10.0,  # [s] forgetting time of the sprung mass
     "T_offset": 2.0,  # [s] forgetting time of the acceleration offset
     "sigma_alpha0": 0.5,  # prior std of alpha
     "sigma_alpha_max": 0.5,  # bound on the std of alpha (bounded forgetting)
     "sigma_alpha_target": 0.02,  # alpha forgets only while more precise than this
+    "sigma_alpha_founded": 0.1,  # alpha_hat follows the estimate once this precise
     "sigma_mass0": 0.25,  # prior relative std of the sprung mass
     "sigma_mass_target": 0.02,  # the mass forgets only while more precise than this
     "sigma_offset0": 0.1,  # [m/s^2] prior std of the offset
@@ -73,9 +76,9 @@ SENSORS_METHOD = ("kinematic Kalman filter of zdef_dot from the two acceleromete
 def sensors_design() -> dict:
     """artifact["observer"]["sensors"]: tuning and the rate filter's figures at 0.5, 1 and
     2 ms (bandwidth, error std, in-band fraction rho_v)."""
-    t = SENSOR_TUNING
-    f = DeflectionRateFilter(t["r_zdef_m"], float(np.hypot(t["r_zs_ddot_m"],
-                                                           t["r_zus_ddot_m"])),
+    t, spec = SENSOR_TUNING, SensorSpec()
+    f = DeflectionRateFilter(spec.sigma_zdef, float(np.hypot(spec.sigma_zs_ddot,
+                                                             spec.sigma_zus_ddot)),
                              t["q_acc_bias"])
     rows = []
     for h in (5e-4, 1e-3, 2e-3):

@@ -113,7 +113,10 @@ def test_sample_eps_rho_clamp_and_request(samples, ah, ftc, full):
 
 def test_excitation_schedule_features():
     """Continuous excitation: kappa -> 1 and the clamp follows the healthy intent (lam -> 0);
-    an isolated high-frequency event after a quiet road: kappa -> 0, faulty-domain clamp."""
+    a quiet road arms nothing, and an isolated high-frequency event after it is not
+    compensated (kappa stays near 0, faulty-domain clamp); a long swell below the body mode
+    is compensated; a sharp feature on a continuous road does not release the compensation
+    (kappa comes down only once the excitation is back at its running level)."""
     s, h = ExcitationSchedule(), 1e-3
     t = np.arange(0.0, 8.0, h)
     rng = np.random.default_rng(0)
@@ -121,16 +124,20 @@ def test_excitation_schedule_features():
     out = [s.update(h, (0.0, vi, 0.0, 0.0), 0.0) for vi in v]
     k, lam = np.array(out).T
     assert np.mean(k[-3000:]) > 0.9 and np.mean(lam[-3000:]) < 0.2
+    feature = [s.update(h, (0.0, 3.0 * np.sin(2 * np.pi * 8.0 * ti), 0.0, 0.0), 0.0)
+               for ti in t[:150]]  # a sharp feature, 8 Hz, 15 times the road's RMS
+    assert min(f[0] for f in feature) == pytest.approx(k[-1])  # held through it
     s.reset()
-    quiet = [s.update(h, (0.0, 1e-4 * np.sin(6.0 * ti), 0.0, 0.0), 0.0) for ti in t[:5000]]
-    assert quiet[-1][0] > 0.9  # a quiet road is continuous, too
-    burst = [s.update(h, (0.0, 0.3 * np.sin(2 * np.pi * 6.0 * ti), 0.0, 0.0), 0.0)
+    quiet = [s.update(h, (0.0, 1e-4 * np.sin(6.0 * ti), 0.0, 0.0), 1e-8)
+             for ti in t[:5000]]  # a quiet road within the rate estimate's noise
+    assert quiet[-1][0] == 0.0  # nothing armed
+    burst = [s.update(h, (0.0, 0.3 * np.sin(2 * np.pi * 6.0 * ti), 0.0, 0.0), 1e-8)
              for ti in t[:170]]  # a 90 km/h bump: 6 Hz for 0.17 s
-    assert burst[-1][0] < 0.2 and burst[-1][1] > 0.8
+    assert max(b[0] for b in burst) < 0.2 and burst[-1][1] > 0.8
     s.reset()
     for ti in t[:5000]:
-        s.update(h, (0.0, 1e-4 * np.sin(6.0 * ti), 0.0, 0.0), 0.0)
-    slow = [s.update(h, (0.0, 0.2 * np.sin(2 * np.pi * 0.7 * ti), 0.0, 0.0), 0.0)
+        s.update(h, (0.0, 1e-4 * np.sin(6.0 * ti), 0.0, 0.0), 1e-8)
+    slow = [s.update(h, (0.0, 0.2 * np.sin(2 * np.pi * 0.7 * ti), 0.0, 0.0), 1e-8)
             for ti in t[:700]]  # a long swell, below the body mode: compensated
     assert slow[-1][0] > 0.8
 
@@ -138,6 +145,8 @@ def test_excitation_schedule_features():
 @pytest.mark.parametrize("kw, name", [({"tau_short": 0.0}, "tau_short"),
                                       ({"r0": 0.5, "r1": 0.5}, "r1"),
                                       ({"phi0": 0.5, "phi1": 0.4}, "phi1"),
+                                      ({"snr0": 5.0, "snr1": 5.0}, "snr1"),
+                                      ({"tau_release": 0.0}, "tau_release"),
                                       ({"f_hp": -1.0}, "f_hp")])
 def test_bad_schedule_parameters(kw, name):
     with pytest.raises(ValueError, match=name):
@@ -151,7 +160,7 @@ def test_state_roundtrip_bit_identical(art):
         c.step(1e-3, x, 0.2, 0.7)
         e.step(1e-3, 0.01, 0.2, 500.0)
     sc, se = c.get_state(), e.get_state()
-    assert set(sc["schedule"]) == {"e_s", "e_l", "e_hp", "v_hp", "v_prev"}
+    assert set(sc["schedule"]) == {"e_s", "e_l", "e_hp", "v_hp", "v_prev", "kappa"}
     assert se["hold"] > 0.0  # the gate's hold timer is part of the saved state
     assert "s_road" in se and "P_road" in se  # and the smooth-road filter
     json.dumps(sc)

@@ -96,17 +96,20 @@ def test_observer_kernel_equals_python_bit_for_bit(pure) -> None:
     from fmus.core.suspension_observer import SuspensionObserver
 
     a, b = SuspensionObserver(TABLE1), pure(SuspensionObserver, TABLE1)
+    assert a._k is not None and b._k is None
     for zdef_m, zs_m, zus_m, _ in _inputs(3000):
         assert a.update(1e-3, zdef_m, zs_m, zus_m) == b.update(1e-3, zdef_m, zs_m, zus_m)
+    assert a.get_state() == b.get_state()  # the biases and the covariance too
 
 
 def test_sensors_mode_estimator_kernel_equals_python_bit_for_bit(pure) -> None:
     """Every output at every sample and the saved state at the end identical; a state
     saved from the compiled core and restored into a Python one (and back) continues
     identically; both learning gates are crossed on the way."""
-    from fmus.core.fafe_sensors import SensorFafeEstimator
+    from fmus.core.fafe_sensors import OUTPUTS, SensorFafeEstimator
 
     design, h = _artifact().observer.sensors, 1e-3
+    i_learning = OUTPUTS.index("learning")
     a, b = SensorFafeEstimator(design, TABLE1), pure(SensorFafeEstimator, design, TABLE1)
     assert a._k is not None and b._k is None
     learning, jumps = set(), 0
@@ -117,7 +120,7 @@ def test_sensors_mode_estimator_kernel_equals_python_bit_for_bit(pure) -> None:
         b.step(h, zdef_m, zs_m, zus_m, F)
         oa, ob = a.outputs(F), b.outputs(F)
         assert oa == ob, k
-        learning.add(oa[-1])
+        learning.add(oa[i_learning])
         if k == 4000:  # the compiled core's state into a Python core and back
             c = pure(SensorFafeEstimator, design, TABLE1)
             c.set_state(a.get_state())

@@ -14,9 +14,10 @@
  *   plant_rk4   QuarterCar.step_reference  (quarter_car.py, eq. 1-3)
  *   law_step    LpvController.step          (lpv_controller.py, eq. 13, 14, 19)
  *   fafe_step   FafeEstimator.step          (fafe.py, the three Kalman filters)
- *   observer_step SuspensionObserver.update (suspension_observer.py)
+ *   observer_step SuspensionObserver.update (suspension_observer.py, the time-varying
+ *                 Kalman filter)
  *   sensors_step  SensorFafeEstimator.step  (fafe_sensors.py with deflection_rate.py,
- *                 damper_efficiency.py, lowpass.py, washout.py)
+ *                 noise_check.py, damper_efficiency.py, lowpass.py, washout.py)
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -203,23 +204,23 @@ static PyObject *plant_rk4(PyObject *self, PyObject *const *args, Py_ssize_t nar
 
 enum { LAW_FT, LAW_SCHED, LAW_FLOOR, LAW_CB, LAW_FU, LAW_CMIN, LAW_CMAX, LAW_MU,
        LAW_RHO_MIN, LAW_RHO_MAX, LAW_TAU_S, LAW_TAU_L, LAW_R0, LAW_R1, LAW_WHP, LAW_PHI0,
-       LAW_PHI1, LAW_VFLOOR, LAW_N };
+       LAW_PHI1, LAW_SNR0, LAW_SNR1, LAW_TAU_REL, LAW_VFLOOR, LAW_N };
 #define ETA_MAX 32
 
-/* law_step(Phi, Gam, eta, sched, cfg, n, h, x0, x1, x2, x3, zs_ddot, alpha_hat)
+/* law_step(Phi, Gam, eta, sched, cfg, n, h, x0, x1, x2, x3, zs_ddot, alpha_hat, v_var)
  *   Phi (n x n), Gam (n x 5): the sample's ZOH of the filter with K(rho) closed around
- *   it; eta (n, updated); sched (5: e_s, e_l, e_hp, v_hp, v_prev, updated); cfg: LAW_N
- *   constants (see lpv_controller.py, _native_config). Returns (F_req, u, rho, eps,
+ *   it; eta (n, updated); sched (6: e_s, e_l, e_hp, v_hp, v_prev, kappa, updated); cfg:
+ *   LAW_N constants (see lpv_controller.py, _native_config). Returns (F_req, u, rho, eps,
  *   kappa). */
 static PyObject *law_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
     Py_ssize_t n;
-    if (nargs_is("law_step", nargs, 13) || size_arg("law_step", args[5], ETA_MAX, &n))
+    if (nargs_is("law_step", nargs, 14) || size_arg("law_step", args[5], ETA_MAX, &n))
         return NULL;
-    double a[7];
-    if (doubles(args, 6, 7, a))
+    double a[8];
+    if (doubles(args, 6, 8, a))
         return NULL;
-    double h = a[0], x[5] = {a[1], a[2], a[3], a[4], a[5]}, alpha_hat = a[6];
+    double h = a[0], x[5] = {a[1], a[2], a[3], a[4], a[5]}, alpha_hat = a[6], v_var = a[7];
     Py_buffer vb[5];
     int got = 0;
     PyObject *result = NULL;
@@ -232,7 +233,7 @@ static PyObject *law_step(PyObject *self, PyObject *const *args, Py_ssize_t narg
     double *eta = f64(args[2], &vb[2], n, 1, "eta");
     if (!eta) goto done;
     got = 3;
-    double *sc = f64(args[3], &vb[3], 5, 1, "sched");
+    double *sc = f64(args[3], &vb[3], 6, 1, "sched");
     if (!sc) goto done;
     got = 4;
     double *c = f64(args[4], &vb[4], LAW_N, 0, "cfg");
@@ -274,7 +275,17 @@ static PyObject *law_step(PyObject *self, PyObject *const *args, Py_ssize_t narg
             double s = (phi - c[LAW_PHI0]) / (c[LAW_PHI1] - c[LAW_PHI0]);
             s = PYMAX(s, 0.0);
             s = PYMIN(s, 1.0);
-            kappa = 1.0 - (1.0 - sigma) * s;
+            double snr = sc[0] / (v_var + floor_);
+            double arm = (snr - c[LAW_SNR0]) / (c[LAW_SNR1] - c[LAW_SNR0]);
+            arm = PYMAX(arm, 0.0);
+            arm = PYMIN(arm, 1.0);
+            double target = arm * (1.0 - (1.0 - sigma) * s);
+            kappa = sc[5];
+            if (target >= kappa)
+                kappa = target;
+            else if (sc[0] <= sc[1])  /* calm: the compensation may come down */
+                kappa += (target - kappa) * PYMIN(1.0, h / c[LAW_TAU_REL]);
+            sc[5] = kappa;
             lam = 1.0 - sigma;
         }
         double g = 1.0;
@@ -417,27 +428,78 @@ static PyObject *fafe_step(PyObject *self, PyObject *const *args, Py_ssize_t nar
 
 /* ---- controller observer: SuspensionObserver.update -------------------------------- */
 
-/* observer_step(FGL, x0, x1, x2, x3, zdef_m, a0, a1, ms, mus, kt) -> x(t | t)
- *   FGL: the rows of F (4 x 4), G (4 x 2), L (4 x 2) at this step size. */
+/* observer_step(M, x, P, zdef_m, a0, a1, zt_m): the time-varying Kalman filter of the
+ *   six kinematic states, x (6) and P (6 x 6, full) updated in place; M: F (6 x 6), G (6 x 2),
+ *   Q (6 x 6), R (2: the diagonal), c (6: the row of zt_m) at this step size; zt_m the tyre
+ *   deflection of the two accelerations (computed by the caller, as the Python code does). */
+#define OBS_N 6
 static PyObject *observer_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    double a[10];
-    if (nargs_is("observer_step", nargs, 11) || doubles(args, 1, 10, a))
+    enum { N = OBS_N };
+    double a[4];
+    if (nargs_is("observer_step", nargs, 7) || doubles(args, 3, 4, a))
         return NULL;
-    Py_buffer vb;
-    const double *m = f64(args[0], &vb, 32, 0, "FGL");
-    if (!m)
-        return NULL;
-    const double *F = m, *G = m + 16, *L = m + 24;
-    double a0 = a[5], a1 = a[6], xp[4];
-    for (int i = 0; i < 4; i++)
-        xp[i] = F[4 * i] * a[0] + F[4 * i + 1] * a[1] + F[4 * i + 2] * a[2]
-                + F[4 * i + 3] * a[3] + G[2 * i] * a0 + G[2 * i + 1] * a1;
-    double e0 = a[4] - xp[0];
-    double e1 = -(a[7] * a0 + a[8] * a1) / a[9] - xp[2];
-    PyBuffer_Release(&vb);
-    return Py_BuildValue("(dddd)", xp[0] + L[0] * e0 + L[1] * e1, xp[1] + L[2] * e0 + L[3] * e1,
-                         xp[2] + L[4] * e0 + L[5] * e1, xp[3] + L[6] * e0 + L[7] * e1);
+    Py_buffer vb[3];
+    const double *m = f64(args[0], &vb[0], N * N * 2 + N * 2 + 2 + N, 0, "M");
+    if (!m) return NULL;
+    double *x = f64(args[1], &vb[1], N, 1, "x");
+    if (!x) { PyBuffer_Release(&vb[0]); return NULL; }
+    double *P = f64(args[2], &vb[2], N * N, 1, "P");
+    if (!P) { PyBuffer_Release(&vb[0]); PyBuffer_Release(&vb[1]); return NULL; }
+    const double *F = m, *G = m + N * N, *Q = G + 2 * N, *R = Q + N * N, *c = R + 2;
+    double zdef_m = a[0], a0 = a[1], a1 = a[2], zt_m = a[3];
+    double xp[N], FP[N * N], Pp[N * N], PC0[N], PC1[N], K0[N], K1[N], acc;
+    for (int i = 0; i < N; i++) {
+        acc = 0.0;
+        for (int j = 0; j < N; j++)
+            acc += F[i * N + j] * x[j];
+        xp[i] = acc + G[2 * i] * a0 + G[2 * i + 1] * a1;
+    }
+    for (int i = 0; i < N; i++)
+        for (int j = 0; j < N; j++) {
+            acc = 0.0;
+            for (int k = 0; k < N; k++)
+                acc += F[i * N + k] * P[k * N + j];
+            FP[i * N + j] = acc;
+        }
+    for (int i = 0; i < N; i++)
+        for (int j = i; j < N; j++) {
+            acc = 0.0;
+            for (int k = 0; k < N; k++)
+                acc += FP[i * N + k] * F[j * N + k];
+            Pp[i * N + j] = Pp[j * N + i] = acc + Q[i * N + j];
+        }
+    for (int i = 0; i < N; i++) {
+        PC0[i] = Pp[i * N];
+        acc = 0.0;
+        for (int j = 0; j < N; j++)
+            acc += Pp[i * N + j] * c[j];
+        PC1[i] = acc;
+    }
+    double s00 = PC0[0] + R[0], s01 = PC1[0];
+    acc = 0.0;
+    for (int j = 0; j < N; j++)
+        acc += c[j] * PC1[j];
+    double s11 = acc + R[1];
+    double det = s00 * s11 - s01 * s01;
+    double i00 = s11 / det, i01 = -s01 / det, i11 = s00 / det;
+    double e0 = zdef_m - xp[0];
+    acc = 0.0;
+    for (int j = 0; j < N; j++)
+        acc += c[j] * xp[j];
+    double e1 = zt_m - acc;
+    for (int i = 0; i < N; i++) {
+        K0[i] = PC0[i] * i00 + PC1[i] * i01;
+        K1[i] = PC0[i] * i01 + PC1[i] * i11;
+    }
+    for (int i = 0; i < N; i++)
+        x[i] = xp[i] + K0[i] * e0 + K1[i] * e1;
+    for (int i = 0; i < N; i++)
+        for (int j = i; j < N; j++)
+            P[i * N + j] = P[j * N + i] = Pp[i * N + j] - (K0[i] * PC0[j] + K1[i] * PC1[j]);
+    for (int i = 0; i < 3; i++)
+        PyBuffer_Release(&vb[i]);
+    Py_RETURN_NONE;
 }
 
 /* ---- estimator, sensors mode: SensorFafeEstimator.step ----------------------------- */
@@ -445,15 +507,16 @@ static PyObject *observer_step(PyObject *self, PyObject *const *args, Py_ssize_t
 /* The state ST (fafe_sensors.py, _ST_*): the deflection-rate filter, the damper-efficiency
  * least squares with its low-pass, the two washouts, zt and the previous request. */
 enum { ST_RX = 0, ST_RP = 3, ST_APREV = 9, ST_HAS_APREV, ST_GAIN_RATE, ST_THETA = 12,
-       ST_M = 15, ST_ZBAR = 21, ST_ZVAR, ST_EXCITED, ST_LP = 24, ST_LP_STARTED = 32,
-       ST_VS_X, ST_VS_U, ST_VS_HAS, ST_ZS_X, ST_ZS_U, ST_ZS_HAS, ST_ZT, ST_FPREV,
-       ST_HAS_FPREV, ST_N };
+       ST_M = 15, ST_ZBAR = 21, ST_ZVAR, ST_EXCITED, ST_ZMEAN, ST_PZ, ST_PV, ST_AGE,
+       ST_AOUT, ST_LP = 29, ST_LP_STARTED = 39, ST_VS_X, ST_VS_U, ST_VS_HAS, ST_ZS_X,
+       ST_ZS_U, ST_ZS_HAS, ST_ZT, ST_FPREV, ST_HAS_FPREV, ST_RATIO, ST_PAST, ST_NPAST = 58,
+       ST_N };
 /* The constants CF and the per-step-size coefficients CH (fafe_sensors.py). */
-enum { CF_MS, CF_MUS, CF_KS, CF_KT, CF_CMIN, CF_CMAX, CF_QACC, CF_QBIAS, CF_EKS,
-       CF_ZGATE2, CF_ZGATE_MASS2, CF_KBOX0, CF_KBOX1, CF_TARGET0, CF_TARGET1,
-       CF_FLOOR_ALPHA, CF_ABOX0, CF_ABOX1, CF_N };
-enum { CH_RZ, CH_W, CH_FORGET = 2, CH_LP = 5, CH_GAIN = 10, CH_CZ, CH_RA, CH_RHO_V,
-       CH_D_VS, CH_D_ZS, CH_N };
+enum { CF_MS, CF_MUS, CF_KS, CF_KT, CF_CMIN, CF_CMAX, CF_QBIAS, CF_EKS, CF_SNRZ, CF_SNRV,
+       CF_ZGATE_MASS2, CF_KBOX0, CF_KBOX1, CF_TARGET0, CF_TARGET1, CF_FLOOR_ALPHA,
+       CF_ABOX0, CF_ABOX1, CF_SETTLE, CF_RATIO_MAX, CF_VAR_FOUNDED, CF_N };
+enum { CH_RZ, CH_QA, CH_W, CH_WMEAN, CH_FORGET, CH_LP = 7, CH_GAIN = 12, CH_CZ, CH_RA,
+       CH_VZ, CH_RHO_V, CH_D_VS, CH_D_ZS, CH_WNOISE, CH_N };
 
 static const double SQRT2 = 1.4142135623730951;  /* math.sqrt(2.0) */
 
@@ -542,7 +605,7 @@ static void rate_step(double *st, const double *cf, const double *ch, double h,
     double n11 = r11 - h * r12;
     double n12 = r12;
     double n22 = p22;
-    double qa = cf[CF_QACC], qb = cf[CF_QBIAS], h3 = hh * h;
+    double qa = ch[CH_QA], qb = cf[CF_QBIAS], h3 = hh * h;
     n00 += qa * h3 / 3.0 + qb * hh * h3 / 20.0;
     n01 += qa * hh / 2.0 + qb * hh * hh / 8.0;
     n02 += -qb * h3 / 6.0;
@@ -562,49 +625,63 @@ static void rate_step(double *st, const double *cf, const double *ch, double h,
     st[ST_HAS_APREV] = 1.0;
 }
 
-/* damper_efficiency.DamperEfficiencyEstimator.step (with its LowPass of 4 signals) */
-static void eff_step(double *st, const double *cf, const double *ch, double zs_ddot_m,
-                     double zdef_m, double F_req, double v_hat, double var_v) {
+/* damper_efficiency.DamperEfficiencyEstimator.step (with its LowPass of 5 signals) */
+static void eff_step(double *st, const double *cf, const double *ch, double h,
+                     double zs_ddot_m, double zdef_m, double F_req, double v_hat, double var_v,
+                     int consistent) {
     double w = ch[CH_W];
     st[ST_ZBAR] += w * (zdef_m - st[ST_ZBAR]);
     double d = zdef_m - st[ST_ZBAR];
     st[ST_ZVAR] += w * (d * d - st[ST_ZVAR]);
     double x, g2;
     force_posterior(F_req, v_hat, var_v, cf[CF_CMIN], cf[CF_CMAX], &x, &g2);
-    /* lowpass.LowPass.step on [zs_ddot_m, zdef_m, x, g2] */
-    double u[4] = {zs_ddot_m, zdef_m, x, g2}, yv[4];
+    /* lowpass.LowPass.step on [zs_ddot_m, zdef_m, x, g2, v_hat] */
+    double u[5] = {zs_ddot_m, zdef_m, x, g2, v_hat}, yv[5];
     const double *lp = ch + CH_LP;
     double b0 = lp[0], b1 = lp[1], b2 = lp[2], a1 = lp[3], a2 = lp[4];
     double *s = st + ST_LP;
     if (st[ST_LP_STARTED] == 0.0) {
-        for (int i = 0; i < 4; i++) {
+        for (int i = 0; i < 5; i++) {
             s[2 * i] = u[i] - b0 * u[i];
             s[2 * i + 1] = b2 * u[i] - a2 * u[i];
         }
         st[ST_LP_STARTED] = 1.0;
     }
-    for (int i = 0; i < 4; i++) {
+    for (int i = 0; i < 5; i++) {
         double yy = b0 * u[i] + s[2 * i];
         s[2 * i] = b1 * u[i] - a1 * yy + s[2 * i + 1];
         s[2 * i + 1] = b2 * u[i] - a2 * yy;
         yv[i] = yy;
     }
-    double y = yv[0], z = yv[1];
+    double y = yv[0], z = yv[1], vl = yv[4];
     x = yv[2];
     g2 = yv[3];
-    int excited = st[ST_ZVAR] >= cf[CF_ZGATE2];
+    double cz = ch[CH_CZ], var_z = ch[CH_VZ];
+    if (st[ST_AGE] < cf[CF_SETTLE]) {  /* the filters still remember their first sample */
+        st[ST_AGE] += h;
+        st[ST_ZMEAN] = z;
+        st[ST_EXCITED] = 0.0;
+        return;
+    }
+    st[ST_ZMEAN] += ch[CH_WMEAN] * (z - st[ST_ZMEAN]);
+    double dz = z - st[ST_ZMEAN];
+    st[ST_PZ] += w * (dz * dz - st[ST_PZ]);
+    st[ST_PV] += w * (vl * vl - st[ST_PV]);
+    double n_v = ch[CH_RHO_V] * var_v;
+    int excited = consistent && st[ST_PZ] >= (1.0 + cf[CF_SNRZ]) * cz
+                  && st[ST_PV] >= (1.0 + cf[CF_SNRV]) * n_v;
     st[ST_EXCITED] = excited ? 1.0 : 0.0;
     if (!excited)
         return;
-    double f0 = -z, f1 = -x, gain = ch[CH_GAIN], cz = ch[CH_CZ];
-    double cx = g2 * ch[CH_RHO_V] * var_v;
+    double f0 = -z, f1 = -x, gain = ch[CH_GAIN];
+    double cx = PYMAX(g2, 0.0) * ch[CH_RHO_V] * var_v;
     double *theta = st + ST_THETA, *Ms = st + ST_M;
     double th0 = theta[0], th1 = theta[1], th2 = theta[2];
     double iR = 1.0 / (ch[CH_RA] + th1 * th1 * cx / gain);
     double m00 = Ms[0], m01 = Ms[1], m02 = Ms[2], m11 = Ms[3], m12 = Ms[4], m22 = Ms[5];
     double d11 = (f1 * f1 - cx) * iR, d12 = f1 * iR;
     double M[6], th[3];
-    if (st[ST_ZVAR] >= cf[CF_ZGATE_MASS2]) {
+    if (st[ST_ZVAR] - var_z >= cf[CF_ZGATE_MASS2]) {
         double bb[3] = {m00 * th0 + m01 * th1 + m02 * th2 + f0 * y * iR,
                         m01 * th0 + m11 * th1 + m12 * th2 + f1 * y * iR,
                         m02 * th0 + m12 * th1 + m22 * th2 + y * iR};
@@ -651,6 +728,11 @@ static void eff_step(double *st, const double *cf, const double *ch, double zs_d
     theta[0] = t0;
     theta[1] = t1;
     theta[2] = th[2];
+    /* DamperEfficiencyEstimator.alpha_variance: well-founded, alpha told from a load */
+    double k = cf[CF_EKS] / t0, J[3] = {-k * t1 / t0, k, 0.0}, xj[3];
+    double var_a = solve3(Ms, J, xj) ? J[0] * xj[0] + J[1] * xj[1] : INFINITY;
+    if (var_a <= cf[CF_VAR_FOUNDED])
+        st[ST_AOUT] = t1 * cf[CF_EKS] / t0;
 }
 
 /* washout.Washout.step on the state triple (x, u_prev, has_u_prev) */
@@ -662,8 +744,30 @@ static double washout_step(double *w, double d, double h, double u) {
     return w[0];
 }
 
+/* noise_check.HeightNoiseCheck.step on the state (ratio, past samples, their count) */
+static void check_step(double *st, const double *ch, double h, double zdef_m, double a_m) {
+    double v = ch[CH_VZ], *past = st + ST_PAST;
+    if (st[ST_NPAST] == 2.0) {
+        double z0 = past[0], a0 = past[1], v0 = past[2], z1 = past[4], a1 = past[5];
+        double v1 = past[6], h1 = past[7];
+        double r = (zdef_m - z1) / h - (z1 - z0) / h1
+                   - (h1 * (a0 + 2.0 * a1) + h * (2.0 * a1 + a_m)) / 6.0;
+        double c = 1.0 / h1 + 1.0 / h;
+        double var = v / (h * h) + v1 * c * c + v0 / (h1 * h1);
+        st[ST_RATIO] += ch[CH_WNOISE] * (r * r / var - st[ST_RATIO]);
+        for (int i = 0; i < 4; i++)
+            past[i] = past[4 + i];
+        past[4] = zdef_m; past[5] = a_m; past[6] = v; past[7] = h;
+    } else {
+        double *q = past + 4 * (int)st[ST_NPAST];
+        q[0] = zdef_m; q[1] = a_m; q[2] = v; q[3] = h;
+        st[ST_NPAST] += 1.0;
+    }
+}
+
 /* sensors_step(ST, CF, CH, h, zdef_m, zs_ddot_m, zus_ddot_m, F_req)
- *   -> (alpha_hat, zdef_hat, zdef_dot_hat, zs_dot_hat, zs_hat, zt_hat, ms_hat, learning) */
+ *   -> (alpha_hat, zdef_hat, zdef_dot_hat, zs_dot_hat, zs_hat, zt_hat, ms_hat, learning,
+ *       sensors_match, noise_ratio) */
 static PyObject *sensors_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
     double a[5];
@@ -691,16 +795,18 @@ static PyObject *sensors_step(PyObject *self, PyObject *const *args, Py_ssize_t 
     st[ST_FPREV] = F_req;
     st[ST_HAS_FPREV] = 1.0;
     rate_step(st, cf, ch, h, zdef_m, zs_ddot_m - zus_ddot_m, jump);
-    eff_step(st, cf, ch, zs_ddot_m, zdef_m, F_req, st[ST_RX + 1], st[ST_RP + 3]);
+    check_step(st, ch, h, zdef_m, zs_ddot_m - zus_ddot_m);
+    int match = st[ST_RATIO] <= cf[CF_RATIO_MAX];
+    eff_step(st, cf, ch, h, zs_ddot_m, zdef_m, F_req, st[ST_RX + 1], st[ST_RP + 3], match);
     washout_step(st + ST_ZS_X, ch[CH_D_ZS], h,
                  washout_step(st + ST_VS_X, ch[CH_D_VS], h, zs_ddot_m));
     double mass = eks / st[ST_THETA];
     st[ST_ZT] = -(mass * zs_ddot_m + cf[CF_MUS] * zus_ddot_m) / cf[CF_KT];
-    double al = st[ST_THETA + 1] * eks / st[ST_THETA];
-    al = PYMAX(al, 0.0);
+    double al = PYMAX(st[ST_AOUT], 0.0);
     al = PYMIN(al, 1.0);
-    PyObject *res = Py_BuildValue("(dddddddd)", al, st[ST_RX], st[ST_RX + 1], st[ST_VS_X],
-                                  st[ST_ZS_X], st[ST_ZT], mass, st[ST_EXCITED]);
+    PyObject *res = Py_BuildValue("(dddddddddd)", al, st[ST_RX], st[ST_RX + 1], st[ST_VS_X],
+                                  st[ST_ZS_X], st[ST_ZT], mass, st[ST_EXCITED],
+                                  match ? 1.0 : 0.0, st[ST_RATIO]);
     for (int i = 0; i < 3; i++)
         PyBuffer_Release(&vb[i]);
     return res;
@@ -713,18 +819,18 @@ static PyMethodDef methods[] = {
      "plant_rk4(zs, zs_dot, zus, zus_dot, h, max_substep, ms, mus, ks, kt, c_min, c_max, "
      "zr, zr_dot, F_req, alpha) -> new state: QuarterCar.step_stages"},
     {"law_step", (PyCFunction)(void (*)(void))law_step, METH_FASTCALL,
-     "law_step(Phi, Gam, eta, sched, cfg, n, h, x0, x1, x2, x3, zs_ddot, alpha_hat) -> "
-     "(F_req, u, rho, eps, kappa): LpvController.step"},
+     "law_step(Phi, Gam, eta, sched, cfg, n, h, x0, x1, x2, x3, zs_ddot, alpha_hat, v_var) "
+     "-> (F_req, u, rho, eps, kappa): LpvController.step"},
     {"fafe_step", (PyCFunction)(void (*)(void))fafe_step, METH_FASTCALL,
      "fafe_step(Z, models, zdef, zdef_dot, Fc, r0, r1, r_zdef, r_zdef_dot, gamma, z_gate, "
      "t_hold, hold, h) -> (hold, s): FafeEstimator.step"},
     {"observer_step", (PyCFunction)(void (*)(void))observer_step, METH_FASTCALL,
-     "observer_step(FGL, x0, x1, x2, x3, zdef_m, zs_ddot_m, zus_ddot_m, ms, mus, kt) -> "
-     "x(t | t): SuspensionObserver.update"},
+     "observer_step(M, x, P, zdef_m, zs_ddot_m, zus_ddot_m, zt_m): x, P updated in place: "
+     "SuspensionObserver.update"},
     {"sensors_step", (PyCFunction)(void (*)(void))sensors_step, METH_FASTCALL,
      "sensors_step(ST, CF, CH, h, zdef_m, zs_ddot_m, zus_ddot_m, F_req) -> (alpha_hat, "
-     "zdef_hat, zdef_dot_hat, zs_dot_hat, zs_hat, zt_hat, ms_hat, learning): "
-     "SensorFafeEstimator.step"},
+     "zdef_hat, zdef_dot_hat, zs_dot_hat, zs_hat, zt_hat, ms_hat, learning, sensors_match, "
+     "noise_ratio): SensorFafeEstimator.step"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -54,7 +54,7 @@ class ControllerEcu:
                        alpha_hat: float) -> None:
         """``sensors``: the observer's estimate from the three samples."""
         self.x_hat = self.observer.update(h, zdef_m, zs_ddot_m, zus_ddot_m)
-        self.law.step(h, self.x_hat, zs_ddot_m, alpha_hat)
+        self.law.step(h, self.x_hat, zs_ddot_m, alpha_hat, self.observer.rate_variance)
 
     def get_state(self) -> dict:
         return {"law": self.law.get_state(), "x_hat": list(self.x_hat),

@@ -33,21 +33,36 @@ how fast alpha may be learned on a weak excitation). studies/estimator_eiv.py me
 each step's effect.
 
 Estimation: information form (theta, M = the compensated information, with a prior).
-- Gate: a sample is used only while the suspension moves: the variance of zdef_m over
-  ``T_gate`` (an EWMA, independent of the accelerometer noise that makes e, so the gate does
-  not select samples by their regressor error) at least ``zdef_gate``^2. The mass is learned
-  only while it exceeds ``zdef_gate_mass``^2 (it needs more excitation); otherwise the sample
-  updates alpha and b with the mass held (a conditional update), its weight lowered by the
-  held mass's uncertainty (var(theta_1) zdef^2, correlated over the filter's memory): a car
-  whose load is not yet known does not read its mass error as a fault.
+- Gate: a sample is used only while the data hold motion that the declared sensor noise
+  (fmus/core/sensors.py, SensorSpec) cannot explain, measured in the regression's band
+  over ``T_gate`` (EWMAs) by two signal-to-noise ratios:
+    snr_z = P_z / N_z - 1,  P_z = mean (L[zdef_m] - its 1 s mean)^2,  N_z = var(L[n_z]),
+    snr_v = P_v / N_v - 1,  P_v = mean L[v_hat]^2,  N_v = rho_v var_v,
+  the in-band deflection against the in-band height-sensor noise (a test with the many
+  degrees of freedom of white per-sample noise, blind to the accelerometers), and the
+  in-band deflection rate, which makes the regressor Fc, against its declared in-band
+  error. Learning needs snr_z >= ``snr_zdef`` and snr_v >= ``snr_rate``, and that the
+  sensors be as declared (``consistent``, from the rate filter's innovations,
+  fmus/core/fafe_sensors.py): noise larger than declared would pass for motion. At rest or
+  on a smooth road nothing passes and the estimate keeps its last value (the prior at
+  start-up). The mass is learned only while the deflection's own variance over ``T_gate``
+  (the declared noise's subtracted) exceeds ``zdef_gate_mass``^2 (it needs more
+  excitation); otherwise the sample updates alpha and b with the mass held (a conditional
+  update), its weight lowered by the held mass's uncertainty (var(theta_1) zdef^2,
+  correlated over the filter's memory): a car whose load is not yet known does not read
+  its mass error as a fault.
 - Bounded forgetting, per parameter and only on used samples: M_ij <- q_i q_j M_ij,
   q_i = exp(-h / T_i) (alpha fast, mass slow), but no parameter forgets below its target
   information (precision sigma_alpha_target, sigma_mass_target): a weakly excited car keeps
   a longer memory instead of a noisier estimate. The information of alpha never falls below
   that of sigma_alpha_max (bounded covariance).
 - A sample whose compensated information would not leave M positive definite is skipped.
-Unexcited, nothing changes: alpha cannot drift at rest. Per-sample noise r^2 H_REF / h,
-filters and forgetting in continuous time: the same estimator at every step h.
+- Well-founded output: alpha is told from a load only once the mass is known, so the
+  reported ``alpha_out`` follows the estimate only while the posterior std of alpha, the
+  mass's uncertainty included, is at most ``sigma_alpha_founded``; otherwise it keeps its
+  last such value (the prior at start-up): an unknown load is not read as a fault.
+Per-sample noise variances from the declared SensorSpec at the step h, filters and
+forgetting in continuous time: the same estimator at every step h.
 """
 
 from __future__ import annotations
@@ -56,8 +71,8 @@ import math
 
 from .lowpass import LowPass, noise_gain
 from .model import QuarterCarParameters, project
+from .sensors import SensorSpec
 
-H_REF = 1e-3  # [s]
 ALPHA_BOX = (0.0, 1.2)  # internal alpha kept here (slightly above 1: no bias at alpha = 1)
 MASS_BOX = (0.5, 2.0)  # ms_hat / ms0 kept in this range
 
@@ -151,16 +166,18 @@ def _solve2(m11: float, m12: float, m22: float, b1: float, b2: float):
     return (m22 * b1 - m12 * b2) / det, (m11 * b2 - m12 * b1) / det
 
 
-PARAMETERS = ("alpha0", "r_acc", "r_zdef", "f_regression", "zdef_gate", "zdef_gate_mass",
-              "T_gate", "T_alpha",
-              "T_mass", "T_offset", "sigma_alpha0", "sigma_alpha_max", "sigma_alpha_target",
-              "sigma_mass0", "sigma_mass_target", "sigma_offset0")
+PARAMETERS = ("alpha0", "f_regression", "snr_zdef", "snr_rate", "zdef_gate_mass", "T_gate",
+              "T_alpha", "T_mass", "T_offset", "sigma_alpha0", "sigma_alpha_max",
+              "sigma_alpha_target", "sigma_alpha_founded", "sigma_mass0",
+              "sigma_mass_target", "sigma_offset0")
+T_MEAN = 1.0  # [s] the deflection's slow mean, removed from its in-band motion
+SETTLE = 5.0  # time constants of the regression low-pass before the excitation counts
 
 
 class DamperEfficiencyEstimator:
     """Gated, bounded-forgetting, bias-compensated least squares on the body balance."""
 
-    def __init__(self, p: QuarterCarParameters, **kw: float):
+    def __init__(self, p: QuarterCarParameters, spec: SensorSpec, **kw: float):
         missing = sorted(set(PARAMETERS) - set(kw))
         unknown = sorted(set(kw) - set(PARAMETERS))
         if missing or unknown:
@@ -171,10 +188,10 @@ class DamperEfficiencyEstimator:
             if not ok:
                 rule = "in [0, 1]" if name == "alpha0" else "finite and > 0"
                 raise ValueError(f"{name} = {v!r} is not allowed: must be {rule}")
-        self.p = p
+        self.p, self.spec = p, spec
         self.ks, self.ms0 = p.ks, p.ms
-        self.r_acc2, self.r_zdef2 = kw["r_acc"] ** 2, kw["r_zdef"] ** 2
-        self.z_gate2, self.z_gate_mass2 = kw["zdef_gate"] ** 2, kw["zdef_gate_mass"] ** 2
+        self.snr_z, self.snr_v = kw["snr_zdef"], kw["snr_rate"]
+        self.z_gate_mass2 = kw["zdef_gate_mass"] ** 2
         self.T_gate = kw["T_gate"]
         self.T = (kw["T_mass"], kw["T_alpha"], kw["T_offset"])
         k1 = self.ks / self.ms0
@@ -186,11 +203,20 @@ class DamperEfficiencyEstimator:
         self.target = (1.0 / (kw["sigma_mass_target"] * k1) ** 2,
                        (self.ms0 / kw["sigma_alpha_target"]) ** 2)
         self.floor_alpha = (self.ms0 / kw["sigma_alpha_max"]) ** 2
-        self.zbar = 0.0
+        self.var_founded = kw["sigma_alpha_founded"] ** 2
+        self.alpha_out = kw["alpha0"]  # the last well-founded estimate (the prior at first)
+        self.zbar = 0.0  # mean and variance of zdef_m over T_gate (the mass gate)
         self.zvar = 0.0
+        self.zmean = 0.0  # slow mean of L[zdef_m] (T_MEAN)
+        self.age = 0.0  # [s] since the first sample (the excitation counts after t_settle)
+        # the low-pass starts on the first (noisy) sample: its excitation measures count
+        # once it has forgotten it, SETTLE time constants 1 / (zeta w_c) later
+        self.t_settle = SETTLE / (2.0 * math.pi * kw["f_regression"] / math.sqrt(2.0))
+        self.p_z = 0.0  # in-band powers over T_gate: deflection motion, rate
+        self.p_v = 0.0
         self.excited = False
         self._coef: dict[float, tuple] = {}
-        self.lowpass = LowPass(kw["f_regression"], 4)
+        self.lowpass = LowPass(kw["f_regression"], 5)
         self._gain: tuple[float, float] = (math.nan, math.nan)
 
     def lowpass_gain(self, h: float) -> float:
@@ -204,43 +230,74 @@ class DamperEfficiencyEstimator:
         """The internal estimate (in ALPHA_BOX, not clipped to [0, 1])."""
         return self.theta[1] * self.ks / self.theta[0]
 
+    def alpha_variance(self) -> float:
+        """Posterior variance of alpha = theta_2 ks / theta_1, the mass's uncertainty
+        included (first order: J M^-1 J', J = ks / theta_1 [-theta_2 / theta_1, 1, 0])."""
+        th0, th1 = self.theta[0], self.theta[1]
+        k = self.ks / th0
+        J = [-k * th1 / th0, k, 0.0]
+        x = _solve3(self.M, J)
+        return math.inf if x is None else J[0] * x[0] + J[1] * x[1]
+
     @property
     def mass(self) -> float:
         return self.ks / self.theta[0]
 
-    def sample_noise(self, h: float) -> tuple[float, float]:
-        """(variance of the low-passed zdef_m noise, variance of one zs_ddot_m sample) at
-        step h (the sensors' per-sample variances scaled with the rate, H_REF)."""
-        return self.r_zdef2 * (H_REF / h) * self.lowpass_gain(h), self.r_acc2 * (H_REF / h)
+    def sample_noise(self, h: float) -> tuple[float, float, float]:
+        """(variance of the low-passed zdef_m noise, variance of one zs_ddot_m sample, of
+        one zdef_m sample) at step h, from the declared sensors."""
+        var_z = self.spec.variance("zdef", h)
+        return var_z * self.lowpass_gain(h), self.spec.variance("zs_ddot", h), var_z
 
     def _coefficients(self, h: float) -> tuple:
+        """(EWMA weight over T_gate, over T_MEAN, the forgetting factors) at step h."""
         c = self._coef.get(h)
         if c is None:
             if len(self._coef) > 16:
                 self._coef.clear()
             c = self._coef[h] = (1.0 - math.exp(-h / self.T_gate),
+                                 1.0 - math.exp(-h / T_MEAN),
                                  tuple(math.exp(-h / T) for T in self.T))
         return c
 
+    def _excitation(self, h: float, w: float, w_mean: float, z: float, vl: float, cz: float,
+                    n_v: float) -> bool:
+        """Update the in-band powers; True while they hold motion the declared noise cannot
+        explain: snr_z = P_z / N_z - 1 >= snr_zdef and snr_v = P_v / N_v - 1 >= snr_rate
+        (module docstring). False while the filters still remember their first sample."""
+        if self.age < self.t_settle:
+            self.age += h
+            self.zmean = z
+            return False
+        self.zmean += w_mean * (z - self.zmean)
+        dz = z - self.zmean
+        self.p_z += w * (dz * dz - self.p_z)
+        self.p_v += w * (vl * vl - self.p_v)
+        return self.p_z >= (1.0 + self.snr_z) * cz and self.p_v >= (1.0 + self.snr_v) * n_v
+
     def step(self, h: float, zs_ddot_m: float, zdef_m: float, F_req: float, v_hat: float,
-             var_v: float, rho_v: float) -> None:
+             var_v: float, rho_v: float, consistent: bool = True) -> None:
         """One sample. ``v_hat``, ``var_v``: the deflection rate's posterior mean and error
-        variance; ``rho_v``: the fraction of that variance inside the regression's band."""
-        w, forget = self._coefficients(h)
+        variance; ``rho_v``: the fraction of that variance inside the regression's band;
+        ``consistent``: the sensors behave as declared (nothing is learned otherwise)."""
+        w, w_mean, forget = self._coefficients(h)
         self.zbar += w * (zdef_m - self.zbar)
         d = zdef_m - self.zbar
         self.zvar += w * (d * d - self.zvar)
         x, g2 = force_posterior(F_req, v_hat, var_v, self.p)
         # both sides of the balance through the same low-pass (the balance is linear in
         # the signals, so it holds for the filtered ones): out-of-band noise goes
-        y, z, x, g2 = self.lowpass.step(h, [zs_ddot_m, zdef_m, x, g2])
-        self.excited = self.zvar >= self.z_gate2
+        y, z, x, g2, vl = self.lowpass.step(h, [zs_ddot_m, zdef_m, x, g2, v_hat])
+        cz, r_acc_h, var_z = self.sample_noise(h)  # var of filtered n_z, of n_s, of n_z
+        # the powers are updated whether or not the sensors are as declared
+        self.excited = self._excitation(h, w, w_mean, z, vl, cz, rho_v * var_v) and consistent
         if not self.excited:
             return
         f0, f1 = -z, -x
         gain = self.lowpass_gain(h)
-        cz, r_acc_h = self.sample_noise(h)  # var of filtered n_z, of one n_s sample
-        cx = g2 * rho_v * var_v  # var of the filtered regressor error L[g e]
+        # var of the filtered regressor error L[g e]; the low-pass of the squared slope,
+        # which jumps between 0 and c_max^2, rings below 0 after a jump: a variance is not
+        cx = max(g2, 0.0) * rho_v * var_v
         th0, th1, th2 = self.theta
         # weight: 1 / the residual's noise density per sample. n_s is white (the filter
         # keeps its density); theta_2 L[g e] is correlated over the filter's memory, about
@@ -250,7 +307,7 @@ class DamperEfficiencyEstimator:
         m00, m01, m02, m11, m12, m22 = self.M
         d11 = (f1 * f1 - cx) * iR
         d12 = f1 * iR
-        if self.zvar >= self.z_gate_mass2:  # full update: mass, alpha, offset
+        if self.zvar - var_z >= self.z_gate_mass2:  # full update: mass, alpha, offset
             b = [m00 * th0 + m01 * th1 + m02 * th2 + f0 * y * iR,
                  m01 * th0 + m11 * th1 + m12 * th2 + f1 * y * iR,
                  m02 * th0 + m12 * th1 + m22 * th2 + y * iR]
@@ -288,21 +345,28 @@ class DamperEfficiencyEstimator:
         if M[3] < self.floor_alpha:
             M[3] = self.floor_alpha
         self.theta, self.M = [t0, t1, theta[2]], M
+        if self.alpha_variance() <= self.var_founded:  # well-founded: alpha told from a load
+            self.alpha_out = self.alpha
 
     def get_state(self) -> dict:
-        return {"theta": list(self.theta), "M": list(self.M), "zbar": self.zbar,
-                "zvar": self.zvar, "excited": self.excited,
-                "lowpass": self.lowpass.get_state()}
+        return {"theta": list(self.theta), "M": list(self.M), "alpha_out": self.alpha_out,
+                "zbar": self.zbar,
+                "zvar": self.zvar, "zmean": self.zmean, "p_z": self.p_z, "p_v": self.p_v,
+                "age": self.age,
+                "excited": self.excited, "lowpass": self.lowpass.get_state()}
 
     def set_state(self, d: dict) -> None:
         theta = [float(v) for v in d["theta"]]
         M = [float(v) for v in d["M"]]
-        zbar, zvar = float(d["zbar"]), float(d["zvar"])
+        stats = [float(d[k]) for k in ("zbar", "zvar", "zmean", "p_z", "p_v", "age",
+                                        "alpha_out")]
         if len(theta) != 3 or len(M) != 6 or \
-                not all(math.isfinite(v) for v in theta + M + [zbar, zvar]):
-            raise ValueError("damper-efficiency state: theta (3), M (6) must be finite")
+                not all(math.isfinite(v) for v in theta + M + stats):
+            raise ValueError("damper-efficiency state: theta (3), M (6) and the excitation "
+                             "statistics must be finite")
         if not theta[0] > 0.0:
             raise ValueError("damper-efficiency state: theta[0] = ks/ms must be > 0")
         self.lowpass.set_state(d["lowpass"])
         self.theta, self.M = theta, M
-        self.zbar, self.zvar, self.excited = zbar, zvar, bool(d["excited"])
+        self.zbar, self.zvar, self.zmean, self.p_z, self.p_v, self.age, self.alpha_out = stats
+        self.excited = bool(d["excited"])

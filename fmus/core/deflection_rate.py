@@ -10,9 +10,11 @@ Sampled data (one sample of the three sensors per communication step h): between
 samples a_m is taken linear (trapezoid: zdef_dot gains h (a_prev + a) / 2, exact for a
 piecewise-linear acceleration, no half-step lag), then the filter corrects with zdef_m.
 n_a is white with the density of the accelerometers (r_acc per sample at H_REF, so
-q_a = r_acc^2 H_REF), n_z white with per-sample variance r_zdef^2 H_REF / h: the filter is
-the consistent discretisation of one continuous-time filter and behaves the same at every
-step (bandwidth ~ (q_a / (r_zdef^2 H_REF))^(1/4), 71 rad/s at the default noise).
+q_a = r_acc^2 H_REF, plus the rounding of a quantised accelerometer, q^2 / 12 per sample),
+n_z white with the declared per-sample variance of the height sensor (r_zdef^2 H_REF / h +
+q_zdef^2 / 12, fmus/core/sensors.py): the filter is the consistent discretisation of one
+continuous-time filter and behaves the same at every step (bandwidth ~ (q_a / (r_zdef^2
+H_REF))^(1/4), 71 rad/s at the default noise).
 
 Besides the estimate, the posterior variance of zdef_dot (``var_rate``) is what the fault
 estimator needs to correct for the errors-in-variables of its regressor
@@ -38,10 +40,13 @@ class DeflectionRateFilter:
     """[zdef, zdef_dot, acceleration bias] from zdef_m and zs_ddot_m - zus_ddot_m."""
 
     def __init__(self, r_zdef: float, r_acc: float, q_bias: float, p_zdef0: float = 1e-3,
-                 p_rate0: float = 1e-2, p_bias0: float = 0.1):
+                 p_rate0: float = 1e-2, p_bias0: float = 0.1, quantum_zdef: float = 0.0,
+                 quantum_acc: float = 0.0):
         self.r_zdef = _positive("r_zdef", r_zdef)
         self.r_acc = _positive("r_acc", r_acc)
         self.q_bias = _positive("q_bias", q_bias, allow_zero=True)
+        self.quantum_zdef = _positive("quantum_zdef", quantum_zdef, allow_zero=True)
+        self.quantum_acc = _positive("quantum_acc", quantum_acc, allow_zero=True)
         self.q_acc = self.r_acc**2 * H_REF  # [m^2/s^3] white-noise density of a_m
         self.x = [0.0, 0.0, 0.0]
         # P = [[p00, p01, p02], [., p11, p12], [., ., p22]] stored as 6 floats
@@ -74,8 +79,14 @@ class DeflectionRateFilter:
         return self.P[3]
 
     def sample_variance(self, h: float) -> float:
-        """Variance of one zdef_m sample at step h [m^2] (scaled with the rate, H_REF)."""
-        return self.r_zdef**2 * (H_REF / h)
+        """Variance of one zdef_m sample at step h [m^2] (noise scaled with the rate, H_REF;
+        rounding q^2 / 12)."""
+        return self.r_zdef**2 * (H_REF / h) + self.quantum_zdef**2 / 12.0
+
+    def acc_density(self, h: float) -> float:
+        """White-noise density of a_m [m^2/s^3] at step h: the accelerometers' noise and
+        their rounding (q^2 / 12 per sample, a density q^2 h / 12)."""
+        return self.q_acc + self.quantum_acc**2 / 12.0 * h
 
     def step(self, h: float, zdef_m: float, a_m: float, jump: float = 0.0) -> None:
         """Predict from the previous sample to this one (h later), then correct with zdef_m.
@@ -104,7 +115,7 @@ class DeflectionRateFilter:
         n11 = r11 - h * r12
         n12 = r12
         n22 = p22
-        qa, qb = self.q_acc, self.q_bias
+        qa, qb = self.acc_density(h), self.q_bias
         h3 = hh * h
         n00 += qa * h3 / 3.0 + qb * hh * h3 / 20.0
         n01 += qa * hh / 2.0 + qb * hh * hh / 8.0
@@ -146,7 +157,7 @@ def filtered_rate_error(f: DeflectionRateFilter, h: float,
 
     hh = h * h
     F = np.array([[1.0, h, -0.5 * hh], [0.0, 1.0, -h], [0.0, 0.0, 1.0]])
-    qa, qb = f.q_acc, f.q_bias
+    qa, qb = f.acc_density(h), f.q_bias
     Q = qa * np.array([[hh * h / 3.0, hh / 2.0, 0.0], [hh / 2.0, h, 0.0], [0.0, 0.0, 0.0]])
     Q += qb * np.array([[hh * hh * h / 20.0, hh * hh / 8.0, -hh * h / 6.0],
                         [hh * hh / 8.0, hh * h / 3.0, -hh / 2.0],

@@ -6,7 +6,12 @@ observer of the damper's loss, driven by the commanded force, f = (alpha - 1) Fc
 Fc = proj_D(F_req) the healthy-damper force), on a measurement that no road can fake:
 
 1. deflection rate: a kinematic Kalman filter, zdef'' = zs_ddot_m - zus_ddot_m, corrected
-   by zdef_m (fmus/core/deflection_rate.py): zdef_hat, zdef_dot_hat and its variance;
+   by zdef_m (fmus/core/deflection_rate.py): zdef_hat, zdef_dot_hat and its variance; and
+   the check that the height sensor is as noisy as declared, the same kinematics on the raw
+   samples (fmus/core/noise_check.py): its ratio of measured to declared noise variance
+   over ``T_noise`` is the ``noise_ratio`` output (1 on any road when the sensor is as
+   declared), ``sensors_match`` = 1 while it is at most ``noise_ratio_max``. While it is not,
+   nothing is learned: noise larger than declared would pass for excitation;
 2. damper efficiency: the body's force balance ms zs'' = -ks zdef - alpha Fc, low-passed,
    gated, bias-compensated least squares with bounded forgetting that also learns ms (the
    errors in variables of Fc, built from the estimated rate, compensated;
@@ -39,18 +44,23 @@ from .damper_efficiency import ALPHA_BOX, DamperEfficiencyEstimator
 from .deflection_rate import DeflectionRateFilter, filtered_rate_error
 from .design import SensorsObserverDesign
 from .model import QuarterCarParameters, project, resolve_tuning
+from .noise_check import HeightNoiseCheck
+from .sensors import SPEC, SensorSpec
 from .washout import Washout
 
 # the layout of the compiled step's state (ST_* of _kernels.c), checked against it
-_ST_N = 42
+_ST_N = 59
 if native.KERNELS is not None and native.KERNELS.ST_N != _ST_N:
     raise ImportError(f"_kernels.ST_N = {native.KERNELS.ST_N}, fafe_sensors expects {_ST_N}")
 
-# Tuning keys of the sensors mode and their meaning (defaults: artifact observer.sensors).
-_BALANCE = tuple(k for k in damper_efficiency.PARAMETERS if k not in ("r_acc", "r_zdef"))
-TUNING = ("r_zdef_m", "r_zs_ddot_m", "r_zus_ddot_m", "q_acc_bias", "tau_washout") + _BALANCE
+# Tuning keys of the sensors mode: the declared sensors (SPEC, defaults SensorSpec()) and
+# the design (defaults: artifact observer.sensors).
+_BALANCE = damper_efficiency.PARAMETERS
+DESIGN = ("q_acc_bias", "tau_washout", "T_noise", "noise_ratio_max") + _BALANCE
+TUNING = SPEC + DESIGN
 OUTPUTS = ("f_hat", "alpha_hat", "zs_hat", "zs_dot_hat", "zus_hat", "zus_dot_hat",
-           "zdef_hat", "zdef_dot_hat", "zt_hat", "ms_hat", "learning")
+           "zdef_hat", "zdef_dot_hat", "zt_hat", "ms_hat", "learning", "sensors_match",
+           "noise_ratio")
 
 
 class SensorFafeEstimator:
@@ -61,13 +71,24 @@ class SensorFafeEstimator:
         problems = p.problems()
         if problems:
             raise ValueError("; ".join(problems))
-        t = resolve_tuning(design.tuning, tuning, TUNING, nonnegative=("q_acc_bias",))
+        defaults = {**SensorSpec().__dict__, **design.tuning}
+        t = resolve_tuning(defaults, tuning, TUNING,
+                           nonnegative=("q_acc_bias",) + SPEC)
         self.tuning, self.p = t, p
-        self._rate = DeflectionRateFilter(t["r_zdef_m"], math.hypot(t["r_zs_ddot_m"],
-                                                                     t["r_zus_ddot_m"]),
-                                         t["q_acc_bias"])
-        self._eff = DamperEfficiencyEstimator(
-            p, r_acc=t["r_zs_ddot_m"], r_zdef=t["r_zdef_m"], **{k: t[k] for k in _BALANCE})
+        self.spec = spec = SensorSpec(**{k: t[k] for k in SPEC})
+        for name in SPEC[:3]:
+            if not t[name] > 0.0:
+                raise ValueError(f"{name} = {t[name]!r} is not allowed: the estimator needs "
+                                 "a declared noise > 0 on every sensor")
+        if not t["noise_ratio_max"] > 1.0:
+            raise ValueError(f"noise_ratio_max = {t['noise_ratio_max']!r} is not allowed: "
+                             "must be > 1 (the ratio of a sensor as declared)")
+        self._rate = DeflectionRateFilter(
+            spec.sigma_zdef, math.hypot(spec.sigma_zs_ddot, spec.sigma_zus_ddot),
+            t["q_acc_bias"], quantum_zdef=spec.q_zdef,
+            quantum_acc=math.hypot(spec.q_zs_ddot, spec.q_zus_ddot))
+        self._eff = DamperEfficiencyEstimator(p, spec, **{k: t[k] for k in _BALANCE})
+        self._check = HeightNoiseCheck(spec, t["T_noise"])
         self._rho: dict[float, float] = {}
         self._vs = Washout(t["tau_washout"])  # zs_dot from zs_ddot_m
         self._zs = Washout(t["tau_washout"])  # zs from zs_dot_hat
@@ -79,9 +100,10 @@ class SensorFafeEstimator:
         self._live = True  # the parts hold the state (the array is packed before a step)
         self._out: tuple | None = None
         e = self._eff
-        self._cf = np.array((p.ms, p.mus, p.ks, p.kt, p.c_min, p.c_max, self._rate.q_acc,
-                             self._rate.q_bias, e.ks, e.z_gate2, e.z_gate_mass2, *e.k_box,
-                             *e.target, e.floor_alpha, *ALPHA_BOX))
+        self._cf = np.array((p.ms, p.mus, p.ks, p.kt, p.c_min, p.c_max, self._rate.q_bias,
+                             e.ks, e.snr_z, e.snr_v, e.z_gate_mass2, *e.k_box, *e.target,
+                             e.floor_alpha, *ALPHA_BOX, e.t_settle, t["noise_ratio_max"],
+                             e.var_founded))
         self._ch: dict[float, np.ndarray] = {}
 
     # the parts, current whichever code ran the last step
@@ -101,42 +123,50 @@ class SensorFafeEstimator:
     zs = _part("_zs", "The washout of zs_dot_hat: zs_hat (Washout).")
     zt = _part("_zt", "zt_hat [m] at the last sample.")
     F_prev = _part("_F_prev", "The request of the previous sample [N] (None before).")
+    check = _part("_check", "The height-noise check (HeightNoiseCheck).")
     del _part
 
     def _pack(self) -> None:
         """The parts' state into ``_st`` (layout _ST_* = ST_* of _kernels.c)."""
-        r, e, vs, zs = self._rate, self._eff, self._vs, self._zs
+        r, e, vs, zs, c = self._rate, self._eff, self._vs, self._zs, self._check
         lp = e.lowpass
+        past = c.past + [0.0] * (8 - len(c.past))
         self._st[:] = (*r.x, *r.P, r.a_prev or 0.0, r.a_prev is not None, r.gain_rate,
-                       *e.theta, *e.M, e.zbar, e.zvar, e.excited, *lp.s, lp.started,
+                       *e.theta, *e.M, e.zbar, e.zvar, e.excited, e.zmean, e.p_z, e.p_v,
+                       e.age, e.alpha_out, *lp.s, lp.started,
                        vs.x, vs.u_prev or 0.0, vs.u_prev is not None,
                        zs.x, zs.u_prev or 0.0, zs.u_prev is not None,
-                       self._zt, self._F_prev or 0.0, self._F_prev is not None)
+                       self._zt, self._F_prev or 0.0, self._F_prev is not None,
+                       c.ratio, *past, len(c.past) // 4)
 
     def _unpack(self) -> None:
         st = self._st.tolist()
-        r, e, vs, zs = self._rate, self._eff, self._vs, self._zs
+        r, e, vs, zs, c = self._rate, self._eff, self._vs, self._zs, self._check
         r.x, r.P = st[0:3], st[3:9]
         r.a_prev = st[9] if st[10] else None
         r.gain_rate = st[11]
-        e.theta, e.M, e.zbar, e.zvar, e.excited = st[12:15], st[15:21], st[21], st[22], \
-            bool(st[23])
-        e.lowpass.s, e.lowpass.started = st[24:32], bool(st[32])
-        vs.x, vs.u_prev = st[33], st[34] if st[35] else None
-        zs.x, zs.u_prev = st[36], st[37] if st[38] else None
-        self._zt = st[39]
-        self._F_prev = st[40] if st[41] else None
+        e.theta, e.M, e.zbar, e.zvar = st[12:15], st[15:21], st[21], st[22]
+        e.excited, e.zmean, e.p_z, e.p_v, e.age = bool(st[23]), st[24], st[25], st[26], st[27]
+        e.alpha_out = st[28]
+        e.lowpass.s, e.lowpass.started = st[29:39], bool(st[39])
+        vs.x, vs.u_prev = st[40], st[41] if st[42] else None
+        zs.x, zs.u_prev = st[43], st[44] if st[45] else None
+        self._zt = st[46]
+        self._F_prev = st[47] if st[48] else None
+        c.ratio, c.past = st[49], st[50:50 + 4 * int(st[58])]
         self._live = True
 
     def _coefficients(self, h: float) -> np.ndarray:
-        """CH of _kernels.c at step h: the per-step coefficients of the parts' own code."""
+        """CH of _kernels.c at step h: the per-step coefficients of the parts' own code
+        (the same functions, so the same values)."""
         c = self._ch.get(h)
         if c is None:
             e = self._eff
-            w, forget = e._coefficients(h)
-            c = np.array((self._rate.sample_variance(h), w, *forget,
-                          *e.lowpass.coefficients(h), e.lowpass_gain(h), *e.sample_noise(h),
-                          self._rho_v(h), self._vs.decay(h), self._zs.decay(h)))
+            w, w_mean, forget = e._coefficients(h)
+            c = np.array((self._rate.sample_variance(h), self._rate.acc_density(h), w,
+                          w_mean, *forget, *e.lowpass.coefficients(h), e.lowpass_gain(h),
+                          *e.sample_noise(h), self._rho_v(h), self._vs.decay(h),
+                          self._zs.decay(h), self._check.weight(h)))
             if len(self._ch) > 16:
                 self._ch.clear()
             self._ch[h] = c
@@ -169,11 +199,13 @@ class SensorFafeEstimator:
         if self.F_prev is not None and F_req != self.F_prev:
             v = self.rate.rate
             dF = project(F_req, v, self.p) - project(self.F_prev, v, self.p)
-            jump = -(1.0 / self.eff.mass + 1.0 / self.p.mus) * self.alpha_hat * dF
+            # alpha / ms is what the balance identifies (even while ms is not yet known)
+            jump = -(1.0 / self.eff.mass + 1.0 / self.p.mus) * self._alpha_now() * dF
         self._F_prev = float(F_req)
         self.rate.step(h, zdef_m, zs_ddot_m - zus_ddot_m, jump)
+        self.check.step(h, zdef_m, zs_ddot_m - zus_ddot_m)
         self.eff.step(h, zs_ddot_m, zdef_m, F_req, self.rate.rate, self.rate.var_rate,
-                      self._rho_v(h))
+                      self._rho_v(h), self.sensors_match)
         self.zs.step(h, self.vs.step(h, zs_ddot_m))
         self._zt = -(self.eff.mass * zs_ddot_m + self.p.mus * zus_ddot_m) / self.p.kt
 
@@ -188,27 +220,38 @@ class SensorFafeEstimator:
             rho = self._rho[h] = var_f / var
         return rho
 
+    def _alpha_now(self) -> float:
+        """The current estimate of alpha in [0, 1] (not yet well-founded, perhaps)."""
+        return min(max(self.eff.alpha, 0.0), 1.0)
+
+    @property
+    def sensors_match(self) -> bool:
+        """The height sensor is as noisy as declared (fmus/core/noise_check.py)."""
+        return self.check.ratio <= self.tuning["noise_ratio_max"]
+
     @property
     def alpha_hat(self) -> float:
-        return min(max(self.eff.alpha, 0.0), 1.0)
+        """The last well-founded estimate, in [0, 1]."""
+        return min(max(self.eff.alpha_out, 0.0), 1.0)
 
     def outputs(self, F_req: float) -> tuple[float, ...]:
         """The values of OUTPUTS (f_hat from the current request, the rest from the state)."""
         if not self._live:  # the compiled step's values
-            a, zd, vd, vs, zs, zt, mass, learning = self._out
+            a, zd, vd, vs, zs, zt, mass, learning, match, ratio = self._out
             return ((a - 1.0) * project(F_req, vd, self.p), a, zs, vs, zs - zd, vs - vd, zd,
-                    vd, zt, mass, learning)
+                    vd, zt, mass, learning, match, ratio)
         a = self.alpha_hat
         zd, vd = self.rate.zdef, self.rate.rate
         vs, zs = self.vs.x, self.zs.x
         f_hat = (a - 1.0) * project(F_req, vd, self.p)
         return (f_hat, a, zs, vs, zs - zd, vs - vd, zd, vd, self.zt, self.eff.mass,
-                1.0 if self.eff.excited else 0.0)
+                1.0 if self.eff.excited else 0.0, 1.0 if self.sensors_match else 0.0,
+                self.check.ratio)
 
     def get_state(self) -> dict:
         return {"rate": self.rate.get_state(), "eff": self.eff.get_state(),
                 "vs": self.vs.get_state(), "zs": self.zs.get_state(), "zt": self.zt,
-                "F_prev": self.F_prev}
+                "F_prev": self.F_prev, "check": self.check.get_state()}
 
     def set_state(self, d: dict) -> None:
         zt = float(d["zt"])
@@ -218,5 +261,6 @@ class SensorFafeEstimator:
         self.eff.set_state(d["eff"])
         self.vs.set_state(d["vs"])
         self.zs.set_state(d["zs"])
+        self.check.set_state(d["check"])
         self._zt = zt
         self._F_prev = None if d["F_prev"] is None else float(d["F_prev"])

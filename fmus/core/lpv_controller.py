@@ -150,10 +150,10 @@ class LpvController:
         its LAW_* enum), or None for a schedule it does not know (then Python runs)."""
         sc = self.schedule
         if type(sc) is CompensationSchedule:
-            kind, sp = 0.0, (1.0,) * 6 + (0.0,)
+            kind, sp = 0.0, (1.0,) * 6 + (0.0, 0.0, 1.0, 1.0)
         elif type(sc) is ExcitationSchedule:
             kind, sp = 1.0, (sc.tau_short, sc.tau_long, sc.r0, sc.r1, sc.w_hp, sc.phi0,
-                             sc.phi1)
+                             sc.phi1, sc.snr0, sc.snr1, sc.tau_release)
         else:
             return None
         p = self.p
@@ -199,9 +199,10 @@ class LpvController:
             self._cache[key] = hit
         return hit
 
-    def step(self, h: float, x, zs_ddot: float, alpha_hat: float) -> None:
+    def step(self, h: float, x, zs_ddot: float, alpha_hat: float, v_var: float = 0.0) -> None:
         """One sample: x = [zdef, zs_dot, zt, zus_dot] and zs_ddot measured (or estimated)
-        now, alpha_hat the current estimate; the request for the next step is then held."""
+        now, alpha_hat the current estimate, v_var the variance of the error of
+        x[1] - x[3] (0 for the true state); the request for the next step is then held."""
         if not (math.isfinite(h) and h > 0.0):
             raise ValueError(f"h = {h!r} is not allowed: must be finite and > 0")
         if not math.isfinite(alpha_hat):
@@ -210,14 +211,14 @@ class LpvController:
             Phi, Gam = self._discrete(float(h), self.rho)
             self.F_req, self.u, self.rho, self.eps, self.kappa = self._k.law_step(
                 Phi, Gam, self.eta, self.schedule.state, self._cfg, self.n_eta, h,
-                x[0], x[1], x[2], x[3], zs_ddot, alpha_hat)
+                x[0], x[1], x[2], x[3], zs_ddot, alpha_hat, v_var)
             return
         x = [float(v) for v in x]
         Phi, Gam = self._discrete(float(h), self.rho)
         self.eta = Phi @ self.eta + Gam @ np.array(x + [float(zs_ddot)])
         v = x[1] - x[3]
         if self.fault_tolerant:
-            self.kappa, lam = self.schedule.update(h, x, zs_ddot)
+            self.kappa, lam = self.schedule.update(h, x, zs_ddot, v_var)
         else:
             self.kappa, lam = 0.0, 1.0
         g = self.compensation(alpha_hat)
@@ -255,12 +256,12 @@ class LpvController:
 class CompensationSchedule:
     """The compensation exponent kappa of the FTC law: full compensation (kappa = 1)."""
 
-    state = np.zeros(5)  # none; the compiled step's argument (never written for this one)
+    state = np.zeros(6)  # none; the compiled step's argument (never written for this one)
 
     def reset(self) -> None:
         pass
 
-    def update(self, h: float, x, zs_ddot: float) -> tuple[float, float]:
+    def update(self, h: float, x, zs_ddot: float, v_var: float = 0.0) -> tuple[float, float]:
         return 1.0, 1.0
 
     def get_state(self) -> dict:
@@ -271,46 +272,58 @@ class CompensationSchedule:
 
 
 class ExcitationSchedule(CompensationSchedule):
-    """kappa and the anti-windup domain from two features of the deflection rate v.
+    """kappa and the anti-windup domain from features of the deflection rate v.
 
-    - stationarity sigma: mean square of v over a long window (tau_long) against a short
-      one (tau_short): about 1 on a continuous rough road, near 0 while an isolated event
-      (a bump on a smooth road) is under way;
+    - excitation: the mean square of v over a short window (tau_short) against the variance
+      of v's own estimation error (``v_var``, the observer's; V_FLOOR^2 with the true
+      state), a signal-to-noise ratio mapped from [snr0, snr1] to arm(snr) in [0, 1]: only
+      motion the sensor noise cannot explain asks for compensation;
+    - stationarity sigma: mean square of v over a long window (tau_long) against the short
+      one: about 1 on a continuous rough road, near 0 while an isolated event (a bump on a
+      smooth road) is under way;
     - high-frequency fraction phi: mean square of v high-passed at f_hp against that of v,
-      both over tau_short (a bump's frequency grows with the speed).
-    kappa = 1 - (1 - sigma) * s(phi), s the ramp from phi0 to phi1: compensate, except during
-    an isolated high-frequency event, where the leaking damper's softness pays. The clamp
-    exponent is 1 - sigma: the filter state keeps the healthy intent on a continuous road
-    (the faulty damper is used at its ceiling for as long as the healthy controller wants
-    more) and is bound to the faulty domain during an event.
+      both over tau_short (a bump's frequency grows with the speed), s(phi) the ramp from
+      phi0 to phi1.
+    The target is arm * (1 - (1 - sigma) s(phi)): compensate a continuous excitation and an
+    isolated one at or below the body mode, not an isolated high-frequency event (where the
+    leaking damper's softness pays). Causal safety: kappa follows a higher target at once,
+    but comes down to a lower one only while the excitation is not above its running level
+    (short mean square <= long), with time constant tau_release; so a compensation in place
+    when an event starts is kept through the event instead of being withdrawn at its sharpest
+    point, and a quiet road leaves nothing armed for the next event. The clamp exponent is
+    1 - sigma: the filter state keeps the healthy intent on a continuous road (the faulty
+    damper is used at its ceiling for as long as the healthy controller wants more) and is
+    bound to the faulty domain during an event.
 
-    Both features divide by the short mean square plus V_FLOOR^2 (1 mm/s): at rest the car is
-    on a quiet, continuous road (sigma = 1, phi = 0) and the features stay continuous
-    functions of the signal instead of 0/0."""
+    Both the ratios divide by a mean square plus V_FLOOR^2 (1 mm/s): they stay continuous
+    functions of the signal instead of 0/0 at rest."""
 
     V_FLOOR = 1e-3  # [m/s] deflection rate below which nothing is an event
 
     def __init__(self, tau_short: float = 0.1, tau_long: float = 2.0, r0: float = 0.2,
-                 r1: float = 0.6, f_hp: float = 3.0, phi0: float = 0.15, phi1: float = 0.3):
-        for name, v in (("tau_short", tau_short), ("tau_long", tau_long), ("f_hp", f_hp)):
+                 r1: float = 0.6, f_hp: float = 3.0, phi0: float = 0.15, phi1: float = 0.3,
+                 snr0: float = 4.0, snr1: float = 16.0, tau_release: float = 2.0):
+        for name, v in (("tau_short", tau_short), ("tau_long", tau_long), ("f_hp", f_hp),
+                        ("tau_release", tau_release)):
             _check(name, v, 0.0, math.inf, lo_open=True)
-        for name, v in (("r0", r0), ("phi0", phi0)):
+        for name, v in (("r0", r0), ("phi0", phi0), ("snr0", snr0)):
             _check(name, v, 0.0, math.inf)
-        if not r1 > r0:
-            raise ValueError(f"r1 = {r1!r} is not allowed: must be > r0 = {r0!r}")
-        if not phi1 > phi0:
-            raise ValueError(f"phi1 = {phi1!r} is not allowed: must be > phi0 = {phi0!r}")
+        for lo, hi, a, b in (("r0", "r1", r0, r1), ("phi0", "phi1", phi0, phi1),
+                             ("snr0", "snr1", snr0, snr1)):
+            if not b > a:
+                raise ValueError(f"{hi} = {b!r} is not allowed: must be > {lo} = {a!r}")
         self.tau_short, self.tau_long, self.r0, self.r1 = tau_short, tau_long, r0, r1
         self.w_hp, self.phi0, self.phi1 = 2.0 * math.pi * f_hp, phi0, phi1
+        self.snr0, self.snr1, self.tau_release = snr0, snr1, tau_release
         self.reset()
 
-    _KEYS = ("e_s", "e_l", "e_hp", "v_hp", "v_prev")  # the order of ``state``
+    _KEYS = ("e_s", "e_l", "e_hp", "v_hp", "v_prev", "kappa")  # the order of ``state``
 
     def reset(self) -> None:
-        self.state = np.zeros(5)  # e_s, e_l, e_hp, v_hp, v_prev (the compiled step's too)
+        self.state = np.zeros(6)  # _KEYS (the compiled step's too): nothing armed at first
 
-    def update(self, h: float, x, zs_ddot: float) -> tuple[float, float]:
-        e_s, e_l, e_hp, v_hp, v_prev = self.state.tolist()
+    def update(self, h: float, x, zs_ddot: float, v_var: float = 0.0) -> tuple[float, float]:
+        e_s, e_l, e_hp, v_hp, v_prev, kappa = self.state.tolist()
         v = x[1] - x[3]
         a = 1.0 / (1.0 + self.w_hp * h)  # backward-Euler first-order high-pass
         v_hp = a * (v_hp + v - v_prev)
@@ -318,13 +331,20 @@ class ExcitationSchedule(CompensationSchedule):
         e_s += (v * v - e_s) * ks
         e_hp += (v_hp * v_hp - e_hp) * ks
         e_l += (v * v - e_l) * kl
-        self.state[:] = (e_s, e_l, e_hp, v_hp, v)
         floor = self.V_FLOOR * self.V_FLOOR
         ratio = (e_l + floor) / (e_s + floor)
         sigma = min(max((ratio - self.r0) / (self.r1 - self.r0), 0.0), 1.0)
         phi = e_hp / (e_s + floor)
         s = min(max((phi - self.phi0) / (self.phi1 - self.phi0), 0.0), 1.0)
-        return 1.0 - (1.0 - sigma) * s, 1.0 - sigma
+        snr = e_s / (v_var + floor)
+        arm = min(max((snr - self.snr0) / (self.snr1 - self.snr0), 0.0), 1.0)
+        target = arm * (1.0 - (1.0 - sigma) * s)
+        if target >= kappa:
+            kappa = target
+        elif e_s <= e_l:  # calm: the compensation may come down
+            kappa += (target - kappa) * min(1.0, h / self.tau_release)
+        self.state[:] = (e_s, e_l, e_hp, v_hp, v, kappa)
+        return kappa, 1.0 - sigma
 
     def get_state(self) -> dict:
         return dict(zip(self._KEYS, self.state.tolist()))

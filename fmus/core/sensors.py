@@ -23,6 +23,7 @@ saved generator state is that after the samples used so far, as if drawn one by 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,6 +33,48 @@ UNITS = {"zdef": "m", "zs_ddot": "m/s2", "zus_ddot": "m/s2"}
 # Defaults: a 0.1 mm height sensor, automotive MEMS accelerometers (body, wheel).
 DEFAULT_SIGMA = {"zdef": 1e-4, "zs_ddot": 0.05, "zus_ddot": 0.5}
 SEED_MAX = 2**31 - 1
+# The sensor specification: the parameter names the Sensors FMU, the estimator and the
+# controller share (one declaration per system: what the ECU is told about its sensors).
+SPEC = tuple(f"{kind}_{c}" for kind in ("sigma", "q") for c in CHANNELS)
+_PART = {"zdef": "height sensor (suspension deflection)",
+         "zs_ddot": "body accelerometer", "zus_ddot": "wheel accelerometer"}
+# name -> (unit, description, default) of every SPEC parameter
+SPEC_DOC = {
+    **{f"sigma_{c}": (UNITS[c], f"Declared sensor: noise standard deviation of the "
+                      f"{_PART[c]} per sample at 1 kHz (sqrt(1 ms / h) times that at a step "
+                      "h: constant noise density)", DEFAULT_SIGMA[c]) for c in CHANNELS},
+    **{f"q_{c}": (UNITS[c], f"Declared sensor: quantisation step of the {_PART[c]} (0: "
+                  "none)", 0.0) for c in CHANNELS},
+}
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """The declared sensors: noise std per sample at H_REF and quantisation step (0: none)
+    of each channel. The variance of one sample at a step h is sigma^2 H_REF / h + q^2 / 12
+    (white noise of constant density; rounding error uniform over one step)."""
+
+    sigma_zdef: float = DEFAULT_SIGMA["zdef"]
+    sigma_zs_ddot: float = DEFAULT_SIGMA["zs_ddot"]
+    sigma_zus_ddot: float = DEFAULT_SIGMA["zus_ddot"]
+    q_zdef: float = 0.0
+    q_zs_ddot: float = 0.0
+    q_zus_ddot: float = 0.0
+
+    def __post_init__(self):
+        problems = [f"{name} = {getattr(self, name)!r} is not allowed: must be finite and "
+                    f">= 0 {UNITS[name.split('_', 1)[1]]}" for name in SPEC
+                    if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0)]
+        if problems:
+            raise ValueError("; ".join(problems))
+
+    def variance(self, channel: str, h: float) -> float:
+        """Variance of one sample of ``channel`` at the step h."""
+        s, q = getattr(self, f"sigma_{channel}"), getattr(self, f"q_{channel}")
+        return s * s * (H_REF / h) + q * q / 12.0
+
+
+DEFAULT_SPEC = SensorSpec()
 BLOCK = 1024  # samples (of the three channels) drawn at once
 
 

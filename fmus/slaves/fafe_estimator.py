@@ -12,6 +12,7 @@ from __future__ import annotations
 from ..core import fafe_sensors
 from ..core.fafe import TUNING, FafeEstimator
 from ..core.fafe_sensors import SensorFafeEstimator
+from ..core.sensors import SPEC, SPEC_DOC
 from .base import FtcSlave, Var
 
 PAPER, SENSORS = 1, 2
@@ -41,25 +42,29 @@ _TUNING_DOC: dict[str, tuple[str, str, float | None, float | None]] = {
 # p_state0 (initial state spread, in m and m/s at once) stays a design constant.
 _TUNING = tuple(k for k in TUNING if k != "p_state0")
 
-# Sensors mode (fmus/core/fafe_sensors.py, fmus/core/damper_efficiency.py).
+# Sensors mode (fmus/core/fafe_sensors.py, fmus/core/damper_efficiency.py): the declared
+# sensors (SPEC, the names the Sensors FMU and the controller share) and the design.
 _SENSOR_DOC: dict[str, tuple[str, str, float | None, float | None]] = {
-    "r_zdef_m": ("m", "Sensors mode: height-sensor noise std per sample at 1 kHz", 0.0, None),
-    "r_zs_ddot_m": ("m/s2", "Sensors mode: body-accelerometer noise std per sample at 1 kHz",
-                    0.0, None),
-    "r_zus_ddot_m": ("m/s2", "Sensors mode: wheel-accelerometer noise std per sample at "
-                     "1 kHz", 0.0, None),
     "q_acc_bias": ("m2/s5", "Sensors mode: random-walk intensity of the accelerometers' "
                    "relative bias in the deflection-rate filter (0: a constant bias)",
                    0.0, None),
     "tau_washout": ("s", "Sensors mode: time constant below which zs_dot_hat and zs_hat "
                     "forget (absolute motion is not observable)", 0.0, None),
+    "T_noise": ("s", "Sensors mode: window of the height-noise check (noise_ratio)",
+                0.0, None),
+    "noise_ratio_max": ("1", "Sensors mode: largest measured / declared height-noise "
+                        "variance taken as the declared sensor (sensors_match); above it "
+                        "nothing is learned", 1.0, None),
     "f_regression": ("Hz", "Sensors mode: low-pass cutoff of the body-balance regression",
                      0.0, None),
-    "zdef_gate": ("m", "Sensors mode: zdef RMS (over T_gate) above which alpha is learned; "
-                  "below, the estimate is frozen", 0.0, None),
-    "zdef_gate_mass": ("m", "Sensors mode: zdef RMS above which the sprung mass is learned "
-                       "too", 0.0, None),
-    "T_gate": ("s", "Sensors mode: window of the excitation measure", 0.0, None),
+    "snr_zdef": ("1", "Sensors mode: in-band deflection power over the declared in-band "
+                 "height noise, minus 1, above which the suspension is taken to move",
+                 0.0, None),
+    "snr_rate": ("1", "Sensors mode: in-band deflection-rate power over its declared "
+                 "in-band error, minus 1, above which alpha is learned", 0.0, None),
+    "zdef_gate_mass": ("m", "Sensors mode: deflection RMS over T_gate (declared noise "
+                       "removed) above which the sprung mass is learned too", 0.0, None),
+    "T_gate": ("s", "Sensors mode: window of the excitation measures", 0.0, None),
     "T_alpha": ("s", "Sensors mode: forgetting time of alpha while excited", 0.0, None),
     "T_mass": ("s", "Sensors mode: forgetting time of the sprung mass while excited",
                0.0, None),
@@ -69,6 +74,10 @@ _SENSOR_DOC: dict[str, tuple[str, str, float | None, float | None]] = {
                         0.0, None),
     "sigma_alpha_target": ("1", "Sensors mode: alpha forgets only while more precise than "
                            "this", 0.0, None),
+    "sigma_alpha_founded": ("1", "Sensors mode: alpha_hat follows the estimate only while "
+                            "its standard deviation, the sprung mass's uncertainty included, "
+                            "is at most this (else it keeps its last such value: the prior "
+                            "at start-up)", 0.0, None),
     "sigma_mass0": ("1", "Sensors mode: prior relative standard deviation of the sprung "
                     "mass", 0.0, None),
     "sigma_mass_target": ("1", "Sensors mode: the mass forgets only while more precise "
@@ -76,7 +85,7 @@ _SENSOR_DOC: dict[str, tuple[str, str, float | None, float | None]] = {
     "sigma_offset0": ("m/s2", "Sensors mode: prior standard deviation of the acceleration "
                       "offset", 0.0, None),
 }
-_SENSOR_TUNING = tuple(k for k in fafe_sensors.TUNING if k != "alpha0")
+_SENSOR_TUNING = tuple(k for k in fafe_sensors.DESIGN if k != "alpha0")
 assert set(_SENSOR_TUNING) == set(_SENSOR_DOC)
 _SENSOR_INPUTS = ("zdef_m", "zs_ddot_m", "zus_ddot_m")
 
@@ -87,6 +96,7 @@ VARIABLES = (
          type="Integer"),)
     + tuple(Var(name, "parameter", _TUNING_DOC[name][0], _TUNING_DOC[name][1], None,
                 min=_TUNING_DOC[name][2], max=_TUNING_DOC[name][3]) for name in _TUNING)
+    + tuple(Var(name, "parameter", *SPEC_DOC[name], min=0.0) for name in SPEC)
     + tuple(Var(name, "parameter", _SENSOR_DOC[name][0], _SENSOR_DOC[name][1], None,
                 min=_SENSOR_DOC[name][2], max=_SENSOR_DOC[name][3])
             for name in _SENSOR_TUNING)
@@ -122,8 +132,14 @@ VARIABLES = (
         Var("ms_hat", "output", "kg", "Estimated sprung mass (sensors mode; the nominal in "
             "paper mode)"),
         Var("learning", "output", "1", "1 while alpha is learned from the current sample, "
-            "0 while the estimate is frozen (sensors mode: the damper is not excited); "
-            "always 1 in paper mode"),
+            "0 while the estimate is frozen (sensors mode: no excitation the declared noise "
+            "cannot explain, or sensors_match = 0); always 1 in paper mode"),
+        Var("sensors_match", "output", "1", "Sensors mode: 1 while the height sensor is as "
+            "noisy as declared (noise_ratio <= noise_ratio_max), 0 otherwise (nothing is "
+            "learned then); always 1 in paper mode"),
+        Var("noise_ratio", "output", "1", "Sensors mode: measured over declared variance of "
+            "the height-sensor noise over T_noise (the kinematics zdef'' = zs'' - zus'' on "
+            "the raw samples; 1 for a sensor as declared, on any road); 1 in paper mode"),
     )
 )
 
@@ -164,7 +180,7 @@ class FafeEstimatorSlave(FtcSlave):
                                       **{name: self.parameter(name) for name in _TUNING})
         else:
             sensors = d.observer.sensors
-            tuning = {name: self.parameter(name) for name in _SENSOR_TUNING}
+            tuning = {name: self.parameter(name) for name in _SENSOR_TUNING + SPEC}
             tuning["alpha0"] = self.parameter("alpha0")
             self.core = SensorFafeEstimator(sensors, p, **tuning)
         self._ms = p.ms
@@ -180,4 +196,4 @@ class FafeEstimatorSlave(FtcSlave):
             return self.core.outputs(self.F_req)
         s = self.core.s
         return (*self.core.outputs(self.zdef, self.zdef_dot, self.F_req), s[0], s[1], s[2],
-                self._ms, 1.0)
+                self._ms, 1.0, 1.0, 1.0)

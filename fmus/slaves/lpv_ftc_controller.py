@@ -12,8 +12,14 @@ from ..core.lpv_controller import (
     ExcitationSchedule,
     LpvController,
 )
-from ..core.sensors import DEFAULT_SIGMA
-from ..core.suspension_observer import DEFAULT_LEAK, DEFAULT_Q_ROAD, SuspensionObserver
+from ..core.sensors import SPEC, SPEC_DOC, SensorSpec
+from ..core.suspension_observer import (
+    DEFAULT_LEAK,
+    DEFAULT_Q_BIAS,
+    DEFAULT_Q_ROAD,
+    DEFAULT_SIGMA_BIAS,
+    SuspensionObserver,
+)
 from .base import FtcSlave, Var
 
 _EXC = ExcitationSchedule()  # the defaults of the shipped law
@@ -51,17 +57,23 @@ VARIABLES = (
         ("phi0", "1", "High-frequency fraction below which an event is compensated",
          _EXC.phi0),
         ("phi1", "1", "High-frequency fraction above which an isolated event is not "
-         "compensated", _EXC.phi1))),
-    Var("sigma_zdef", "parameter", "m", "Deflection noise the observer assumes (per sample "
-        "at 1 kHz)", DEFAULT_SIGMA["zdef"], min=0.0),
-    Var("sigma_zs_ddot", "parameter", "m/s2", "Body-acceleration noise the observer assumes",
-        DEFAULT_SIGMA["zs_ddot"], min=0.0),
-    Var("sigma_zus_ddot", "parameter", "m/s2", "Wheel-acceleration noise the observer "
-        "assumes", DEFAULT_SIGMA["zus_ddot"], min=0.0),
+         "compensated", _EXC.phi1),
+        ("snr0", "1", "Short-window mean square of the deflection rate over the variance of "
+         "its estimation error below which nothing is compensated", _EXC.snr0),
+        ("snr1", "1", "... above which the excitation asks for compensation in full",
+         _EXC.snr1),
+        ("tau_release", "s", "Time constant with which the compensation comes down, only "
+         "while the excitation is not above its running level", _EXC.tau_release))),
+    *(Var(name, "parameter", *SPEC_DOC[name], min=0.0) for name in SPEC),
     Var("q_road", "parameter", "m2/s", "Road-rate noise density of the observer's model",
         DEFAULT_Q_ROAD, min=0.0),
-    Var("leak", "parameter", "1/s", "Leak of the observer's velocity integrators (forgets an "
-        "accelerometer bias)", DEFAULT_LEAK, min=0.0),
+    Var("leak", "parameter", "1/s", "Leak of the observer's velocity integrators",
+        DEFAULT_LEAK, min=0.0),
+    Var("sigma_bias", "parameter", "m/s2", "Prior standard deviation of each "
+        "accelerometer's constant bias (the observer estimates both)", DEFAULT_SIGMA_BIAS,
+        min=0.0),
+    Var("q_bias", "parameter", "m2/s5", "Drift density of each accelerometer bias in the "
+        "observer's model (0: constant)", DEFAULT_Q_BIAS, min=0.0),
     Var("zs", "input", "m", f"Sprung mass displacement {_STATE}", 0.0, min=-1.0, max=1.0),
     Var("zs_dot", "input", "m/s", f"Sprung mass velocity {_STATE}", 0.0, min=-100.0,
         max=100.0),
@@ -121,7 +133,8 @@ class LpvFtcControllerSlave(FtcSlave):
         law_id = int(self.ftc_law)
         if law_id == 1:
             schedule = ExcitationSchedule(**{k: self.parameter(k) for k in (
-                "tau_short", "tau_long", "r0", "r1", "f_hp", "phi0", "phi1")})
+                "tau_short", "tau_long", "r0", "r1", "f_hp", "phi0", "phi1", "snr0", "snr1",
+                "tau_release")})
         elif law_id == 2:
             schedule = CompensationSchedule()
         else:
@@ -134,9 +147,9 @@ class LpvFtcControllerSlave(FtcSlave):
         observer = None
         if config == "sensors":
             observer = SuspensionObserver(
-                p, (self.parameter("sigma_zdef"), self.parameter("sigma_zs_ddot"),
-                    self.parameter("sigma_zus_ddot")), self.parameter("q_road"),
-                self.parameter("leak"))
+                p, SensorSpec(**{name: self.parameter(name) for name in SPEC}),
+                self.parameter("q_road"), self.parameter("leak"),
+                self.parameter("sigma_bias"), self.parameter("q_bias"))
         self.core = ControllerEcu(law, p, config, observer)
 
     def _advance(self, t: float, h: float) -> None:

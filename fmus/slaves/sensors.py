@@ -1,9 +1,14 @@
-"""Sensors FMU: what a car measures of the plant (height sensor, two accelerometers)."""
+"""Sensors FMU: what a car measures of the plant (height sensor, two accelerometers).
+
+Its sigma_* and q_* are the sensor specification of a system (SPEC): the estimator and the
+controller declare the same names, and the scenario systems set all three from one value
+(master/scenarios/systems.py). ``noise_factor`` makes the parts noisier than specified.
+"""
 
 from __future__ import annotations
 
 from ..core import sensors
-from ..core.sensors import CHANNELS, DEFAULT_SIGMA, UNITS
+from ..core.sensors import CHANNELS, SPEC, SPEC_DOC, UNITS
 from .base import FtcSlave, Var
 
 _WHAT = {"zdef": "suspension deflection (height sensor)",
@@ -12,13 +17,13 @@ _WHAT = {"zdef": "suspension deflection (height sensor)",
 _RANGE = {"zdef": 1.0, "zs_ddot": 1000.0, "zus_ddot": 1000.0}
 
 VARIABLES = (
-    tuple(Var(f"sigma_{c}", "parameter", UNITS[c], f"Noise standard deviation of the "
-              f"{_WHAT[c]} per sample at 1 kHz (scaled by sqrt(1 ms / h) at a step h: "
-              "constant noise density)", DEFAULT_SIGMA[c], min=0.0) for c in CHANNELS)
-    + tuple(Var(f"bias_{c}", "parameter", UNITS[c], f"Constant bias of the {_WHAT[c]}", 0.0)
+    tuple(Var(name, "parameter", *SPEC_DOC[name], min=0.0) for name in SPEC)
+    + (Var("noise_factor", "parameter", "1", "Noise of the parts over the declared "
+           "sigma_* (1: as declared; the estimator and the controller assume sigma_*)", 1.0,
+           min=0.0),)
+    + tuple(Var(f"bias_{c}", "parameter", UNITS[c], f"Constant bias of the {_WHAT[c]} (not "
+                "declared: the estimator and the controller estimate it)", 0.0)
             for c in CHANNELS)
-    + tuple(Var(f"q_{c}", "parameter", UNITS[c], f"Quantisation step of the {_WHAT[c]} "
-                "(0: none)", 0.0, min=0.0) for c in CHANNELS)
     + (Var("seed", "parameter", "", "Seed of the noise generator (deterministic per seed)",
            1, min=0, max=sensors.SEED_MAX, type="Integer"),)
     + tuple(Var(c, "input", UNITS[c], f"True {_WHAT[c].split(' (')[0]} from the plant", 0.0,
@@ -35,8 +40,9 @@ class SensorsSlave(FtcSlave):
                    "white noise, bias and quantisation (deterministic per seed)")
 
     def _configure(self) -> None:
+        k = self.parameter("noise_factor")
         self.core = sensors.Sensors(
-            sigma=tuple(self.parameter(f"sigma_{c}") for c in CHANNELS),
+            sigma=tuple(k * self.parameter(f"sigma_{c}") for c in CHANNELS),
             bias=tuple(self.parameter(f"bias_{c}") for c in CHANNELS),
             quantum=tuple(self.parameter(f"q_{c}") for c in CHANNELS),
             seed=int(self.seed))

@@ -8,6 +8,10 @@ are refused with one line naming the variable and what it allows. Parsing is str
 Real is a decimal number (``0_5``, ``inf``, ``nan``, ``true`` are refused), an Integer a
 string of digits, a Boolean ``true`` / ``false``. Values from a TOML file arrive typed:
 a TOML integer is taken for a Real, a TOML boolean never for a number.
+
+The declared sensors are one value per system: ``sensors.sigma_zdef=...`` (any ``sigma_*``,
+``q_*`` of the Sensors instance) also sets the estimator's and the controller's, unless
+those are given themselves (then the sensors are not as the ECU was told).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from fmpy import read_model_description
 from fmus.errors import OverrideError
 
 from ..engine.system import System
+from .systems import spec_ties
 
 INT32 = (-(2**31), 2**31 - 1)
 _REAL = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
@@ -176,11 +181,24 @@ def resolve(assignments: Mapping[str, str | Value] | Iterable[str],
     return out
 
 
-def apply(system: System, overrides: Mapping[str, Value]) -> System:
-    """Set the start values of ``overrides`` (already :func:`resolve` d) on the instances of
-    ``system`` that declare them; the others are left alone. Returns ``system``."""
-    by_name = {i.name: i for i in system.instances}
+def with_ties(overrides: Mapping[str, Value]) -> dict[str, Value]:
+    """``overrides`` with the values that follow them: a declared sensor on the Sensors
+    instance (``sensors.sigma_zdef``) is also the estimator's and the controller's
+    (:func:`~master.scenarios.systems.spec_ties`), unless those are set themselves."""
+    out: dict[str, Value] = {}
     for ref, value in overrides.items():
+        for tied in spec_ties(ref):
+            out.setdefault(tied, value)
+    out.update(overrides)
+    return out
+
+
+def apply(system: System, overrides: Mapping[str, Value]) -> System:
+    """Set the start values of ``overrides`` (already :func:`resolve` d) and of the values
+    that follow them (:func:`with_ties`) on the instances of ``system`` that declare them;
+    the others are left alone. Returns ``system``."""
+    by_name = {i.name: i for i in system.instances}
+    for ref, value in with_ties(overrides).items():
         inst_name, _, var = ref.partition(".")
         inst = by_name.get(inst_name)
         if inst is not None and var in declared(inst.fmu):

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from fmus.core import fault
 from fmus.core.road import PAPER_BUMP_LENGTH, PAPER_SPEED
+from fmus.core.sensors import SPEC
 
 from ..engine.system import Connection, Instance, System
 
@@ -63,8 +64,24 @@ CONFIGS = ("paper", "realistic")
 SENSOR_CHANNELS = ("zdef", "zs_ddot", "zus_ddot")
 REALISTIC_ESTIMATOR_OUTPUTS = ("alpha_hat", "f_hat", "zs_hat", "zs_dot_hat", "zus_hat",
                                "zus_dot_hat", "zdef_hat", "zdef_dot_hat", "zt_hat", "ms_hat",
-                               "learning")
+                               "learning", "sensors_match", "noise_ratio")
 ESTIMATOR_MODE = {"paper": 1, "realistic": 2}  # FafeEstimator parameter ``mode``
+# The sensor specification is declared once per system, on the Sensors instance: the
+# estimator and the controller assume the same sigma_*, q_* (fmus/core/sensors.py, SPEC).
+SPEC_INSTANCE = "sensors"
+SPEC_USERS = ("estimator", "controller")
+
+
+def spec_ties(ref: str) -> tuple[str, ...]:
+    """The start values that follow ``ref``: ``sensors.sigma_zdef`` -> ``estimator.
+    sigma_zdef``, ``controller.sigma_zdef`` (the declared sensors, one value per system);
+    nothing for any other variable."""
+    inst, _, var = ref.partition(".")
+    if inst != SPEC_INSTANCE or var not in SPEC:
+        return ()
+    return tuple(f"{user}.{var}" for user in SPEC_USERS)
+
+
 CONTROLLER_MEASUREMENTS = {"paper": 1, "realistic": 2}  # LpvFtcController ``measurements``
 
 
