@@ -12,6 +12,7 @@ from master.app.cli import main
 from master.engine.results import read_csv
 from master.interop import ssp
 from master.scenarios import bump_runs, overrides, passive_runs
+from master.scenarios.systems import bump_realistic_runs
 
 
 def _errors(capsys, *argv) -> str:
@@ -121,3 +122,32 @@ def test_export_ssp_writes_the_set_values(tmp_path, fmu_dir):
     assert system.instance("road").start_values["speed"] == 72.5
     assert system.instance("fault").start_values["shape"] == 2
     assert system.instance("controller").start_values["fault_tolerant"] is False
+
+
+def test_a_declared_sensor_is_set_once_per_system(fmu_dir):
+    """sensors.sigma_* / q_* are the declared sensors: the estimator and the controller take
+    the same value, unless their own is set too (then they are told otherwise)."""
+    runs = bump_realistic_runs(fmu_dir)
+    overrides.apply_to_runs(runs, ["sensors.sigma_zdef=0.0003", "sensors.q_zs_ddot=0.01",
+                                   "controller.sigma_zdef=0.0005"])
+    for r in runs:
+        starts = {i.name: i.start_values for i in r.system.instances}
+        if "sensors" not in starts:  # a passive run: nothing to declare
+            continue
+        assert starts["sensors"]["sigma_zdef"] == starts["estimator"]["sigma_zdef"] == 3e-4
+        assert starts["controller"]["sigma_zdef"] == 5e-4
+        assert (starts["sensors"]["q_zs_ddot"] == starts["estimator"]["q_zs_ddot"]
+                == starts["controller"]["q_zs_ddot"] == 0.01)
+    assert overrides.with_ties({"sensors.noise_factor": 2.0}) == {"sensors.noise_factor": 2.0}
+
+
+def test_export_ssp_declares_the_sensors_on_all_three(tmp_path, fmu_dir):
+    out = tmp_path / "bump.ssp"
+    r = subprocess.run([sys.executable, "-m", "master", "export-ssp", "bump", "--config",
+                        "realistic", "--fmus", str(fmu_dir), "--out", str(out), "--set",
+                        "sensors.sigma_zdef=0.0003"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    system, _ = ssp.read(out, tmp_path / "unpacked")
+    assert [system.instance(n).start_values["sigma_zdef"]
+            for n in ("sensors", "estimator", "controller")] == [3e-4] * 3

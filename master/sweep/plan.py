@@ -16,7 +16,7 @@ from pathlib import Path
 from fmus.errors import MasterError
 
 from ..scenarios import overrides
-from ..scenarios.modes import mode_system
+from ..scenarios.modes import MODES, mode_system
 from .shipping import FmuBundle
 from .spec import Point, Spec, SpecError
 
@@ -62,6 +62,7 @@ def plan(spec: Spec, pts: list[Point], fmu_dir: Path, *, traces: bool = False
     systems: dict[tuple[str, str], object] = {}
     files: set[Path] = set()
     resolved: dict[str, dict] = {}
+    known: dict[str, set[str]] = {}  # per configuration: the instances of every mode
     entries = []
     for p in pts:
         try:
@@ -70,10 +71,15 @@ def plan(spec: Spec, pts: list[Point], fmu_dir: Path, *, traces: bool = False
                     s = mode_system(mode, fmu_dir, p.config)
                     systems[p.config, mode] = s
                     files |= {Path(i.fmu) for i in s.instances}
-            ident = repr((p.config, p.modes, sorted(p.params.items(), key=str)))
+            if p.config not in known:
+                known[p.config] = {i.name for m in MODES
+                                   for i in mode_system(m, fmu_dir, p.config).instances}
+            params = _present(p.params, [systems[p.config, m] for m in p.modes],
+                              known[p.config])
+            ident = repr((p.config, p.modes, sorted(params.items(), key=str)))
             if ident not in resolved:
                 resolved[ident] = overrides.resolve(
-                    p.params, [systems[p.config, m] for m in p.modes])
+                    params, [systems[p.config, m] for m in p.modes])
         except MasterError as e:
             raise SpecError(f"{spec.path}: point {p.describe() or p.index} "
                             f"(block {p.block}): {e}") from None
@@ -91,6 +97,16 @@ def plan(spec: Spec, pts: list[Point], fmu_dir: Path, *, traces: bool = False
             tasks.append(Task(key, p.index, mode, p.config, p.stop, spec.step, params,
                               digest, traces, code))
     return tasks, bundle
+
+
+def _present(params: dict, mine: list, known: set[str]) -> dict:
+    """``params`` less those of an instance that the point's systems (``mine``) lack but
+    another mode's system has (a seed axis that sets ``sensors.seed`` also on a passive
+    reference run, which has no Sensors instance); an instance no mode has stays, for
+    :func:`overrides.resolve` to refuse."""
+    have = {i.name for s in mine for i in s.instances}
+    return {ref: v for ref, v in params.items()
+            if ref.partition(".")[0] in have or ref.partition(".")[0] not in known}
 
 
 def _relevant(values: dict, system) -> dict:
