@@ -82,9 +82,8 @@ def test_same_behaviour_at_half_one_and_two_ms():
 def test_accelerometer_biases_are_estimated_not_integrated(bias):
     """A constant bias on either accelerometer, at rest and on an ISO C road: estimated
     within 0.02 m/s2 after 10 s (seen: 0.003 body, 0.015 wheel), and the velocities are
-    not offset by it (a leaky
-    integrator alone would carry bias / leak, 0.08 m/s for 0.05 m/s2): the error over the
-    last 10 s is that of the unbiased sensors within 10 %."""
+    not offset by it (a leaky integrator alone would carry bias / leak, 0.08 m/s for
+    0.05 m/s2): the error over the last 10 s is that of the unbiased sensors within 10 %."""
     for road in ((lambda t: (0.0, 0.0)), Iso8608Road("C", 60.0, 1)):
         true, est, b = _run(road, 20.0, bias=bias)
         ref_true, ref_est, _ = _run(road, 20.0)
