@@ -64,6 +64,7 @@ def _run(artifact, row: dict, mode: str, alpha: float) -> dict:
                     passive_c=TABLE1.c0 if mode == "passive" else None)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("row", ALL_ROWS, ids=lambda r: (
     f"{'ABCD'[r['road_class'] - 1]}-{r['speed']:.0f}kmh-a{r['alpha']:.2f}-n{r['noise']:g}"))
 def test_no_dead_damper_on_a_healthy_car_and_no_harm(artifact, row):
