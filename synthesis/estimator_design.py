@@ -56,7 +56,7 @@ SENSOR_TUNING = {
     "sigma_alpha0": 0.5,  # prior std of alpha
     "sigma_alpha_max": 0.5,  # bound on the std of alpha (bounded forgetting)
     "sigma_alpha_target": 0.02,  # alpha forgets only while more precise than this
-    "sigma_alpha_founded": 0.1,  # alpha_hat follows the estimate once this precise
+    "sigma_alpha_founded": 0.05,  # alpha_hat follows the estimate once this precise
     "sigma_mass0": 0.25,  # prior relative std of the sprung mass
     "sigma_mass_target": 0.02,  # the mass forgets only while more precise than this
     "sigma_offset0": 0.1,  # [m/s^2] prior std of the offset
