@@ -206,17 +206,22 @@ def test_fmus_reach_a_worker_as_bytes(tmp_path, fmu_dir):
 
 
 def test_shipped_specs_load(fmu_dir):
-    for name in ("smoke", "envelope"):
+    for name, only in (("smoke", ["config=paper"]), ("envelope", ["road=flat,pothole"])):
         spec = load(ROOT / "sweeps" / f"{name}.toml")
-        pts = points(spec, parse_only(["config=paper"], spec))
-        tasks, _ = plan_mod.plan(spec, pts, fmu_dir)
+        tasks, _ = plan_mod.plan(spec, points(spec, parse_only(only, spec)), fmu_dir)
         assert tasks, name
     spec = load(ROOT / "sweeps" / "envelope.toml")
-    pts = points(spec, parse_only(["config=paper"], spec))
-    bumps = [p for p in pts if str(p.labels["road"]).startswith("bump")]
-    iso = [p for p in pts if str(p.labels["road"]).startswith("ISO")]
-    assert len(bumps) == 2 * 5 * 4 and all(p.stop == 6.0 for p in bumps)
-    assert len(iso) == 4 * 3 * 2 * 5 and all(p.stop == 20.0 for p in iso)
+    pts = points(spec)
+    roads = [p for p in pts if p.block == "roads"]
+    per_speed = {v: {p.labels["seed"] for p in roads if p.labels["speed"] == v}
+                 for v in {p.labels["speed"] for p in roads}}
+    assert per_speed and all(len(s) >= 20 for s in per_speed.values()), per_speed
+    assert all(p.stop == 20.0 for p in roads)
+    flat = [p for p in pts if p.labels["road"] == "flat"]
+    assert flat and all(p.modes == ("ftc",) and p.stop == 20.0 for p in flat)
+    events = {p.labels["road"] for p in pts if p.block != "references, events"}
+    assert {"pothole", "bump train", "bump 3 cm"} <= events
+    assert any(p.labels["speed"] == 110 and p.labels["road"] == "bump 3 cm" for p in pts)
 
 
 def test_rough_base_scenario_starts_from_its_road_and_fault(tmp_path, fmu_dir):
