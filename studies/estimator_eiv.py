@@ -49,7 +49,7 @@ def collect(road: dict, alpha: float, seed: int, t_end: float = 4.5) -> dict:
                                       rho_max=c.rho_max, fault_tolerant=True), p, "sensors")
     sens = sensors_core({"seed": seed})
     # learning off: a gate no suspension reaches
-    est = SensorFafeEstimator(art.observer.sensors, p, zdef_gate=1.0)
+    est = SensorFafeEstimator(art.observer.sensors, p, snr_zdef=1e12)
     at = road_function(road)
     f_c = est.tuning["f_regression"]
     var, var_f = filtered_rate_error(est.rate, H, LowPass(f_c, 1).coefficients(H))
