@@ -10,7 +10,8 @@ FMUs reproduce to 1e-9; the FMU sweep is ``sweeps/envelope.toml``), realistic co
   (declared x1, height 0.3 / 0.5 / 1 mm, x2, x5; undeclared x2, x5; a 0.05 m/s2 bias on
   either accelerometer; quantised) (15 s runs);
 * roads: ISO C at 30, 60, 90 km/h, 20 seeds, healthy, alpha 0.5 / 0.3, a ramp 1 -> 0.4
-  over 5-10 s (12 s runs);
+  over 5-10 s (12 s runs); faults: the same roads' first 5 seeds with alpha 0.7 and a step
+  1 -> 0.5 at 10 s (15 s runs);
 * events: a pothole (4 cm deep, 0.6 m, 50 km/h), five 5 cm bumps (1 m long, 10 m apart)
   at 25 km/h, a 3 cm bump at 110 km/h;
 * loads: sprung mass 0.8 and 1.25 x nominal on ISO C at 30 and 90 km/h.
@@ -100,7 +101,11 @@ def rows(groups: list[str]) -> list[dict]:
             for v in (30.0, 90.0):
                 for s in SEEDS[:3]:
                     out += _rows("loads", iso(v, s), s, 15.0, ("1", "0.5"), load=mass)
-    if "roads" in groups:  # the main axis; the step and the 0.7 fault: the sensors group
+    if "faults" in groups:  # the main axis' other faults, on its first five seeds
+        for v in (30.0, 60.0, 90.0):
+            for s in SEEDS[:5]:
+                out += _rows("faults", iso(v, s), s, 15.0, ("0.7", "step"))
+    if "roads" in groups:  # the main axis (0.7 and the step: group "faults")
         for v in (30.0, 60.0, 90.0):
             for s in SEEDS:
                 out += _rows("roads", iso(v, s), s, 12.0, ("1", "0.5", "0.3", "ramp"))
@@ -250,7 +255,7 @@ def _bias_and_events(runs: list[dict], by: dict) -> list[str]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--groups", default="standstill,sensors,events,loads,roads")
+    ap.add_argument("--groups", default="standstill,sensors,events,loads,faults,roads")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "envelope" / "fidelity")
     ap.add_argument("--report", action="store_true", help="only write fidelity.md from the "
                     "groups' JSON already in --out")
