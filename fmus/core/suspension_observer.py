@@ -47,7 +47,7 @@ step; the one of t - h still carried the request before), then corrects with zde
 and returns the controller's x(t | t) = [zdef, zs_dot, zt, zus_dot].
 
 With the compiled kernels the update is ``observer_step`` of _kernels.c, the same scalar
-operations in the same order (bit-identical, tests/test_native.py).
+operations in the same order (bit-identical, tests/cores/test_kernels.py).
 """
 
 from __future__ import annotations
