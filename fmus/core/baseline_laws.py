@@ -157,11 +157,14 @@ class FtcLayer:
         self.kappa = 0.0
         self.schedule.reset()
 
-    def request(self, h: float, x, zs_ddot: float, alpha_hat: float, Fd: float) -> float:
-        """F_req for the force Fd, the current estimate alpha_hat and the excitation."""
+    def request(self, h: float, x, zs_ddot: float, alpha_hat: float, Fd: float,
+                v_var: float = 0.0) -> float:
+        """F_req for the force Fd, the current estimate alpha_hat and the excitation (v_var:
+        the variance of the error of x[1] - x[3], which the schedule weighs the measured
+        excitation against, as the LPV-FTC controller's)."""
         v = float(x[1]) - float(x[3])
         if self.fault_tolerant:
-            self.kappa, lam = self.schedule.update(h, x, zs_ddot)
+            self.kappa, lam = self.schedule.update(h, x, zs_ddot, v_var)
             g = min(max(alpha_hat, self.alpha_floor), 1.0) ** self.kappa
         else:
             self.kappa, lam, g = 0.0, 1.0, 1.0
@@ -197,13 +200,14 @@ class BaselineLaw:
         """(F_req, Fd) computed at the last sample."""
         return self.F_req, self.Fd
 
-    def step(self, h: float, x, zs_ddot: float, alpha_hat: float) -> None:
+    def step(self, h: float, x, zs_ddot: float, alpha_hat: float, v_var: float = 0.0) -> None:
+        """One sample (:meth:`LpvController.step`'s arguments); the request is then held."""
         if not (math.isfinite(h) and h > 0.0):
             raise ValueError(f"h = {h!r} is not allowed: must be finite and > 0")
         if not math.isfinite(alpha_hat):
             raise ValueError(f"alpha_hat = {alpha_hat!r} is not allowed: must be finite")
         self.Fd = law_force(self.law, x, zs_ddot, self.p, self.gains, self.K)
-        self.F_req = self.layer.request(h, x, zs_ddot, alpha_hat, self.Fd)
+        self.F_req = self.layer.request(h, x, zs_ddot, alpha_hat, self.Fd, v_var)
 
     def get_state(self) -> dict:
         return {"F_req": self.F_req, "Fd": self.Fd, "kappa": self.layer.kappa,

@@ -6,16 +6,19 @@ from dataclasses import fields
 
 from ..core.baseline_laws import LAWS, BaselineGains, BaselineLaw, FtcLayer
 from ..core.controller_ecu import ControllerEcu
-from ..core.lpv_controller import CompensationSchedule, ExcitationSchedule
-from ..core.suspension_observer import SuspensionObserver
 from .base import FtcSlave, Var
+from .lpv_ftc_controller import (
+    OBSERVER_PARAMETERS,
+    SCHEDULE_PARAMETERS,
+    ftc_schedule,
+    sensors_observer,
+)
 from .lpv_ftc_controller import VARIABLES as LPV_VARIABLES
 
 _G = BaselineGains()
 # Declared once with the LPV-FTC controller: its FTC layer, its observer and its sensor
 # inputs are this controller's as well.
-_SHARED = ("alpha_floor", "ftc_law", "tau_short", "tau_long", "r0", "r1", "f_hp", "phi0",
-           "phi1", "sigma_zdef", "sigma_zs_ddot", "sigma_zus_ddot", "q_road", "leak",
+_SHARED = ("alpha_floor", "ftc_law", *SCHEDULE_PARAMETERS, *OBSERVER_PARAMETERS,
            "zdef_m", "zs_ddot_m", "zus_ddot_m", "alpha_hat")
 _LPV = {v.name: v for v in LPV_VARIABLES}
 _LAW_DOC = "; ".join(f"{i}: {name}" for i, name in LAWS.items())
@@ -63,24 +66,12 @@ class BaselineControllerSlave(FtcSlave):
         if law_id not in LAWS:
             raise ValueError(f"law = {law_id!r} is not allowed: must be in [1, {len(LAWS)}] "
                              f"({_LAW_DOC})")
-        ftc_id = int(self.ftc_law)
-        if ftc_id == 1:
-            schedule = ExcitationSchedule(**{k: self.parameter(k) for k in (
-                "tau_short", "tau_long", "r0", "r1", "f_hp", "phi0", "phi1")})
-        elif ftc_id == 2:
-            schedule = CompensationSchedule()
-        else:
-            raise ValueError(f"ftc_law = {ftc_id!r} is not allowed: must be 1 (scheduled on "
-                             "the excitation) or 2 (full compensation)")
+        schedule = ftc_schedule(self)
         gains = BaselineGains(**{k: self.parameter(k) for k in _GAIN_NAMES})
         layer = FtcLayer(p, bool(self.fault_tolerant), schedule,
                          self.parameter("alpha_floor"))
         law = BaselineLaw(LAWS[law_id], p, gains, layer)
-        observer = SuspensionObserver(
-            p, (self.parameter("sigma_zdef"), self.parameter("sigma_zs_ddot"),
-                self.parameter("sigma_zus_ddot")), self.parameter("q_road"),
-            self.parameter("leak"))
-        self.core = ControllerEcu(law, p, "sensors", observer)
+        self.core = ControllerEcu(law, p, "sensors", sensors_observer(self, p))
 
     def _advance(self, t: float, h: float) -> None:
         self.core.sample_sensors(h, self.zdef_m, self.zs_ddot_m, self.zus_ddot_m,

@@ -107,6 +107,32 @@ _LAW = ("F_req", "u", "rho", "eps")
 _X = ("zdef_hat", "zs_dot_hat", "zt_hat", "zus_dot_hat")
 
 
+
+# the parameters of the FTC schedule and of the observer on the sensors: declared here and
+# shared by every controller on the same layer (fmus/slaves/baseline_controller.py)
+SCHEDULE_PARAMETERS = ("tau_short", "tau_long", "r0", "r1", "f_hp", "phi0", "phi1", "snr0",
+                       "snr1", "tau_release")
+OBSERVER_PARAMETERS = (*SPEC, "q_road", "leak", "sigma_bias", "q_bias")
+
+
+def ftc_schedule(slave: FtcSlave) -> ExcitationSchedule | CompensationSchedule:
+    """The FTC schedule a slave's ``ftc_law`` and schedule parameters select."""
+    law_id = int(slave.ftc_law)
+    if law_id == 1:
+        return ExcitationSchedule(**{k: slave.parameter(k) for k in SCHEDULE_PARAMETERS})
+    if law_id == 2:
+        return CompensationSchedule()
+    raise ValueError(f"ftc_law = {law_id!r} is not allowed: must be 1 (scheduled on the "
+                     "excitation) or 2 (full compensation)")
+
+
+def sensors_observer(slave: FtcSlave, p) -> SuspensionObserver:
+    """The observer on the declared sensors a slave's parameters give (eq. (1)'s kinematics,
+    fmus/core/suspension_observer.py)."""
+    return SuspensionObserver(p, SensorSpec(**{name: slave.parameter(name) for name in SPEC}),
+                              slave.parameter("q_road"), slave.parameter("leak"),
+                              slave.parameter("sigma_bias"), slave.parameter("q_bias"))
+
 class LpvFtcControllerSlave(FtcSlave):
     """Polytopic LPV controller scheduled by rho(eps) over the fault-adapted domain."""
 
@@ -130,26 +156,12 @@ class LpvFtcControllerSlave(FtcSlave):
             raise ValueError(f"measurements = {m!r} is not allowed: must be 1 (true state, "
                              "paper configuration) or 2 (sensors, realistic configuration)")
         config = CONFIGS[m]
-        law_id = int(self.ftc_law)
-        if law_id == 1:
-            schedule = ExcitationSchedule(**{k: self.parameter(k) for k in (
-                "tau_short", "tau_long", "r0", "r1", "f_hp", "phi0", "phi1", "snr0", "snr1",
-                "tau_release")})
-        elif law_id == 2:
-            schedule = CompensationSchedule()
-        else:
-            raise ValueError(f"ftc_law = {law_id!r} is not allowed: must be 1 (scheduled on "
-                             "the excitation) or 2 (full compensation)")
+        schedule = ftc_schedule(self)
         law = LpvController(
             d.controller, p, mu=self.parameter("mu"), rho_min=self.parameter("rho_min"),
             rho_max=self.parameter("rho_max"), fault_tolerant=bool(self.fault_tolerant),
             schedule=schedule, alpha_floor=self.parameter("alpha_floor"))
-        observer = None
-        if config == "sensors":
-            observer = SuspensionObserver(
-                p, SensorSpec(**{name: self.parameter(name) for name in SPEC}),
-                self.parameter("q_road"), self.parameter("leak"),
-                self.parameter("sigma_bias"), self.parameter("q_bias"))
+        observer = sensors_observer(self, p) if config == "sensors" else None
         self.core = ControllerEcu(law, p, config, observer)
 
     def _advance(self, t: float, h: float) -> None:
