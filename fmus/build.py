@@ -155,7 +155,10 @@ def kernels_library() -> Path:
     """The cores' compiled kernels (fmus/core/_kernels.c, a CPython extension module) for
     this Python, compiled once (cached), with the flags of setup.py that matter for the
     results (-ffp-contract=off: no fused multiply-add)."""
-    return _compile(KERNELS_SOURCE, "kernels", ["-ffp-contract=off", str(KERNELS_SOURCE)])
+    sha = hashlib.sha256(KERNELS_SOURCE.read_bytes()).hexdigest()
+    return _compile(KERNELS_SOURCE, "kernels", ["-ffp-contract=off",
+                                                f'-DSFTC_KERNELS_SHA256="{sha}"',
+                                                str(KERNELS_SOURCE)])
 
 
 def _sources() -> list[Path]:

@@ -839,9 +839,16 @@ static struct PyModuleDef module = {
     methods, NULL, NULL, NULL, NULL,
 };
 
+/* SHA-256 of this file, given by the build (setup.py, fmus/build.py): fmus/core/native.py
+   loads the module only if it was compiled from the source beside it. */
+#ifndef SFTC_KERNELS_SHA256
+#define SFTC_KERNELS_SHA256 ""
+#endif
+
 PyMODINIT_FUNC PyInit__kernels(void) {
     PyObject *m = PyModule_Create(&module);
-    if (m && (PyModule_AddIntConstant(m, "LAW_N", LAW_N) < 0
+    if (m && (PyModule_AddStringConstant(m, "SOURCE_SHA256", SFTC_KERNELS_SHA256) < 0
+              || PyModule_AddIntConstant(m, "LAW_N", LAW_N) < 0
               || PyModule_AddIntConstant(m, "ST_N", ST_N) < 0
               || PyModule_AddIntConstant(m, "CF_N", CF_N) < 0
               || PyModule_AddIntConstant(m, "CH_N", CH_N) < 0)) {

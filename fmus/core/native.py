@@ -10,9 +10,13 @@ is constructed (its ``_k``); setting ``_k = None`` on one object selects its Pyt
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import os
+from pathlib import Path
 from types import ModuleType
+
+SOURCE = Path(__file__).resolve().parent / "_kernels.c"  # absent inside an FMU
 
 KERNELS: ModuleType | None = None
 REASON = ""
@@ -23,3 +27,10 @@ else:
         KERNELS = importlib.import_module("._kernels", __package__)
     except ImportError as e:  # not compiled (a source tree without `pip install -e .`)
         REASON = f"{type(e).__name__}: {e}"
+    if KERNELS is not None and SOURCE.is_file():
+        compiled = getattr(KERNELS, "SOURCE_SHA256", "")
+        if compiled != hashlib.sha256(SOURCE.read_bytes()).hexdigest():
+            # a checkout updated since `pip install -e .`: the module's state layouts and
+            # operations may differ from the Python code beside it
+            KERNELS, REASON = None, (f"{KERNELS.__file__} was compiled from another "
+                                     f"{SOURCE.name} (rebuild it: pip install -e .)")
