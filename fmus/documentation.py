@@ -197,8 +197,8 @@ MODELS: dict[str, ModelDoc] = {
         ),
         notes=(
             "The observer, the FTC schedule (kappa, lam) and the sensor inputs are the "
-            "LpvFtcController's, declared once; the gains' defaults are tuned (README "
-            "'Baseline controllers').",
+            "LpvFtcController's, declared once; the gains' defaults are tuned (docs/baselines.md"
+            ").",
             "No output has direct feed-through: every output is computed in doStep from the "
             "inputs at that call and held until the next one.",
         ),

@@ -107,8 +107,8 @@ J_PARTS = ("rms_zs_ddot", "peak_zdef", "rms_F_tire")
 
 
 def performance_index(m: dict, reference: dict) -> dict[str, float]:
-    """The performance index J of a run (README "Performance index J"): the mean of its RMS
-    body acceleration, peak |zdef| and RMS dynamic tyre force, each divided by the same
+    """The performance index J of a run (docs/results.md, "Performance index J"): the mean
+    of its RMS body acceleration, peak |zdef| and RMS dynamic tyre force, each divided by the same
     quantity of the healthy passive c0 car on the same road; lower is better, 1 is c0.
 
     ``m`` and ``reference``: :func:`signal_metrics` dicts (or any with the J_PARTS keys)."""

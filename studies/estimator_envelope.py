@@ -286,7 +286,8 @@ def summary(rows_: list[dict], results: list[dict]) -> str:
 
 
 def compact(rows_: list[dict], results: list[dict]) -> str:
-    """The README tables: per road, the worst over faults and seeds; per variant; bumps."""
+    """The tables of docs/results.md: per road, the worst over faults and seeds; per
+    variant; bumps."""
     by = {}
     for r, s in zip(rows_, results):
         by.setdefault((r["group"], r["variant"]), []).append((r, s))

@@ -2,7 +2,7 @@
 
 Every candidate is scored by running the FMUs (the benchmark's systems: realistic
 configuration, Sensors, estimator, the BaselineController without FTC, healthy damper) on
-the training rows and taking the mean J against passive c0 on the same rows (README
+the training rows and taking the mean J against passive c0 on the same rows (docs/results.md,
 "Performance index J"). The search: scipy.optimize.differential_evolution, seed 1,
 popsize 5 per gain, maxiter 4, no polishing, Latin-hypercube start: the same budget per
 gain for every law (5 n (4 + 1) runs of the training rows for n gains). The benchmark

@@ -278,7 +278,7 @@ def main_synthesize(argv: list[str] | None = None) -> int:
                     help="artifact JSON path (default %(default)s)")
     ap.add_argument("--figures", type=Path, default=None, metavar="DIR",
                     help="folder of bode.png and level_scan.png (default: beside the "
-                    "artifact; the README's are docs/figures)")
+                    "artifact; the docs' are docs/figures)")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ns = ap.parse_args(argv)
     try:

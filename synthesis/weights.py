@@ -43,7 +43,7 @@ class Weights:
     fzdef: float = 0.47  # suspension-travel weight corner (first-order low-pass) [Hz]
     f_filter: float = 40.0  # input-filter bandwidth [Hz]
     wv: float = 0.02  # penalty on the force command [1/force unit]
-    rho_min: float = 0.15  # the rho_min vertex keeps a force weight (README, deviation 2)
+    rho_min: float = 0.15  # the rho_min vertex keeps a force weight (docs/design.md, deviation 2)
     rho_max: float = 1.0
     force_unit: float = 200.0  # [N] per generalized-plant force unit
 

@@ -24,7 +24,7 @@ force the damper cannot deliver). The request F_req is computed here and held un
 sample: F_req has no direct feed-through from any input (the one-sample compute delay of an
 ECU; no algebraic loop through the plant's accelerations).
 
-Fault tolerance (the FTC law, README "The FTC law"): a leaking damper delivers alpha
+Fault tolerance (the FTC law, docs/design.md "The FTC law"): a leaking damper delivers alpha
 proj_D(F_req). With alpha_hat the estimated efficiency and (kappa, lam) from the schedule,
 g = max(alpha_hat, alpha_floor)^kappa; eps (14) is measured on the fault-adapted domain g D
 (the paper's mechanism), the anti-windup clamp acts on g^lam D, and F_req = Fd / g. So with
@@ -46,7 +46,7 @@ from .design import ControllerDesign
 from .model import QuarterCarParameters
 
 ALPHA_FLOOR = 0.2  # the request compensates at most a 5x loss of force
-DEFAULT_MU = 50.0  # [N] dead zone of rho(eps), eq. (13); see README ("mu")
+DEFAULT_MU = 50.0  # [N] dead zone of rho(eps), eq. (13); see docs/design.md, deviation 5
 _CACHE_SIZE = 64
 
 

@@ -22,8 +22,8 @@ _LAW_DOC = "; ".join(f"{i}: {name}" for i, name in LAWS.items())
 _X_HAT = ("zdef_hat", "zs_dot_hat", "zt_hat", "zus_dot_hat")
 
 VARIABLES = (
-    Var("law", "parameter", "", f"The semi-active law ({_LAW_DOC}; README 'Baseline "
-        "controllers')", 1, min=1, max=len(LAWS), type="Integer"),
+    Var("law", "parameter", "", f"The semi-active law ({_LAW_DOC}; "
+        "docs/baselines.md)", 1, min=1, max=len(LAWS), type="Integer"),
     Var("fault_tolerant", "parameter", "", "true: the law's force goes through the LPV-FTC "
         "controller's FTC layer (compensation of alpha_hat scheduled like it); false: the law "
         "alone", False, type="Boolean"),

@@ -136,7 +136,7 @@ class FafeEstimatorSlave(FtcSlave):
     sensors mode (zdef_m, zs_ddot_m, zus_ddot_m, F_req)."""
 
     VARIABLES = VARIABLES
-    # Both modes. Paper: README "Co-simulation against the monolithic reference", within
+    # Both modes. Paper: docs/results.md "Co-simulation against the monolithic reference", within
     # 1-2 % of the 0.1 ms reference up to 2 ms; at 4 ms its smooth-road filter (poles
     # ~200 rad/s) breaks down. Sensors: the same envelope figures at 0.1, 0.25, 0.5, 1 and
     # 2 ms (studies/estimator_envelope.py --steps).

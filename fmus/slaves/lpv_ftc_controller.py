@@ -22,7 +22,7 @@ _SENSOR = "(measurements = 2, realistic configuration: from the Sensors FMU)"
 
 VARIABLES = (
     Var("fault_tolerant", "parameter", "", "true: LPV-FTC (the request compensates the "
-        "estimated loss alpha_hat, README 'The FTC law'); false: LPV nominal without FTC",
+        "estimated loss alpha_hat, docs/design.md 'The FTC law'); false: LPV nominal without FTC",
         True, type="Boolean"),
     Var("measurements", "parameter", "", "1: true state (paper configuration: zs, zs_dot, "
         "zus, zus_dot and the road height zr); 2: sensors (realistic configuration: zdef_m, "
@@ -37,7 +37,7 @@ VARIABLES = (
     Var("alpha_floor", "parameter", "1", "Smallest alpha_hat the request compensates "
         "(F_req = Fd / max(alpha_hat, alpha_floor)^kappa)", ALPHA_FLOOR, min=0.0, max=1.0),
     Var("ftc_law", "parameter", "", "1: compensation scheduled on the excitation (kappa, "
-        "anti-windup domain from the measured deflection rate; README 'The FTC law'); 2: "
+        "anti-windup domain from the measured deflection rate; docs/design.md 'The FTC law'); 2: "
         "full compensation F_req = Fd / alpha_hat on the domain alpha_hat D", 1, min=1, max=2,
         type="Integer"),
     *(Var(name, "parameter", unit, doc, default, min=0.0) for name, unit, doc, default in (
@@ -100,7 +100,8 @@ class LpvFtcControllerSlave(FtcSlave):
 
     VARIABLES = VARIABLES
     # Closed-loop poles designed inside |s| < 600 rad/s for a 1 ms step; convergence
-    # checked from 0.1 ms to 2 ms (README, "Co-simulation against the monolithic reference").
+    # checked from 0.1 ms to 2 ms (docs/results.md, "Co-simulation against the monolithic
+    # reference").
     VALID_STEP = (1e-4, 2e-3)
     description = ("LPV/H-infinity fault-tolerant semi-active suspension controller "
                    "(Nguyen, Sename, Dugard 2015, sec. 4) in road-relative coordinates, "

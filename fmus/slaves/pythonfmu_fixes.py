@@ -1,4 +1,4 @@
-"""What pythonfmu 0.7.0 gets wrong, contained (README, "pythonfmu 0.7.0 behaviour we
+"""What pythonfmu 0.7.0 gets wrong, contained (docs/models.md, "pythonfmu 0.7.0 behaviour we
 contain"): the entry module's dict it frees, the double free at process exit, the GUID it
 never passes on, and the Integer/Boolean/String accessors that raise (which would become
 fmi2Fatal)."""

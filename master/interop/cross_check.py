@@ -186,7 +186,7 @@ def _readme(model: str, md, exp: Experiment, inputs: list[str], outputs: list[st
 
 FMI {md.fmiVersion} co-simulation FMU exported by semiactive-ftc {version} with
 {md.generationTool} (a Python FMU: the host needs a CPython 3.11 with numpy; see the
-project README, "Using the FMUs in other tools"). `semiactive-ftc` is not a tool listed in
+project's docs/fmus.md, "Using the FMUs in other tools"). `semiactive-ftc` is not a tool listed in
 fmi-standard.org's `tools.csv`, so this folder follows the cross-check layout and rules
 but is not a submission to the public repository.
 

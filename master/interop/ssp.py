@@ -425,7 +425,7 @@ def read(path: Path, workdir: Path | None = None,
     before they are parsed (size, element count); FMU sources and ``.ssv`` files must
     lie inside the system's folder. Running an FMU runs its code with the user's rights:
     these checks keep an archive from reaching outside itself or exhausting the machine,
-    they do not make a hostile FMU safe (README, "Security").
+    they do not make a hostile FMU safe (docs/master.md, "Security").
     """
     src = _Source(Path(path), workdir, limits)
     root = _parse_xml(src.ssd, limits, "SSD")

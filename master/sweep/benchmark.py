@@ -2,7 +2,7 @@
 passive c0, and the comfort / road-holding Pareto figure per road type.
 
 Per point (a road, speed, seed, fault), each law's run is compared with the healthy passive
-c0 car on the same road (the reference of J, README "Performance index J"; on a faulty
+c0 car on the same road (the reference of J, docs/results.md "Performance index J"; on a faulty
 point, the c0 run of the healthy point with the same road): the performance index J
 (:func:`fmus.metrics.performance_index`, 1 is c0) and the relative change of each field
 metric. Medians and the worst (largest) value over the healthy (alpha = 1 throughout) and

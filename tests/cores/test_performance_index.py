@@ -1,4 +1,4 @@
-"""The performance index J (fmus/metrics.py, README "Performance index J")."""
+"""The performance index J (fmus/metrics.py, docs/results.md, "Performance index J")."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Every built FMU passes `fmpy validate` and declares what DESIGN.md promises."""
+"""Every built FMU passes `fmpy validate` and declares what docs/models.md states: a unit and
+a description on every variable, the true output dependencies, a default experiment."""
 
 import zipfile
 

@@ -139,7 +139,7 @@ def test_an_exception_escaping_do_step_is_an_error_with_its_text(monkeypatch) ->
     """do_step never lets an Exception out; a BaseException (here SystemExit) still
     could. On the fast path it is fmi2Error with the exception's text in the log, and the
     instance stays usable (its Python objects are intact); pythonfmu's path would return
-    fmi2Fatal and lose the instance (README, FMI hardening)."""
+    fmi2Fatal and lose the instance (docs/fmus.md, FMI hardening)."""
     from fmpy.fmi1 import FMICallException
 
     from tests.fmu_driver import Driver

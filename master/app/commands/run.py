@@ -136,7 +136,7 @@ def _check_adaptive(args: argparse.Namespace) -> None:
     elif args.rtol is None or args.atol is None:
         raise MasterError("--algorithm adaptive needs explicit --rtol and --atol: the error "
                           "it controls is the inputs' zero-order-hold defect, whose right "
-                          "size depends on each input (README, 'The master', gives the "
+                          "size depends on each input (docs/master.md gives the "
                           "tolerances validated on the bump)")
 
 

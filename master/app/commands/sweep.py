@@ -15,7 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="run the points of a TOML sweep spec in several modes "
                        "on Dask (local worker processes or a cluster); results table "
                        "DIR/runs.parquet, DIR/summary.md and heatmaps")
-    p.add_argument("spec", help="SPEC.toml (format: README, section Sweeps; e.g. "
+    p.add_argument("spec", help="SPEC.toml (format: docs/sweeps.md; e.g. "
                    "sweeps/smoke.toml, sweeps/envelope.toml)")
     p.add_argument("--out", required=True, help="results folder; a rerun into the same "
                    "folder skips the runs already done")
