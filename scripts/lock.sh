@@ -9,12 +9,12 @@ PY="${PYTHON:-python3}"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 "$PY" -m venv "$tmp/venv"
-"$tmp/venv/bin/pip" install -q '.[test,interop]'
+"$tmp/venv/bin/pip" install -q '.[test,interop,docs]'
 {
-    echo "# The lock: exact versions of every dependency of semiactive-ftc and its test and"
-    echo "# interop extras, resolved by pip in a fresh venv (Python $("$tmp/venv/bin/python" -c 'import platform; print(platform.python_version())'), $(uname -s) $(uname -m))."
+    echo "# The lock: exact versions of every dependency of semiactive-ftc and its test,"
+    echo "# interop and docs extras, resolved by pip in a fresh venv (Python $("$tmp/venv/bin/python" -c 'import platform; print(platform.python_version())'), $(uname -s) $(uname -m))."
     echo "# Used as a pip constraints file by the README's quick start and scripts/test.sh:"
-    echo "#   pip install -c constraints.txt -e '.[test,interop]'"
+    echo "#   pip install -c constraints.txt -e '.[test,interop,docs]'"
     echo "# Refresh with: bash scripts/lock.sh (then see CONTRIBUTING.md, \"The lock\")."
     # --all: setuptools too (osqp needs it at run time); pip itself stays the venv's own
     "$tmp/venv/bin/pip" freeze --all --exclude-editable --exclude semiactive-ftc --exclude pip \

@@ -23,9 +23,9 @@ if [ ${#missing[@]} -gt 0 ]; then
     step "installing Debian packages: ${missing[*]}"
     $SUDO apt-get update -qq && $SUDO apt-get install -y -qq "${missing[@]}"
 fi
-step "creating .venv and installing the project with its test and interop extras (versions of constraints.txt)"
+step "creating .venv and installing the project with its test, interop and docs extras (versions of constraints.txt)"
 python3 -m venv .venv
-.venv/bin/pip install -q -c constraints.txt -e '.[test,interop]'
+.venv/bin/pip install -q -c constraints.txt -e '.[test,interop,docs]'
 if [ -x /usr/bin/python3.11 ]; then
     step "creating .venv-system (Debian's python3.11 with fmpy and numpy)"
     /usr/bin/python3.11 -m venv .venv-system

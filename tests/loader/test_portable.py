@@ -302,9 +302,10 @@ def test_default_fmus_stay_small_and_need_their_execution_tool(fmu_dir):
 
 def test_platform_floor_over_every_bundled_binary(portable):
     """Every ELF file in every portable FMU: the highest glibc / libstdc++ symbol versions
-    they need is what the FMU's documentation and the README state, and this machine
-    meets it."""
+    they need is what the FMU's documentation, the README and docs/portable.md state, and
+    this machine meets it."""
     readme = " ".join((ROOT / "README.md").read_text().split())
+    page = " ".join((ROOT / "docs" / "portable.md").read_text().split())
     machine = tuple(int(x) for x in os.confstr("CS_GNU_LIBC_VERSION").split()[1].split("."))
     for model in ck.MODELS:
         fmu = portable / f"{model}.fmu"
@@ -315,6 +316,7 @@ def test_platform_floor_over_every_bundled_binary(portable):
         assert len(elves) > 50, len(elves)
         assert portable_fmu.floor_text(fl) in " ".join(deps.split()), deps
         assert f"runs on glibc >= {fl.glibc()}: {fl.distributions()}" in readme
+        assert f"runs on glibc >= {fl.glibc()}: {fl.distributions()}" in page
         assert tuple(int(x) for x in fl.glibc().split(".")) <= machine, fl
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import difflib
 import importlib
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -151,11 +153,41 @@ def test_unconnected_inputs_are_named():
 _LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
 
 
-@pytest.mark.parametrize("doc", ["README.md", "CONTRIBUTING.md", "docs/tools.md",
-                                 "benchmarks/README.md"])
+_DOCS = ["README.md", "CONTRIBUTING.md", "benchmarks/README.md",
+         *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md"))]
+
+
+def _relative_targets(doc: str) -> list[str]:
+    text = (ROOT / doc).read_text(encoding="utf-8")
+    return [t for t in _LINK.findall(text) if "://" not in t and not t.startswith("mailto:")]
+
+
+@pytest.mark.parametrize("doc", _DOCS)
 def test_relative_links_and_figures_exist(doc):
     """Every image and relative link of a document names a file of the repository."""
-    text = (ROOT / doc).read_text(encoding="utf-8")
-    targets = [t for t in _LINK.findall(text) if "://" not in t and not t.startswith("mailto:")]
-    missing = [t for t in targets if not ((ROOT / doc).parent / t).exists()]
+    missing = [t for t in _relative_targets(doc) if not ((ROOT / doc).parent / t).exists()]
     assert not missing, missing
+
+
+@pytest.mark.parametrize("doc", [d for d in _DOCS if d.startswith("docs/")])
+def test_docs_pages_link_only_inside_the_site(doc):
+    """The site holds docs/ alone: a page's relative link must stay inside it."""
+    docs = (ROOT / "docs").resolve()
+    outside = [t for t in _relative_targets(doc)
+               if not ((ROOT / doc).parent / t).resolve().is_relative_to(docs)]
+    assert not outside, outside
+
+
+@pytest.mark.slow
+def test_the_site_builds_strictly(tmp_path):
+    """`mkdocs build --strict` over mkdocs.yml (the docs extra, which scripts/test.sh
+    installs): every page in the nav, no broken link or anchor, no warning."""
+    r = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--quiet",
+                        "--config-file", str(ROOT / "mkdocs.yml"),
+                        "--site-dir", str(tmp_path / "site")],
+                       capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    for page in ["index.html", "results/index.html", "interfaces/index.html"]:
+        assert (tmp_path / "site" / page).is_file(), page
+    home = (tmp_path / "site" / "index.html").read_text(encoding="utf-8")
+    assert "figures/fig6_zs.png" in home

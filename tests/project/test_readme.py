@@ -1,4 +1,5 @@
-"""The README works as printed: its runnable shell and Python blocks run from a fresh copy.
+"""The README and the docs pages work as printed: their runnable shell and Python blocks
+run from a fresh copy.
 
 Marker convention: every fenced block tagged as shell (bash, sh, shell, zsh, console) or
 Python (python, py, python3) carries one marker on the nearest non-blank line above its
@@ -12,13 +13,14 @@ opening fence:
 An unmarked shell or Python block fails the test, so a new block must be classified.
 
 How the runnable blocks run: as a reader at one terminal who follows the README from the
-top. A fresh copy of the repository (the files git tracks or would track: no .venv, build/
-or results/) is the working directory; the shell blocks run in README order in one bash
-session (so `cd`, `source .venv/bin/activate` or `eval "$(...)"` in one block holds for
-the next), each top-level command checked for a non-zero exit status (pipefail); a Python
-block runs with the copy's own `.venv/bin/python`. The environment is the test's, minus
-any virtualenv (PATH, VIRTUAL_ENV, PYTHONPATH, PYTHONHOME), with MPLBACKEND=Agg: whatever
-the blocks need (the venv, FMUs, extras) the README itself must set up.
+top, then the docs pages in the order of mkdocs.yml's nav (DOCS). A fresh copy of the
+repository (the files git tracks or would track: no .venv, build/ or results/) is the
+working directory; the shell blocks run in that reading order in one bash session (so
+`cd`, `source .venv/bin/activate` or `eval "$(...)"` in one block holds for the next),
+each top-level command checked for a non-zero exit status (pipefail); a Python block runs
+with the copy's own `.venv/bin/python`. The environment is the test's, minus any
+virtualenv (PATH, VIRTUAL_ENV, PYTHONPATH, PYTHONHOME), with MPLBACKEND=Agg: whatever the
+blocks need (the venv, FMUs, extras) the README and the pages must set up.
 """
 
 from __future__ import annotations
@@ -37,6 +39,17 @@ from master.interop.hosts import shared_tool
 from tests.paths import ROOT
 
 README = ROOT / "README.md"
+_NAV_PAGE = re.compile(r"^\s*-\s*(?:[^:]+:\s*)?([\w./-]+\.md)\s*$")
+
+
+def doc_files() -> list[Path]:
+    """README.md, then every page of mkdocs.yml's nav in its order."""
+    nav = (ROOT / "mkdocs.yml").read_text(encoding="utf-8").split("\nnav:", 1)[1]
+    pages = [m.group(1) for line in nav.splitlines() if (m := _NAV_PAGE.match(line))]
+    return [README] + [ROOT / "docs" / name for name in pages]
+
+
+DOCS = doc_files()
 SHELL = {"bash", "sh", "shell", "zsh", "console"}
 PYTHON = {"python", "py", "python3"}
 TIMEOUT = 1800  # [s] for all runnable blocks together (a venv, FMU builds and runs)
@@ -59,13 +72,14 @@ class Block:
     marker: str | None  # "runnable", "not-runnable" or None
     reason: str = ""
     needs: str | None = None  # a third-party tool of TOOLS the block needs
+    doc: str = "README.md"  # the file it is in, relative to the repository root
 
     @property
     def kind(self) -> str | None:
         return "shell" if self.lang in SHELL else "python" if self.lang in PYTHON else None
 
 
-def parse_blocks(text: str) -> list[Block]:
+def parse_blocks(text: str, doc: str = "README.md") -> list[Block]:
     """Every fenced block of a Markdown text with the marker above it (if any)."""
     lines = text.splitlines()
     blocks, i = [], 0
@@ -91,7 +105,8 @@ def parse_blocks(text: str) -> list[Block]:
             marker, needs = "runnable", m1.group(1)
         elif m2 := _NOT_RUNNABLE.match(prev):
             marker, reason = "not-runnable", m2.group(1).strip()
-        blocks.append(Block(start + 1, lang, "\n".join(body) + "\n", marker, reason, needs))
+        blocks.append(Block(start + 1, lang, "\n".join(body) + "\n", marker, reason, needs,
+                            doc))
     return blocks
 
 
@@ -101,12 +116,12 @@ def classification_problems(blocks: list[Block]) -> list[str]:
         if b.kind is None:
             continue
         if b.marker is None:
-            out.append(f"README.md:{b.line}: {b.lang} block has no marker: put "
+            out.append(f"{b.doc}:{b.line}: {b.lang} block has no marker: put "
                        "'<!-- runnable -->' or '<!-- not-runnable: REASON -->' above it")
         elif b.marker == "not-runnable" and not b.reason:
-            out.append(f"README.md:{b.line}: 'not-runnable' needs a reason")
+            out.append(f"{b.doc}:{b.line}: 'not-runnable' needs a reason")
         elif b.needs is not None and b.needs not in TOOLS:
-            out.append(f"README.md:{b.line}: unknown tool {b.needs!r}; known: {sorted(TOOLS)}")
+            out.append(f"{b.doc}:{b.line}: unknown tool {b.needs!r}; known: {sorted(TOOLS)}")
     return out
 
 
@@ -175,31 +190,31 @@ def _clean_env() -> dict[str, str]:
 def driver_script(blocks: list[Block], repo: Path, scripts: Path,
                   absent: frozenset[str] = frozenset()) -> str:
     """One bash session that runs the runnable blocks in order and stops at the first
-    command that fails, naming its README line; a block whose tool is in ``absent`` is
+    command that fails, naming its file and line; a block whose tool is in ``absent`` is
     not run (a line says so)."""
     out = ["set -o pipefail", f"cd {_q(repo)}"]
-    for b in blocks:
+    for n, b in enumerate(blocks):
         if b.marker != "runnable" or b.kind is None:
             continue
         if b.needs in absent:
-            out.append(f"echo '@@ README.md:{b.line + 1}: skipped, needs {b.needs}' >&2")
+            out.append(f"echo '@@ {b.doc}:{b.line + 1}: skipped, needs {b.needs}' >&2")
             continue
         if b.kind == "python":
-            f = scripts / f"block{b.line:04d}.py"
+            f = scripts / f"block{n:03d}_{b.line:04d}.py"
             f.write_text(b.code)
-            out += [f"echo '@@ README.md:{b.line + 1}: python block' >&2",
+            out += [f"echo '@@ {b.doc}:{b.line + 1}: python block' >&2",
                     f'{_q(repo)}/.venv/bin/python {_q(f)} </dev/null',
-                    f"rc=$?; [ $rc -eq 0 ] || {{ echo '@@ FAILED (exit '$rc') README.md:"
+                    f"rc=$?; [ $rc -eq 0 ] || {{ echo '@@ FAILED (exit '$rc') {b.doc}:"
                     f"{b.line + 1}' >&2; exit $rc; }}"]
             continue
         for offset, text in commands(b.code):
             line = b.line + 1 + offset
-            f = scripts / f"block{b.line:04d}_{offset:03d}.sh"
+            f = scripts / f"block{n:03d}_{b.line:04d}_{offset:03d}.sh"
             f.write_text(text)
             first = text.strip().splitlines()[0][:70].replace("'", "")
-            out += [f"echo '@@ README.md:{line}: {first}' >&2",
+            out += [f"echo '@@ {b.doc}:{line}: {first}' >&2",
                     f"source {_q(f)} </dev/null",
-                    f"rc=$?; [ $rc -eq 0 ] || {{ echo '@@ FAILED (exit '$rc') README.md:"
+                    f"rc=$?; [ $rc -eq 0 ] || {{ echo '@@ FAILED (exit '$rc') {b.doc}:"
                     f"{line}' >&2; exit $rc; }}"]
     out.append("echo '@@ all runnable blocks passed' >&2")
     return "\n".join(out) + "\n"
@@ -275,19 +290,31 @@ def test_driver_stops_at_the_failing_command_and_keeps_state(tmp_path):
     assert "not reached" not in r.stdout
 
 
-# -- the README ----------------------------------------------------------------------------
+# -- the README and the docs pages ----------------------------------------------------------
+def _all_blocks() -> list[Block]:
+    """The blocks of README.md and of every docs page, in reading order."""
+    return [b for doc in DOCS for b in parse_blocks(doc.read_text(encoding="utf-8"),
+                                                    str(doc.relative_to(ROOT)))]
+
+
+def test_every_docs_page_is_read():
+    """Every Markdown page of docs/ is in mkdocs.yml's nav, so its blocks are run here."""
+    assert set(DOCS[1:]) == set((ROOT / "docs").glob("*.md")), "page missing from the nav"
+
+
 def test_every_shell_and_python_block_is_classified():
-    blocks = parse_blocks(README.read_text(encoding="utf-8"))
+    blocks = _all_blocks()
     problems = classification_problems(blocks)
     assert not problems, "\n".join(problems)
-    assert any(b.marker == "runnable" for b in blocks), "the README has no runnable block"
+    readme = [b for b in blocks if b.doc == "README.md"]
+    assert any(b.marker == "runnable" for b in readme), "the README has no runnable block"
 
 
 @pytest.mark.slow
 def test_runnable_blocks_work_from_a_fresh_copy(tmp_path):
-    """Every runnable block, those of absent third-party tools left out (the next test
-    reports them as skipped)."""
-    blocks = parse_blocks(README.read_text(encoding="utf-8"))
+    """Every runnable block of the README and then of the docs pages, those of absent
+    third-party tools left out (the next test reports them as skipped)."""
+    blocks = _all_blocks()
     repo, scripts = tmp_path / "repo", tmp_path / "blocks"
     scripts.mkdir()
     _fresh_copy(repo)
@@ -297,22 +324,21 @@ def test_runnable_blocks_work_from_a_fresh_copy(tmp_path):
         r = subprocess.run(["bash", "-c", script], capture_output=True, text=True,
                            env={**_clean_env(), **found}, timeout=TIMEOUT)
     except subprocess.TimeoutExpired as e:
-        pytest.fail(f"README blocks did not finish in {TIMEOUT} s:\n{(e.stderr or '')[-4000:]}")
+        pytest.fail(f"the blocks did not finish in {TIMEOUT} s:\n{(e.stderr or '')[-4000:]}")
     log = r.stderr.strip().splitlines()
-    assert r.returncode == 0, ("a README block failed as printed:\n"
+    assert r.returncode == 0, ("a block failed as printed:\n"
                                + "\n".join(log[-40:]) + "\nstdout tail:\n" + r.stdout[-3000:])
     assert log[-1] == "@@ all runnable blocks passed"
 
 
 @pytest.mark.needs_tools
-@pytest.mark.parametrize("tool", sorted({b.needs for b in parse_blocks(
-    README.read_text(encoding="utf-8")) if b.needs}))
+@pytest.mark.parametrize("tool", sorted({b.needs for b in _all_blocks() if b.needs}))
 def test_blocks_of_third_party_tools_ran(tool):
     """A block that needs a third-party tool ran above only where the tool was found."""
-    blocks = [b for b in parse_blocks(README.read_text(encoding="utf-8")) if b.needs == tool]
+    blocks = [b for b in _all_blocks() if b.needs == tool]
     _, absent = find_tools(blocks)
     if tool in absent:
-        pytest.skip(f"README.md:{', '.join(str(b.line) for b in blocks)} need {tool}, not "
+        pytest.skip(f"{', '.join(f'{b.doc}:{b.line}' for b in blocks)} need {tool}, not "
                     f"found ({absent[tool]}); docs/tools.md says where to get it")
 
 
