@@ -150,8 +150,10 @@ class SuspensionObserver:
 
     @property
     def x(self) -> tuple[float, float, float, float]:
-        """The controller's states [zdef, zs_dot, zt, zus_dot] of the last estimate."""
-        return tuple(self.xb[:4])
+        """The controller's states [zdef, zs_dot, zt, zus_dot] of the last estimate, as
+        Python floats (the loader's fast path serves outputs of exactly that type)."""
+        xb = self.xb
+        return tuple(xb[:4].tolist() if isinstance(xb, np.ndarray) else xb[:4])
 
     @property
     def rate_variance(self) -> float:

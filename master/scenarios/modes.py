@@ -36,6 +36,12 @@ PAPER = "paper"
 REALISTIC = "realistic"
 
 
+def modes_of(config: str) -> tuple[str, ...]:
+    """The modes a configuration can build (the baseline laws run on the sensors only)."""
+    return MODES if config == REALISTIC else tuple(m for m in MODES
+                                                    if m not in BASELINE_MODES)
+
+
 def _bump(fmu_dir: Path, fault_tolerant: bool, name: str, config: str) -> System:
     if config == PAPER:
         return systems.bump_system(fmu_dir, 1.0, fault_tolerant, name)

@@ -16,7 +16,7 @@ from pathlib import Path
 from fmus.errors import MasterError
 
 from ..scenarios import overrides
-from ..scenarios.modes import MODES, mode_system
+from ..scenarios.modes import mode_system, modes_of
 from .shipping import FmuBundle
 from .spec import Point, Spec, SpecError
 
@@ -72,7 +72,7 @@ def plan(spec: Spec, pts: list[Point], fmu_dir: Path, *, traces: bool = False
                     systems[p.config, mode] = s
                     files |= {Path(i.fmu) for i in s.instances}
             if p.config not in known:
-                known[p.config] = {i.name for m in MODES
+                known[p.config] = {i.name for m in modes_of(p.config)
                                    for i in mode_system(m, fmu_dir, p.config).instances}
             params = _present(p.params, [systems[p.config, m] for m in p.modes],
                               known[p.config])
