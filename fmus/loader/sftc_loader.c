@@ -59,6 +59,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -191,6 +192,12 @@ static void inner_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Stat
     if (in == NULL) return;
     if (status >= fmi2Error && category && strcmp(category, FAIL_CATEGORY) == 0)
         in->failed = 1;
+    /* pythonfmu logs a Python exception with a NULL category; a host may not take NULL
+     * (OMSimulator makes a std::string of it and aborts): the FMI standard's names */
+    if (category == NULL)
+        category = status >= fmi2Error ? "logStatusError"
+                   : status == fmi2Warning ? "logStatusWarning" : "logAll";
+    if (message == NULL) message = "";
     /* never fmi2Fatal: finish() returns fmi2Error for what pythonfmu calls fatal */
     to_host(in, status == fmi2Fatal ? fmi2Error : status, category, message);
 }
@@ -325,7 +332,7 @@ static int copy_file(const char* src, const char* dst, mode_t mode) {
     if (in < 0) return -1;
     int out = open(dst, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, mode & 0777);
     if (out < 0) { close(in); return -1; }
-    char buf[1 << 16];
+    static char buf[1 << 16];  /* not on the stack: a host thread's may be small */
     ssize_t n;
     int rc = 0;
     while ((n = read(in, buf, sizeof buf)) > 0) {
@@ -488,9 +495,54 @@ static void py_path_literal(char* out, size_t size, const char* s) {
         }                                                                           \
     } while (0)
 
+/* Start-up is serialized in the whole process, not only within this FMU's copy of the
+ * loader: two FMUs instantiated at once from two threads of a host would otherwise both
+ * find no Python and both initialize one, or one would look for numpy before the other
+ * has added the site-packages recorded with the runtime it started. Every copy of the loader locks the same file,
+ * this process's /proc entry (flock: two open descriptions of one file exclude each
+ * other, whichever thread holds them; other processes have other entries). Without
+ * /proc (-1) only this copy's lock serializes. */
+static int process_lock(void) {
+    int fd = open("/proc/self", O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (fd < 0) return -1;
+    while (flock(fd, LOCK_EX) != 0)
+        if (errno != EINTR) { close(fd); return -1; }
+    return fd;
+}
+
+static void process_unlock(int fd) {
+    if (fd < 0) return;
+    flock(fd, LOCK_UN);
+    close(fd);
+}
+
+/* The start-up code run in Python once it is initialized (built by start_runtime). Its
+ * buffers are static, not on the stack (a host thread's stack may be 256 KiB or less);
+ * start-up runs under load_lock, so one at a time in this copy of the loader. */
+static RuntimeConfig cfg;
+static int have_config;
+static char code[16 * (PATH_MAX * 4 + 64) + 2048];
+static char lit_home[PATH_MAX * 4 + 64];
+static char lit[PATH_MAX * 4 + 64];
+static char help[sizeof RUNTIME_HELP * 4 + 64];
+
+static int start_runtime(size_t* np, char* err, size_t errsize);
+static int check_runtime(size_t n, char* err, size_t errsize);
+
 static int start_python(char* err, size_t errsize) {
-    RuntimeConfig cfg;
+    size_t n = 0;
+    int lock = process_lock();
+    int rc = start_runtime(&n, err, errsize);
+    if (rc == 0) rc = check_runtime(n, err, errsize);
+    process_unlock(lock);
+    return rc;
+}
+
+/* Find or load a libpython and initialize it if nobody has (with the process lock held);
+ * the start of the start-up code in code, its length in *np. */
+static int start_runtime(size_t* np, char* err, size_t errsize) {
     int (*is_initialized)(void) = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    have_config = 0;
     if (is_initialized == NULL) {
         /* a libpython the host loaded privately: make it visible rather than load another */
         loaded_libpython = NULL;
@@ -498,7 +550,6 @@ static int start_python(char* err, size_t errsize) {
         if (loaded_libpython && dlopen(loaded_libpython, RTLD_NOW | RTLD_NOLOAD | RTLD_GLOBAL))
             is_initialized = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
     }
-    int have_config = 0;
     if (is_initialized == NULL) {
         if (read_config(&cfg, err, errsize) != 0) return -1;
         have_config = 1;
@@ -530,21 +581,10 @@ static int start_python(char* err, size_t errsize) {
     }
 
     const char* (*get_version)(void);
-    PyGILState_STATE (*gil_ensure)(void);
-    void (*gil_release)(PyGILState_STATE);
-    int (*run_string)(const char*, PyCompilerFlags*);
-    PyObject* (*sys_get)(const char*);
-    const char* (*as_utf8)(PyObject*);
     SYM(get_version, "Py_GetVersion");
-    SYM(gil_ensure, "PyGILState_Ensure");
-    SYM(gil_release, "PyGILState_Release");
-    SYM(run_string, "PyRun_SimpleStringFlags");
-    SYM(sys_get, "PySys_GetObject");
-    SYM(as_utf8, "PyUnicode_AsUTF8");
 
-    char lit_home[PATH_MAX * 4 + 64] = "None";  /* the bundled runtime's folder, if started */
+    snprintf(lit_home, sizeof lit_home, "None");  /* the bundled runtime's folder, if started */
     /* which site-packages to add: those recorded, only for the recorded runtime */
-    char code[16 * (PATH_MAX * 4 + 64) + 2048];
     size_t n = 0;
     n += snprintf(code + n, sizeof code - n,
                   "import sys\n_sftc_dirs = []\n_sftc_python = sys.executable or 'python3'\n");
@@ -664,7 +704,6 @@ static int start_python(char* err, size_t errsize) {
             n += snprintf(code + n, sizeof code - n, "sys._sftc_runtime = '%s'\n", cfg.digest);
             py_path_literal(lit_home, sizeof lit_home, cfg.home);
         } else if (recorded) {
-            char lit[PATH_MAX * 4 + 64];
             if (cfg.executable[0]) {
                 py_path_literal(lit, sizeof lit, cfg.executable);
                 n += snprintf(code + n, sizeof code - n, "_sftc_python = %s\n", lit);
@@ -675,6 +714,34 @@ static int start_python(char* err, size_t errsize) {
             }
         }
     }
+    *np = n;
+    return 0;
+}
+
+/* With Python initialized: the start-up code (site-packages, numpy, the portable
+ * runtime's check) run with the GIL; 0, -1 (final), 1 (retried at the next
+ * instantiation). */
+static int check_runtime(size_t n, char* err, size_t errsize) {
+    const char* (*get_version)(void);
+    int (*is_initialized)(void);
+    PyGILState_STATE (*gil_ensure)(void);
+    void (*gil_release)(PyGILState_STATE);
+    PyObject* (*run_string)(const char*, int, PyObject*, PyObject*, PyCompilerFlags*);
+    PyObject* (*dict_new)(void);
+    PyObject* (*dict_item)(PyObject*, const char*);
+    void (*decref)(PyObject*);
+    void (*print_error)(void);
+    const char* (*as_utf8)(PyObject*);
+    SYM(is_initialized, "Py_IsInitialized");
+    SYM(get_version, "Py_GetVersion");
+    SYM(gil_ensure, "PyGILState_Ensure");
+    SYM(gil_release, "PyGILState_Release");
+    SYM(run_string, "PyRun_StringFlags");
+    SYM(dict_new, "PyDict_New");
+    SYM(dict_item, "PyDict_GetItemString");
+    SYM(decref, "Py_DecRef");
+    SYM(print_error, "PyErr_Print");
+    SYM(as_utf8, "PyUnicode_AsUTF8");
     if (!is_initialized()) return 0; /* pythonfmu initializes it (another Python version) */
 
     if (!have_config) {  /* a Python in the process already: which runtime is this FMU's? */
@@ -682,15 +749,14 @@ static int start_python(char* err, size_t errsize) {
         have_config = read_config(&cfg, ignored, sizeof ignored) == 0;
     }
     n += snprintf(code + n, sizeof code - n, "_sftc_bundled = %s\n", lit_home);
-    char help[sizeof RUNTIME_HELP * 4 + 64];
     py_path_literal(help, sizeof help, RUNTIME_HELP);
-    n += snprintf(code + n, sizeof code - n, "sys._sftc_loader_refusal = ''\n"
+    n += snprintf(code + n, sizeof code - n, "_sftc_loader_refusal = ''\n"
                   "_sftc_help = %s\n", help);
     if (have_config && cfg.bundled)
         n += snprintf(code + n, sizeof code - n,
             "_sftc_other = getattr(sys, '_sftc_runtime', None)\n"
             "if _sftc_other not in (None, '%s'):\n"
-            "    sys._sftc_loader_refusal = (\n"
+            "    _sftc_loader_refusal = (\n"
             "        f'this process already runs the Python runtime bundled with another '\n"
             "        f'portable FMU (runtime {_sftc_other[:12]}), and this FMU carries a '\n"
             "        f'different one (%.12s): a process can hold one Python runtime only (a '\n"
@@ -706,51 +772,53 @@ static int start_python(char* err, size_t errsize) {
         "        site.addsitedir(_d)\n"
         "try:\n"
         "    import numpy\n"
-        "    sys._sftc_loader_error = ''\n"
+        "    _sftc_loader_error = ''\n"
         "except Exception as _e:\n"
         "    _where = (f'the site-packages recorded at build, {_sftc_dirs}' if _sftc_dirs\n"
         "              else f'this Python, {sys.prefix}')\n"
-        "    sys._sftc_loader_error = (\n"
+        "    _sftc_loader_error = (\n"
         "        f'numpy cannot be imported in the Python {sys.version.split()[0]} that '\n"
         "        f'runs this FMU ({type(_e).__name__}: {_e}): install it into {_where}: '\n"
         "        f'{_sftc_python} -m pip install numpy')\n"
         "    if _sftc_bundled:\n"
-        "        sys._sftc_loader_error = (\n"
+        "        _sftc_loader_error = (\n"
         "            f'the numpy bundled with this portable FMU cannot be imported '\n"
         "            f'({type(_e).__name__}: {_e}) from its runtime in {_sftc_bundled}: '\n"
         "            f'remove that folder (it is copied again from the FMU) and check that '\n"
         "            f'this machine meets the platform floor of the FMU\\'s '\n"
         "            f'documentation/externalDependencies.txt')\n"
         "    elif _sftc_dirs and not any(os.path.isdir(_d) for _d in _sftc_dirs):\n"
-        "        sys._sftc_loader_error = (\n"
+        "        _sftc_loader_error = (\n"
         "            f'numpy cannot be imported in the Python {sys.version.split()[0]} that '\n"
         "            f'runs this FMU: the site-packages recorded at build ({_sftc_dirs}) '\n"
         "            f'are not on this machine. {_sftc_help}')\n"
         "del _sftc_dirs, _sftc_python, _sftc_help, _sftc_bundled\n");
+    /* in a namespace of its own: two FMUs' loaders may run their start-up code at once
+     * from two threads (the GIL passes between them, e.g. while numpy is imported) */
     PyGILState_STATE g = gil_ensure();
-    int rc = run_string(code, NULL);
-    PyObject* refusal = sys_get("_sftc_loader_refusal");
+    PyObject* ns = dict_new();
+    PyObject* r = ns ? run_string(code, Py_file_input, ns, ns, NULL) : NULL;
+    if (r) decref(r);
+    else print_error();
+    PyObject* refusal = ns ? dict_item(ns, "_sftc_loader_refusal") : NULL;  /* borrowed */
     const char* refused = refusal ? as_utf8(refusal) : NULL;
+    PyObject* msg = ns ? dict_item(ns, "_sftc_loader_error") : NULL;
+    const char* text = msg ? as_utf8(msg) : NULL;
+    int rc = 0;
     if (refused && refused[0]) {  /* final: nothing installed later changes it */
         snprintf(err, errsize, "%s", refused);
-        gil_release(g);
-        return -1;
-    }
-    PyObject* msg = sys_get("_sftc_loader_error");
-    const char* text = msg ? as_utf8(msg) : NULL;
-    if (rc != 0 || text == NULL) {
+        rc = -1;
+    } else if (r == NULL || text == NULL) {
         snprintf(err, errsize, "the loader's start-up code failed in Python %s",
                  get_version());
-        gil_release(g);
-        return -1;
-    }
-    if (text[0]) {
+        rc = -1;
+    } else if (text[0]) {
         snprintf(err, errsize, "%s", text);
-        gil_release(g);
-        return 1; /* retried at the next instantiation: numpy may be installed meanwhile */
+        rc = 1; /* retried at the next instantiation: numpy may be installed meanwhile */
     }
+    if (ns) decref(ns);
     gil_release(g);
-    return 0;
+    return rc;
 }
 
 static int load_real(char* err, size_t errsize) {
@@ -1219,6 +1287,59 @@ static void free_instance(Instance* in) {
     free(in);
 }
 
+/* 1 if folder holds pythonfmu's slavemodule.txt (an FMU's resources folder). */
+static int is_resources(const char* folder) {
+    char probe[PATH_MAX + 32];
+    snprintf(probe, sizeof probe, "%s/slavemodule.txt", folder);
+    return access(probe, R_OK) == 0;
+}
+
+/* The folder of fmuResourceLocation into out: a file URI (file:///path,
+ * file://localhost/path or file:/path) percent-decoded, or taken as written if only that
+ * names the folder (a host that does not encode '%', '#' or spaces); NULL or "": this
+ * FMU's own resources folder, beside binaries/. pythonfmu takes the text after "file://"
+ * as a path as it is and, when no entry module is found there, calls a NULL class: so
+ * the folder is checked here. 0, or -1 with the reason in why. */
+static int resources_folder(const char* uri, char* out, size_t size, char* why, size_t wsize) {
+    if (uri == NULL || uri[0] == '\0') {
+        snprintf(out, size, "%s/../../resources", self_dir);
+        if (is_resources(out)) return 0;
+        snprintf(why, wsize, "fmuResourceLocation is %s and this FMU's own resources folder "
+                 "%s lacks slavemodule.txt: pass file:///path/to/the/extracted/fmu/resources",
+                 uri ? "empty" : "NULL", out);
+        return -1;
+    }
+    const char* p = NULL;
+    if (strncmp(uri, "file://localhost/", 17) == 0) p = uri + 16;
+    else if (strncmp(uri, "file:///", 8) == 0) p = uri + 7;
+    else if (strncmp(uri, "file:/", 6) == 0 && uri[6] != '/') p = uri + 5;
+    if (p == NULL) {
+        snprintf(why, wsize, "fmuResourceLocation '%s' is not a local file URI "
+                 "(file:///absolute/path/resources)", uri);
+        return -1;
+    }
+    size_t j = 0;
+    for (const char* q = p; *q && j + 1 < size; ++q) {
+        unsigned hi, lo;
+        if (q[0] == '%' && q[1] && q[2] && sscanf(q + 1, "%1x%1x", &hi, &lo) == 2
+            && (hi || lo)) {
+            out[j++] = (char)(hi * 16 + lo);
+            q += 2;
+        } else {
+            out[j++] = *q;
+        }
+    }
+    out[j] = '\0';
+    if (is_resources(out)) return 0;
+    if (strlen(p) < size && is_resources(p)) {
+        snprintf(out, size, "%s", p);
+        return 0;
+    }
+    snprintf(why, wsize, "fmuResourceLocation '%s': the folder %s is not this FMU's "
+             "resources folder (no readable slavemodule.txt in it)", uri, out);
+    return -1;
+}
+
 EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
                                      fmi2String fmuGUID, fmi2String fmuResourceLocation,
                                      const fmi2CallbackFunctions* functions,
@@ -1247,9 +1368,16 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
         free_instance(in);
         return NULL;
     }
+    char folder[PATH_MAX], why[MSG_MAX], uri[PATH_MAX + 16];
+    if (resources_folder(fmuResourceLocation, folder, sizeof folder, why, sizeof why) != 0) {
+        say(in, fmi2Error, FAIL_CATEGORY, "fmi2Instantiate: %s", why);
+        free_instance(in);
+        return NULL;
+    }
+    snprintf(uri, sizeof uri, "file://%s", folder);  /* what pythonfmu reads as a path */
     fast_discard_offer();
-    in->inner = real.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation,
-                                 &in->mine, visible, fmi2True);
+    in->inner = real.Instantiate(instanceName, fmuType, fmuGUID, uri, &in->mine, visible,
+                                 fmi2True);
     fast_adopt(in);  /* the offer of the slave just constructed (or none) */
     if (in->inner == NULL) {
         fast_drop(in);

@@ -1,0 +1,136 @@
+"""The loader against what a C host may legally do (tests/c_host/hostile_host.c):
+
+* two different FMUs instantiated at the same moment from two threads, before the process
+  has any Python (each FMU's loader is its own copy: start-up is serialized process-wide);
+* the first instantiation from a thread with a small stack (64 KiB: the start-up buffers
+  are not on the stack);
+* resource locations percent-encoded (``é``, ``%``, ``#``, space), written unencoded,
+  empty or NULL: the FMU runs; a URI that names no resources folder is one refusal;
+* a Python exception during instantiation: pythonfmu logs it with a NULL category, which
+  the loader names (a host that makes a std::string of it, like OMSimulator, aborted).
+
+Each run is a separate process of the host; a crash is a signal (negative return code).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+from urllib.parse import quote
+
+import pytest
+
+from master.interop.hosts import ROOT, clean_env
+
+pytestmark = pytest.mark.interop
+MODELS = ("QuarterCar", "RoadProfile")
+
+
+@pytest.fixture(scope="module")
+def host(tmp_path_factory) -> Path:
+    exe = tmp_path_factory.mktemp("hostile_host") / "hostile_host"
+    cc = os.environ.get("CC") or "gcc"
+    r = subprocess.run([cc, "-std=c11", "-O1", "-Wall", "-Werror", "-pthread", "-o", str(exe),
+                        str(ROOT / "tests" / "c_host" / "hostile_host.c"), "-ldl"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return exe
+
+
+def _extract(fmu: Path, folder: Path) -> Path:
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(folder)
+    for p in (folder / "binaries" / "linux64").rglob("*.so*"):
+        p.chmod(0o755)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def extracted(fmu_dir, tmp_path_factory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("extracted")
+    return {m: _extract(fmu_dir / f"{m}.fmu", root / m) for m in MODELS}
+
+
+def _run(host: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([str(host), *args], env=clean_env(), capture_output=True,
+                          text=True, timeout=300, stdin=subprocess.DEVNULL)
+
+
+def _lines(r: subprocess.CompletedProcess, head: str) -> list[str]:
+    return [line for line in r.stdout.splitlines() if line.startswith(head)]
+
+
+@pytest.mark.slow
+def test_two_fmus_instantiated_at_once_from_two_threads(host, extracted):
+    for _ in range(4):  # the unserialized start-up crashed 5 runs in 5
+        r = _run(host, "threads", "QuarterCar", str(extracted["QuarterCar"]),
+                 "RoadProfile", str(extracted["RoadProfile"]))
+        assert r.returncode == 0, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
+        assert sorted(line.split()[1] for line in _lines(r, "OK ")) == ["first", "second"]
+
+
+@pytest.mark.parametrize("kib", [64, 256])
+def test_first_instantiation_from_a_thread_with_a_small_stack(host, extracted, kib):
+    r = _run(host, "stack", str(kib), "QuarterCar", str(extracted["QuarterCar"]))
+    assert r.returncode == 0, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
+    assert _lines(r, "OK small-stack")
+
+
+@pytest.fixture(scope="module")
+def awkward(fmu_dir, tmp_path_factory) -> Path:
+    """QuarterCar extracted under a folder named with é, %, # and a space."""
+    return _extract(fmu_dir / "QuarterCar.fmu",
+                    tmp_path_factory.mktemp("uri") / "é 100% #1" / "QuarterCar")
+
+
+@pytest.mark.parametrize("how", ["encoded", "unencoded", "localhost", "one slash", "empty",
+                                 "NULL"])
+def test_resource_location_runs(host, awkward, how):
+    res = str(awkward / "resources")
+    uri = {"encoded": "file://" + quote(res), "unencoded": "file://" + res,
+           "localhost": "file://localhost" + quote(res), "one slash": "file:" + quote(res),
+           "empty": "", "NULL": "NULL"}[how]
+    r = _run(host, "uri", "QuarterCar", str(awkward), uri)
+    assert r.returncode == 0, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
+    assert _lines(r, "OK uri")
+
+
+@pytest.mark.parametrize("uri, why", [
+    ("http://example.org/resources", "is not a local file URI"),
+    ("file:///no/such/folder", "is not this FMU's resources folder"),
+])
+def test_resource_location_refused_in_one_line(host, awkward, uri, why):
+    r = _run(host, "uri", "QuarterCar", str(awkward), uri)
+    assert r.returncode == 2, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
+    errors = [line for line in _lines(r, "LOG uri 3 ") if "fmuResourceLocation" in line]
+    assert len(errors) == 1 and why in errors[0] and uri in errors[0], r.stdout
+
+
+def test_python_exception_at_instantiation_has_a_category(host, fmu_dir, tmp_path):
+    folder = _extract(fmu_dir / "QuarterCar.fmu", tmp_path / "QuarterCar")
+    entry = next((folder / "resources").glob("*_fmu.py"))
+    entry.write_text(entry.read_text().replace(
+        "\nclass QuarterCar(", '\nraise RuntimeError("planted at import")\n\nclass QuarterCar('))
+    r = _run(host, "guid", "QuarterCar", str(folder), "{whatever}")
+    assert r.returncode == 2, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
+    assert "ABORT" not in r.stdout
+    assert any("logStatusError" in line for line in _lines(r, "LOG guid 3 ")), r.stdout
+    assert "planted at import" in r.stdout
+
+
+@pytest.mark.slow
+def test_cli_run_under_a_temporary_folder_with_awkward_characters(fmu_dir, tmp_path):
+    tmp = tmp_path / "tmp é 100% #1"
+    tmp.mkdir()
+    env = {**os.environ, "TMPDIR": str(tmp)}
+    r = subprocess.run([str(Path(sys.executable).parent / "semiactive-ftc"), "run",
+                        "passive", "--fmus", str(fmu_dir), "--stop", "0.05", "--quiet",
+                        "--out", str(tmp_path / "out")], env=env, capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
+    assert (tmp_path / "out" / "metrics.json").is_file()
+    shutil.rmtree(tmp)
