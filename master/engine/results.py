@@ -201,6 +201,49 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()), str(a))
 
 
+# Marks a folder as a result set this project wrote (the only kind it replaces).
+MARKER = ".semiactive-ftc-results"
+_LEGACY = (".csv", ".json", ".md", ".png")  # what a set written before the marker holds
+
+
+def _foreign(folder: Path) -> list[str]:
+    """The entries of ``folder`` that a result set never holds (folders, a sweep's table,
+    anything but CSV, JSON, Markdown and PNG files), sorted."""
+    return sorted(e.name for e in os.scandir(folder) if e.name != MARKER and (
+        not e.name.endswith(_LEGACY) or e.is_dir(follow_symlinks=False)))
+
+
+def _ours(folder: Path) -> bool:
+    """``folder`` holds a result set written by :class:`ResultSet` and nothing else: only
+    result files, and its marker or (a set written before the marker) a ``metrics.json``
+    of runs."""
+    if _foreign(folder):
+        return False
+    marker = folder / MARKER
+    if marker.is_file() and not marker.is_symlink():
+        return True
+    metrics = folder / "metrics.json"
+    try:
+        return not metrics.is_symlink() and "runs" in json.loads(metrics.read_text())
+    except (OSError, ValueError):
+        return False
+
+
+def check_replaceable(out: Path) -> None:
+    """Refuse ``out`` unless it is missing, an empty folder or a result set this project
+    wrote: committing replaces the folder as a whole, and a user's folder, a folder of
+    FMUs or a sweep's folder must never be deleted with it."""
+    out = Path(out)
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise OutputError(f"{out} exists and is not a results folder")
+    if not out.is_dir() or not any(out.iterdir()) or _ours(out):
+        return
+    names = _foreign(out) or sorted(p.name for p in out.iterdir())
+    raise OutputError(f"{out} holds files that are not a result set of semiactive-ftc (e.g. "
+                      f"{names[0]}) and would be replaced as a whole: choose a new or empty "
+                      "folder for the results")
+
+
 class ResultSet:
     """A folder of results (CSVs, metrics, figures) committed as a whole.
 
@@ -210,13 +253,15 @@ class ResultSet:
     always matches the CSVs next to it. A failed or interrupted run :meth:`abandon` s its
     staging folder to ``out.incomplete`` instead, leaving ``out`` alone. A lock file beside
     ``out`` refuses a second writer while one runs; staging folders left by a killed run
-    are removed by the next one.
+    are removed by the next one. Only a folder holding a set this class wrote (its
+    :data:`MARKER`) is ever replaced: any other ``out`` is refused before anything runs.
     """
 
     def __init__(self, out: Path):
         self.out = Path(out)
         parent = self.out.parent
         check_writable(parent)
+        check_replaceable(self.out)
         self._lock = open(parent / f".{self.out.name}.lock", "a+")  # noqa: SIM115
         try:
             fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -228,6 +273,8 @@ class ResultSet:
             shutil.rmtree(stale, ignore_errors=True)  # left by a killed run (we hold the lock)
         self.staging = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.staging-", dir=parent))
         os.chmod(self.staging, DIR_MODE)
+        atomic_write(self.staging / MARKER, "a result set of semiactive-ftc: a later run with "
+                     "the same --out replaces this folder as a whole\n")
         self.closed = False
 
     def path(self, name: str) -> Path:
@@ -235,8 +282,7 @@ class ResultSet:
 
     def commit(self) -> Path:
         """Put the staged set in place of ``out`` and release the lock."""
-        if self.out.is_symlink() or (self.out.exists() and not self.out.is_dir()):
-            raise OutputError(f"{self.out} exists and is not a results folder")
+        check_replaceable(self.out)  # again: out may have changed while the runs went
         if self.out.is_dir() and _exchange(self.staging, self.out):
             shutil.rmtree(self.staging, ignore_errors=True)  # now holds the previous set
         else:
@@ -254,17 +300,30 @@ class ResultSet:
         """Move what was staged to ``out.incomplete`` (replacing an earlier one); None if
         nothing was written."""
         target = None
-        if any(self.staging.iterdir()):
-            target = incomplete_path(self.out)
+        if any(p.name != MARKER for p in self.staging.iterdir()):
+            target = self._incomplete_target()
             if target.is_dir() and not target.is_symlink():
                 shutil.rmtree(target)
-            elif target.exists() or target.is_symlink():
+            elif target.is_symlink():
                 target.unlink()
             os.rename(self.staging, target)
         else:
             shutil.rmtree(self.staging, ignore_errors=True)
         self._close()
         return target
+
+    def _incomplete_target(self) -> Path:
+        """``out.incomplete``, unless that is something else than an earlier incomplete
+        set (a user's folder or file: kept): then ``out.incomplete-N``, the first free."""
+        first = target = incomplete_path(self.out)
+        n = 0
+        while True:
+            if target.is_symlink() or not target.exists():
+                return target
+            if target.is_dir() and _ours(target):
+                return target
+            n += 1
+            target = first.with_name(f"{first.name}-{n}")
 
     def _close(self) -> None:
         if not self.closed:

@@ -152,3 +152,99 @@ def test_ctrl_c_outside_any_run_is_one_line(monkeypatch, capsys):
     monkeypatch.setattr(host_env, "run", boom)
     assert cli.main(["host-env"]) == 130
     assert capsys.readouterr().err == "semiactive-ftc: interrupted (Ctrl-C)\n"
+
+
+# -- --out never deletes what the project did not write ------------------------------------
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+def test_run_out_refuses_a_folder_of_user_files(fmu_dir, tmp_path):
+    out = tmp_path / "thesis"
+    (out / "chapters").mkdir(parents=True)
+    (out / "notes.txt").write_text("precious")
+    (out / "chapters" / "one.tex").write_text("also precious")
+    before = _tree(out)
+    r = cli("run", "passive", "--out", str(out), "--fmus", str(fmu_dir), "--quiet")
+    line = one_line(r)
+    assert str(out) in line and "not a result set" in line and "chapters" in line
+    assert _tree(out) == before
+    assert not list(tmp_path.glob(".thesis.staging-*"))
+
+
+def test_run_out_refuses_the_folder_of_its_own_fmus(fmu_dir, tmp_path):
+    fmus = tmp_path / "fmus"
+    fmus.mkdir()
+    for f in fmu_dir.glob("*.fmu"):
+        (fmus / f.name).write_bytes(f.read_bytes())
+    before = _tree(fmus)
+    r = cli("run", "passive", "--fmus", str(fmus), "--out", str(fmus), "--quiet")
+    assert "not a result set" in one_line(r)
+    assert _tree(fmus) == before
+
+
+def test_run_out_refuses_a_sweep_folder(tmp_path):
+    from fmus.errors import OutputError
+    from master.engine.results import ResultSet
+
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    (sweep / ".sweep.lock").write_text("")
+    (sweep / "runs.parquet").write_bytes(b"PAR1")
+    (sweep / "summary.md").write_text("# Sweep")
+    before = _tree(sweep)
+    try:
+        ResultSet(sweep)
+    except OutputError as e:
+        assert "not a result set" in str(e)
+    else:
+        raise AssertionError("a sweep's folder was taken as a result set")
+    assert _tree(sweep) == before
+
+
+def test_a_result_set_with_a_sweep_table_added_is_not_replaced(tmp_path):
+    from fmus.errors import OutputError
+    from master.engine.results import ResultSet
+
+    rs = ResultSet(tmp_path / "set")
+    (rs.path("metrics.json")).write_text('{"runs": {}}')
+    rs.commit()
+    assert ResultSet(tmp_path / "set").abandon() is None  # a set of ours: taken
+    (tmp_path / "set" / "runs.parquet").write_bytes(b"PAR1")
+    try:
+        ResultSet(tmp_path / "set")
+    except OutputError as e:
+        assert "runs.parquet" in str(e)
+    else:
+        raise AssertionError("a folder with a sweep table in it was taken as a result set")
+
+
+def test_a_failed_run_keeps_a_user_folder_named_like_its_incomplete_set(tmp_path):
+    from master.engine.results import ResultSet
+
+    user = tmp_path / "set.incomplete"
+    user.mkdir()
+    (user / "mine.txt").write_text("precious")
+    rs = ResultSet(tmp_path / "set")
+    rs.path("a.csv").write_text("time\n0.0\n")
+    where = rs.abandon()
+    assert where == tmp_path / "set.incomplete-1" and (where / "a.csv").is_file()
+    assert (user / "mine.txt").read_text() == "precious"
+    rs = ResultSet(tmp_path / "set")  # an incomplete set of ours is replaced by the next
+    rs.path("b.csv").write_text("time\n0.0\n")
+    assert rs.abandon() == where and sorted(p.name for p in where.iterdir() if
+                                            not p.name.startswith(".")) == ["b.csv"]
+
+
+def test_an_existing_result_set_written_before_the_marker_is_replaced(fmu_dir, tmp_path):
+    out = tmp_path / "old"
+    out.mkdir()
+    (out / "metrics.json").write_text('{"runs": {"passive_cmin": {}}}')
+    (out / "passive_cmin.csv").write_text("time\n0.0\n")
+    r = cli("run", "passive", "--out", str(out), "--fmus", str(fmu_dir), "--stop", "1",
+            "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert read_csv(out / "passive_cmin.csv")["time"][-1] == 1.0  # the new run's
+    assert (out / ".semiactive-ftc-results").is_file()
