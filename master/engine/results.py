@@ -85,6 +85,21 @@ def atomic_write(path: Path, text: str | bytes) -> None:
         raise
 
 
+def real_folder(path: Path) -> Path:
+    """``path`` as a folder of its own: a symlink planted there is removed (never
+    followed: what it points to is untouched), a missing folder created."""
+    path = Path(path)
+    if path.is_symlink():
+        path.unlink()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise OutputError(f"{path} exists and is not a folder") from None
+    if not path.is_dir():
+        raise OutputError(f"{path} exists and is not a folder")
+    return path
+
+
 def check_outputs(outputs: list[Path], inputs: list[Path]) -> None:
     """Refuse output paths that coincide with an input or with each other (the same file
     by name or by inode), before anything is computed."""

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
 import numpy as np
 
 from ..app.plots import plt
+from ..engine import results as results_io
 from .spec import Spec
 
 
@@ -46,12 +48,15 @@ def _panel(ax, title: str, grid, spec: Spec, relative: bool) -> None:
 
 
 def _save(fig, path: Path, title: str) -> Path:
+    """The figure as a PNG at ``path`` (whose folder exists), written atomically: a
+    symlink planted at the file is replaced, never written through."""
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=100, format="png")
     plt.close(fig)
+    results_io.atomic_write(path, buf.getvalue())
     return path
 
 

@@ -1,9 +1,10 @@
 """The runs of a sweep: every point in every one of its modes, start values checked.
 
 A run is keyed on what determines its result: the configuration, mode, stop time, step,
-every start value set (typed as the FMUs declare them), the digest of the FMU files and
-that of the metrics' definitions (``fmus/metrics.py``: a table never mixes two), so a
-rerun with the same ``--out`` skips the runs already done.
+every start value set (typed as the FMUs declare them), the digest of the FMU files that
+run uses (:func:`build_digest`: a passive run's key is the same in a passive-only sweep
+and in a full one) and that of the metrics' definitions (``fmus/metrics.py``: a table
+never mixes two), so a rerun with the same ``--out`` skips the runs already done.
 """
 
 from __future__ import annotations
@@ -32,9 +33,10 @@ class Task:
     stop: float
     step: float
     params: tuple  # (("instance.variable", value), ...) sorted, typed
-    digest: str  # of the FMU files (FmuBundle.digest)
+    digest: str  # of the FMU files shipped (FmuBundle.digest): where a worker finds them
     traces: bool = False  # return the recorded signals as well
     metrics: str = ""  # metrics_digest() of the client: a worker with others refuses
+    build: str = ""  # build_digest() of the FMU files this run uses (the table's fmu_digest)
 
     def params_json(self) -> str:
         return json.dumps(dict(self.params), sort_keys=True)
@@ -45,6 +47,32 @@ def metrics_digest() -> str:
     from fmus import metrics
 
     return hashlib.sha256(Path(metrics.__file__).read_bytes()).hexdigest()[:16]
+
+
+def build_digest(files: list[Path], digests: dict[Path, str]) -> str:
+    """Digest of the names and contents of the FMU ``files`` of one run's system
+    (``digests``: each file's SHA-256)."""
+    text = json.dumps(sorted([Path(f).name, digests[Path(f)]] for f in files))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def file_digests(files) -> dict[Path, str]:
+    return {Path(f): hashlib.sha256(Path(f).read_bytes()).hexdigest() for f in files}
+
+
+def builds(fmu_dir: Path, pairs) -> dict[tuple[str, str], str]:
+    """The build digest of each ``(config, mode)`` of ``pairs`` with the FMUs in
+    ``fmu_dir`` now (pairs whose system cannot be made are left out)."""
+    out, cache = {}, {}
+    for config, mode in set(pairs):
+        try:
+            files = [Path(i.fmu) for i in mode_system(mode, fmu_dir, config).instances]
+            if all(f.is_file() for f in files):
+                cache.update(file_digests(f for f in files if f not in cache))
+                out[config, mode] = build_digest(files, cache)
+        except (MasterError, OSError, TypeError):
+            continue
+    return out
 
 
 def run_key(config: str, mode: str, stop: float, step: float, params: tuple,
@@ -83,13 +111,17 @@ def plan(spec: Spec, pts: list[Point], fmu_dir: Path, *, traces: bool = False
         raise SpecError(f"FMU file(s) missing: {', '.join(map(str, sorted(missing)))}")
     bundle = FmuBundle.read(sorted(files))
     digest, code = bundle.digest, metrics_digest()
+    digests = file_digests(sorted(files))
+    build = {k: build_digest([Path(i.fmu) for i in s.instances], digests)
+             for k, s in systems.items()}
     tasks = []
     for p, values in entries:
         for mode in p.modes:
             params = tuple(sorted(_relevant(values, systems[p.config, mode]).items()))
-            key = run_key(p.config, mode, p.stop, spec.step, params, digest, code)
+            b = build[p.config, mode]
+            key = run_key(p.config, mode, p.stop, spec.step, params, b, code)
             tasks.append(Task(key, p.index, mode, p.config, p.stop, spec.step, params,
-                              digest, traces, code))
+                              digest, traces, code, b))
     return tasks, bundle
 
 

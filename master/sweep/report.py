@@ -191,7 +191,9 @@ def _label(key: tuple, spec: Spec) -> str:
 
 
 def write(out: Path, spec: Spec, rows: list[dict], metrics: list[str], wall: float) -> Path:
-    """Write ``summary.md``, ``figures/*.png`` and ``summary.png``; returns the summary."""
+    """Write ``summary.md``, ``figures/*.png`` and ``summary.png`` from ``rows``, those of
+    ``spec`` (the table may hold other specs' rows: their point numbers mean other
+    points); returns the summary."""
     from . import heatmaps
 
     out = Path(out)
@@ -199,7 +201,7 @@ def write(out: Path, spec: Spec, rows: list[dict], metrics: list[str], wall: flo
     ok = sum(r.get("status") == "ok" for r in mine)
     run_time = sum(r.get("wall_time") or 0.0 for r in mine)
     lines = [f"# Sweep {spec.name}", "",
-             f"Spec `{spec.path}`; {len(mine)} runs in the table, {ok} ok, "
+             f"Spec `{spec.path}`; {len(mine)} runs of this spec in the table, {ok} ok, "
              f"{len(mine) - ok} failed; this command {wall:.0f} s wall, the runs "
              f"{run_time:.0f} s in all (sum of their wall times); FMUs "
              f"{(mine[0].get('fmu_digest') or '')[:12] if mine else '-'}.", "",
@@ -208,6 +210,8 @@ def write(out: Path, spec: Spec, rows: list[dict], metrics: list[str], wall: flo
              "- alpha| over the second half of each run.", "", "## Headline", "",
              *(headline(mine, spec) or ["- no comparable runs"]), ""]
     grouped = groups(mine, spec)
+    if grouped:  # a symlink planted at figures/ is removed, never followed
+        results_io.real_folder(out / FIGURES)
     if len(grouped) > 1:
         lines += group_table(grouped, spec)
     figures = []

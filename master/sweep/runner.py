@@ -1,17 +1,20 @@
 """``semiactive-ftc sweep``: spec -> runs -> Dask -> ``runs.parquet`` -> summary.
 
 A rerun into the same folder reuses every successful run of the table whose key (point
-parameters, mode, FMU and metrics digests) is planned again, and runs the rest (failed
-runs too); rows of other runs with the same FMUs and metrics stay in the table (``--only``
-subsets add up), rows of other FMU builds or metrics definitions are dropped. The table
-is written again at least every :data:`CHECKPOINT` seconds while the sweep runs, so an
-interrupted sweep loses little.
+parameters, mode, digests of the FMU files it uses and of the metrics) is planned again,
+and runs the rest (failed runs too). Every other row stays in the table while the FMU
+files it used are unchanged and the metrics are the same: ``--only`` subsets, a
+passive-only spec and other specs add up (each row names its spec, ``spec``: the summary
+compares the modes of a point within the spec being run only); rows whose FMU files were
+rebuilt or whose metrics changed are dropped. The table is written again at least every
+:data:`CHECKPOINT` seconds while the sweep runs, so an interrupted sweep loses little.
 """
 
 from __future__ import annotations
 
 import contextlib
 import fcntl
+import os
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -23,11 +26,12 @@ from fmus.errors import OutputError
 from ..engine import results as results_io
 from . import report, table
 from .execution import execute
-from .plan import plan
-from .spec import SpecError, load, parse_only, points
+from .plan import builds, plan
+from .spec import SpecError, digest, load, parse_only, points
 
 CHECKPOINT = 15.0  # [s]
 LOCK = ".sweep.lock"
+TRACES = "traces"
 
 
 @contextlib.contextmanager
@@ -35,7 +39,10 @@ def _locked(out: Path) -> Iterator[None]:
     """Hold ``out/.sweep.lock`` (flock) for the whole sweep: two sweeps into one folder
     would each rewrite the table from their own view and lose the other's rows."""
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / LOCK, "a+") as f:
+    if (out / LOCK).is_symlink():  # planted: removed, never followed
+        (out / LOCK).unlink()
+    fd = os.open(out / LOCK, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666)
+    with os.fdopen(fd, "a+") as f:
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -71,19 +78,29 @@ def run_sweep(spec_path: Path, out: Path, fmu_dir: Path, *, workers: int | None 
     tasks, bundle = plan(spec, pts, fmu_dir, traces=traces)
     out = Path(out)
     with _locked(out):
-        return _run(spec, pts, tasks, bundle, out, workers, scheduler, progress, log, t0)
+        return _run(spec, pts, tasks, bundle, out, Path(fmu_dir), workers, scheduler,
+                    progress, log, t0)
 
 
-def _run(spec, pts, tasks, bundle, out: Path, workers, scheduler, progress, log,
-         t0: float) -> Outcome:
+def _current(old: list[dict], fmu_dir: Path, code: str) -> list[dict]:
+    """The rows of ``old`` whose FMU files are those of ``fmu_dir`` now and whose metrics
+    are ``code``'s."""
+    now = builds(fmu_dir, {(r.get("config"), r.get("mode")) for r in old
+                           if isinstance(r.get("config"), str) and isinstance(r.get("mode"), str)})
+    return [r for r in old if r.get("metrics_digest") == code and r.get("fmu_digest")
+            and r.get("fmu_digest") == now.get((r.get("config"), r.get("mode")))]
+
+
+def _run(spec, pts, tasks, bundle, out: Path, fmu_dir: Path, workers, scheduler, progress,
+         log, t0: float) -> Outcome:
     by_index = {p.index: p for p in pts}
     path = out / table.TABLE
     old, old_metrics = table.read(path)
     code = tasks[0].metrics
-    same = [r for r in old if r.get("fmu_digest") == bundle.digest
-            and r.get("metrics_digest") == code]
+    same = _current(old, fmu_dir, code)
+    mine = digest(spec)
     planned = {t.key for t in tasks}
-    kept = [r for r in same if r.get("key") not in planned]
+    kept = [r for r in same if r.get("spec") != mine or r.get("key") not in planned]
     results: dict[str, dict] = {}
     for r in same:
         if r.get("key") in planned and r.get("status") == "ok":
@@ -103,7 +120,7 @@ def _run(spec, pts, tasks, bundle, out: Path, workers, scheduler, progress, log,
     def rows() -> tuple[list[dict], list[str]]:
         ordered = [results[t.key] for t in tasks if t.key in results]
         names = table.metric_names(ordered, old_metrics)
-        return kept + [table.row(spec, by_index[t.point], t, results[t.key])
+        return kept + [table.row(spec, by_index[t.point], t, results[t.key], mine)
                        for t in tasks if t.key in results], names
 
     last = [time.perf_counter()]
@@ -111,7 +128,7 @@ def _run(spec, pts, tasks, bundle, out: Path, workers, scheduler, progress, log,
     def on_result(res: dict) -> None:
         trace = res.pop("trace", None)
         if trace is not None:
-            results_io.write(trace, out / "traces" / f"{res['key']}.csv")
+            results_io.write(trace, results_io.real_folder(out / TRACES) / f"{res['key']}.csv")
         results[res["key"]] = res
         if time.perf_counter() - last[0] > CHECKPOINT:
             now_rows, now_names = rows()
@@ -126,7 +143,8 @@ def _run(spec, pts, tasks, bundle, out: Path, workers, scheduler, progress, log,
         all_rows, names = rows()
         if all_rows or path.is_file():
             table.write(path, all_rows, spec, names)
-    summary = report.write(out, spec, all_rows, names, wall=time.perf_counter() - t0)
+    summary = report.write(out, spec, [r for r in all_rows if r.get("spec") == mine], names,
+                           wall=time.perf_counter() - t0)
     failed = sum(1 for t in tasks if results.get(t.key, {}).get("status") != "ok")
     return Outcome(len(tasks), len(todo), reused, failed, len(old) - len(same),
                    time.perf_counter() - t0, path, summary)

@@ -40,7 +40,9 @@ or one of the point settings ``config`` (the system configuration) and ``stop`` 
 
 from __future__ import annotations
 
+import hashlib
 import itertools
+import json
 import math
 import random
 import tomllib
@@ -54,7 +56,7 @@ from ..scenarios.modes import BASES, MODES, PAPER
 SETTINGS = ("config", "stop")  # level keys that are point settings, not start values
 # columns of the results table that an axis may not be named after
 RESERVED = ("point", "block", "config", "mode", "stop", "step", "params", "wall_time",
-            "status", "key", "fmu_digest", "metrics_digest", "environment")
+            "status", "key", "spec", "fmu_digest", "metrics_digest", "environment")
 Label = float | int | str
 
 
@@ -317,9 +319,34 @@ def load(path: Path) -> Spec:
     if not isinstance(blocks_t, list) or not blocks_t:
         raise _err(path, "blocks", "expected a non-empty array of tables [[blocks]]")
     blocks = [_block(path, i, t, axes) for i, t in enumerate(blocks_t)]
+    _shared_targets(path, blocks, axes)
     report = _report(path, doc.get("report", {}), axes)
     return Spec(path, str(sw.get("name", path.stem)), scenario, step, stop, modes, config,
                 base, axes, blocks, sample, report)
+
+
+def digest(spec: Spec) -> str:
+    """What the point numbers of ``spec`` mean: every point (before ``--only``) with its
+    labels and settings, and the step. Two specs with the same digest number the same
+    runs alike; the summary compares the modes of a point only within one."""
+    text = json.dumps([spec.step, [[p.index, p.block, p.labels, p.config, p.stop,
+                                    list(p.modes), sorted(p.params.items(), key=str)]
+                                   for p in points(spec)]], default=repr, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _shared_targets(path: Path, blocks: list, axes: dict) -> None:
+    """Refuse two axes of one block that set the same target: a point would take the
+    value of one and carry the labels of both (a row saying 30 km/h that ran at 90)."""
+    targets = {n: {t for lv in a.levels.values() for t in lv} for n, a in axes.items()}
+    for block in blocks:
+        active = [n for n in axes if block.select[n]]
+        for i, a in enumerate(active):
+            for b in active[i + 1:]:
+                both = sorted(targets[a] & targets[b])
+                if both:
+                    raise _err(path, f"axes.{a} and axes.{b}", f"both set {both[0]} (block "
+                               f"{block.name}): set each target from one axis only")
 
 
 def _level(axis: Axis, label) -> dict:

@@ -5,9 +5,11 @@ Columns: ``point`` (index in the spec's list of points), ``block``, one column p
 ``mode``, ``stop``, ``step``, ``params`` (JSON of every start value set: what
 ``run --set`` would take), every metric of :func:`fmus.metrics.run_metrics` (null
 where it does not apply or the run failed), ``wall_time`` [s], ``status`` (``ok`` or the
-one-line error), ``key`` (the run's key, see :mod:`.plan`), ``fmu_digest``,
-``metrics_digest`` and ``environment`` (JSON of the worker's Python, platform, package
-versions and whether they are the lock's: :func:`fmus.provenance.environment`). Rows are
+one-line error), ``key`` (the run's key, see :mod:`.plan`), ``spec`` (the digest of the
+spec whose point numbers ``point`` counts, :func:`.spec.digest`), ``fmu_digest`` (of the
+FMU files the run used), ``metrics_digest`` and ``environment`` (JSON of the worker's
+Python, platform, package versions and whether they are the lock's:
+:func:`fmus.provenance.environment`). Rows are
 sorted by point and mode, so the file's content does not depend on the completion order.
 """
 
@@ -21,6 +23,8 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from fmus.errors import OutputError
+
 from ..scenarios.modes import MODES
 from .plan import Task
 from .spec import Point, Spec
@@ -28,23 +32,28 @@ from .spec import Point, Spec
 TABLE = "runs.parquet"
 HEAD = ("point", "block")
 TAIL = ("config", "mode", "stop", "step", "params")
-END = ("wall_time", "status", "key", "fmu_digest", "metrics_digest", "environment")
+END = ("wall_time", "status", "key", "spec", "fmu_digest", "metrics_digest", "environment")
 _TYPES = {"point": pa.int64(), "block": pa.string(), "config": pa.string(),
           "mode": pa.string(), "stop": pa.float64(), "step": pa.float64(),
           "params": pa.string(), "wall_time": pa.float64(), "status": pa.string(),
-          "key": pa.string(), "fmu_digest": pa.string(), "metrics_digest": pa.string(),
-          "environment": pa.string()}
+          "key": pa.string(), "spec": pa.string(), "fmu_digest": pa.string(),
+          "metrics_digest": pa.string(), "environment": pa.string()}
 
 
 _META = b"semiactive-ftc:metrics"
 
 
 def read(path: Path) -> tuple[list[dict], list[str]]:
-    """The rows of an existing table and its metric columns (none if there is no file)."""
+    """The rows of an existing table and its metric columns (none if there is no file, or
+    only a symlink planted there: it is replaced when the table is written)."""
     path = Path(path)
-    if not path.is_file():
+    if path.is_symlink() or not path.is_file():
         return [], []
-    t = pq.read_table(path)
+    try:
+        t = pq.read_table(path)
+    except (OSError, pa.ArrowException) as e:
+        raise OutputError(f"{path} is not a results table ({' '.join(str(e).split())}): "
+                          "move it away or choose another --out") from None
     names = json.loads((t.schema.metadata or {}).get(_META, b"[]"))
     return t.to_pylist(), names
 
@@ -57,7 +66,7 @@ def metric_names(results: list[dict], known: list[str] = ()) -> list[str]:
     return list(out)
 
 
-def row(spec: Spec, point: Point, task: Task, result: dict) -> dict:
+def row(spec: Spec, point: Point, task: Task, result: dict, spec_digest: str = "") -> dict:
     """One table row from a run and its result."""
     r = {"point": point.index, "block": point.block}
     for name in spec.axes:
@@ -66,7 +75,7 @@ def row(spec: Spec, point: Point, task: Task, result: dict) -> dict:
              params=task.params_json())
     r.update(result.get("metrics", {}))  # flat: a metric is a column
     r.update(wall_time=result.get("wall_time"), status=result["status"], key=task.key,
-             fmu_digest=task.digest, metrics_digest=task.metrics,
+             spec=spec_digest, fmu_digest=task.build, metrics_digest=task.metrics,
              environment=result.get("environment"))
     return r
 

@@ -226,3 +226,54 @@ def test_rough_base_scenario_starts_from_its_road_and_fault(tmp_path, fmu_dir):
     assert p.params["fault.shape"] == 4 and p.params["fault.alpha1"] == 0.3
     tasks, _ = plan_mod.plan(spec, [p], fmu_dir)
     assert dict(tasks[0].params)["fault.period"] == 120.0
+
+
+# -- a table never mixes specs, subsets or targets --------------------------------------------
+
+TWO_CONFIGS = """
+[sweep]
+stop = 0.2
+modes = ["ftc", "passive-c0"]
+[axes.config]
+set = "config"
+values = ["paper", "realistic"]
+[axes.speed]
+set = "road.speed"
+values = [30, 60]
+"""
+
+
+def test_a_run_has_the_same_key_in_a_subset_and_in_a_passive_only_spec(tmp_path, fmu_dir):
+    """The key and fmu_digest of a run depend on the FMU files that run uses, not on
+    those of the other runs planned with it."""
+    spec = load(_spec(tmp_path, TWO_CONFIGS))
+    full, _ = plan_mod.plan(spec, points(spec), fmu_dir)
+    subset, _ = plan_mod.plan(spec, points(spec, parse_only(["config=paper"], spec)), fmu_dir)
+    passive_only = load(_spec(tmp_path, TWO_CONFIGS.replace('["ftc", "passive-c0"]',
+                                                            '["passive-c0"]')))
+    alone, _ = plan_mod.plan(passive_only, points(passive_only), fmu_dir)
+    by_key = {t.key: t for t in full}
+    assert all(t.key in by_key and by_key[t.key].build == t.build for t in subset + alone)
+    assert len({t.build for t in full if t.mode == "ftc"}) == 2  # realistic: + Sensors.fmu
+
+
+@pytest.mark.parametrize("extra, words", [
+    ('[axes.kmh]\nset = "road.speed"\nvalues = [90]\n', "axes.speed and axes.kmh"),
+    ('[axes.fast.levels]\n"yes" = { "road.speed" = 90, "road.profile" = 1 }\n',
+     "axes.speed and axes.fast"),
+])
+def test_two_axes_setting_one_target_are_refused(tmp_path, extra, words):
+    with pytest.raises(SpecError) as e:
+        load(_spec(tmp_path, TWO_CONFIGS + extra))
+    msg = str(e.value)
+    assert words in msg and "road.speed" in msg and "\n" not in msg
+
+
+def test_two_axes_setting_one_target_in_different_blocks_are_fine(tmp_path):
+    text = TWO_CONFIGS + ('[axes.kmh]\nset = "road.speed"\nvalues = [90]\n'
+                          '[[blocks]]\nname = "a"\nkmh = []\n[[blocks]]\nname = "b"\nspeed = []\n')
+    pts = points(load(_spec(tmp_path, text)))
+    assert sorted({p.params["road.speed"] for p in pts}) == [30, 60, 90]
+    for p in pts:  # every label says what ran
+        label = p.labels["speed"] if p.labels["speed"] is not None else p.labels["kmh"]
+        assert p.params["road.speed"] == label
