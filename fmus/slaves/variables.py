@@ -104,7 +104,9 @@ class RealVariables(Reporting):
                 getter, setter = self._output_getter(v.name), self._output_setter(v.name)
             else:
                 setattr(self, v.name, starts.get(v.name, v.start))
-                getter, setter = self._getter(v.name), self._setter(v.name)
+                getter = self._getter(v.name)
+                setter = (self._parameter_setter(v.name) if v.causality == "parameter"
+                          else self._setter(v.name))
             self.register_variable(_TYPES[v.type](
                 v.name, causality=_CAUSALITY[v.causality], variability=variability(v),
                 description=v.description, getter=getter, setter=setter))
@@ -138,6 +140,19 @@ class RealVariables(Reporting):
 
     def _setter(self, name: str) -> Callable[[Any], None]:
         def setter(value: Any) -> None:
+            setattr(self, name, value)
+        return setter
+
+    def _parameter_setter(self, name: str) -> Callable[[Any], None]:
+        """Parameters are fixed (modelDescription.xml): set before
+        fmi2ExitInitializationMode, or after fmi2Reset; later the core is built and a new
+        value would be reported but not used."""
+        def setter(value: Any) -> None:
+            if self.__dict__.get("_phase") in ("stepping", "terminated"):
+                self._reject(f"parameter {name} is fixed: it can be set only before "
+                             f"fmi2ExitInitializationMode (or after fmi2Reset); {value!r} "
+                             "ignored")
+                return
             setattr(self, name, value)
         return setter
 
@@ -211,13 +226,16 @@ class RealVariables(Reporting):
             getters = self._real_getters
             return [float(getters[vr]()) for vr in vrs]
         except Exception:  # never let an exception become fmi2Fatal: the slow path
-            return [self._get_real_one(vr) for vr in vrs]  # names the culprit
+            bad = self._bad_reals("fmi2GetReal", vrs)  # one message for all of them
+            return [math.nan if vr in bad else self._get_real_one(vr) for vr in vrs]
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         self._values = None
-        try:  # inputs only: one dict update
-            self.__dict__.update(zip(map(self._plain_inputs.__getitem__, vrs), values))
+        try:  # inputs only: one dict update (of all of them, or none: built first)
+            self.__dict__.update(dict(zip(map(self._plain_inputs.__getitem__, vrs), values)))
         except KeyError:
+            if self._bad_reals("fmi2SetReal", vrs):
+                return  # nothing set unless every reference is a Real (as for the others)
             setters = self._real_setters
             try:
                 for vr, value in zip(vrs, values):
@@ -227,6 +245,17 @@ class RealVariables(Reporting):
                     self._set_real_one(vr, value)
         if self._on_set is not None and not self._on_set_vrs.isdisjoint(vrs):
             self._on_set()
+
+    def _bad_reals(self, function: str, vrs: list[int]) -> set:
+        """The references of ``vrs`` that are no declared Real, rejected in one message
+        (a call with ten million of them is one log line, not ten million)."""
+        known = self._real_setters
+        bad = [vr for vr in vrs if vr not in known]
+        if bad:
+            more = (f" (and {len(bad) - 1} more of the {len(vrs)} value references)"
+                    if len(bad) > 1 else "")
+            self._reject(f"{function}: {self._describe_vr(bad[0], 'Real')}{more}")
+        return set(bad)
 
     def _real_var(self, vr: int, function: str) -> Real | None:
         var = self.vars.get(vr) if isinstance(vr, int) and vr >= 0 else None

@@ -141,3 +141,40 @@ def test_state_of_another_fmu_is_rejected(fmu_dir):
         d.fmu.freeFMUstate(state)
         assert d.get("zs", "alpha") == before
         d.step(1e-3)
+
+
+def test_many_bad_references_in_one_call_are_one_message(fmu_dir):
+    n = 200_000
+    with Driver(fmu_dir / "QuarterCar.fmu") as d:
+        before = d.get("alpha", "F_req", "zr")
+        alpha = d.vr(["alpha"])[0]
+        bad = [10**6 + k for k in range(n)]
+        assert _status(lambda: d.fmu.setReal([alpha] + bad, [0.25] * (n + 1))) == ERROR
+        assert _status(lambda: d.fmu.getReal(bad)) == ERROR
+        errors = [m for _, status, m in d.log if status >= ERROR]
+        assert len(errors) == 2, errors[:5]
+        assert all(f"and {n - 1} more of the" in m for m in errors)
+        assert d.get("alpha", "F_req", "zr") == before  # nothing set, not even alpha
+
+
+def test_a_fixed_parameter_set_while_stepping_is_an_error(fmu_dir):
+    with Driver(fmu_dir / "QuarterCar.fmu", {"ms": 300.0}) as d, \
+            Driver(fmu_dir / "QuarterCar.fmu", {"ms": 300.0}, name="twin") as twin:
+        d.set(zr=0.01)
+        twin.set(zr=0.01)
+        d.step(1e-3)
+        twin.step(1e-3)
+        assert _status(lambda: d.fmu.setReal(d.vr(["ms"]), [400.0])) == ERROR
+        assert "parameter ms is fixed" in _errors(d.log)
+        assert d.get("ms") == [300.0]  # what it reports is what it computes with
+        for _ in range(20):
+            d.step(1e-3)
+            twin.step(1e-3)
+        assert d.get("zs", "zdef") == twin.get("zs", "zdef")
+        d.fmu.reset()  # after fmi2Reset a parameter may be set again
+        d.t = 0.0
+        d.fmu.setupExperiment(startTime=0.0)
+        d.fmu.enterInitializationMode()
+        d.fmu.setReal(d.vr(["ms"]), [400.0])
+        d.fmu.exitInitializationMode()
+        assert d.get("ms") == [400.0]
