@@ -57,6 +57,8 @@ ERROR_ESTIMATE = "zero-order-hold input defect |u(t+h) - u_held| at every connec
 
 
 def _ticks(x: float, base: float, what: str) -> int:
+    if not math.isfinite(x / base):
+        raise MasterError(f"{what} {x!r} s is not a finite number of h_min = {base!r} s steps")
     n = round(x / base)
     if n < 1 or abs(n * base - x) > 1e-9 * max(abs(x), base):
         raise MasterError(f"{what} {x!r} s is not a whole number of h_min = {base!r} s steps")

@@ -36,7 +36,7 @@ from .fmi import CallsFactory
 from .order import describe_loops
 from .program import StepFn, StepProgram
 from .results import Result
-from .run import Progress, Run, check_times
+from .run import Progress, Run, check_steps
 from .slave import LogSink, SlavePool
 from .system import System
 
@@ -64,8 +64,7 @@ class Grid:
         if not (math.isfinite(step) and step > 0.0):
             raise MasterError(f"communication step {step!r} s is not allowed: must be "
                               "finite, > 0")
-        check_times(start_time, stop_time)
-        n = max(1, round((stop_time - start_time) / step))
+        n = max(1, round(check_steps(start_time, stop_time, step)))
         if abs(start_time + n * step - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
             raise MasterError(f"stop time {stop_time} s is not a whole number of {step} s "
                               f"steps from {start_time} s")

@@ -34,6 +34,23 @@ from .system import System
 Progress = Callable[[float, float], None]  # (time done, run length) [s]
 
 
+# The most communication steps a run may take: 1e9 steps are hours of wall time at the
+# few microseconds a step of the cheapest system costs; more is a typing error.
+MAX_STEPS = 10**9
+
+
+def check_steps(start_time: float, stop_time: float, step: float) -> float:
+    """The number of ``step`` s steps from ``start_time`` to ``stop_time`` (both checked
+    first), refused above :data:`MAX_STEPS`."""
+    check_times(start_time, stop_time)
+    steps = (stop_time - start_time) / step
+    if not steps <= MAX_STEPS:  # inf too
+        raise MasterError(f"stop time {stop_time!r} s with communication step {step!r} s is "
+                          f"{steps:.3g} steps: at most {MAX_STEPS:.0e}; choose a larger "
+                          "step or an earlier stop time")
+    return steps
+
+
 def check_times(start_time: float, stop_time: float) -> None:
     """A finite stop time after the start time, else a :class:`MasterError`."""
     if not (math.isfinite(stop_time) and stop_time > start_time):
