@@ -136,6 +136,19 @@ def run_metrics(result, alpha: float | None = None) -> dict[str, float | None]:
     return m
 
 
+def metric_names() -> tuple[str, ...]:
+    """Every name :func:`run_metrics` may give (a run with the estimator in the loop and
+    the true fault recorded), in its order."""
+    from types import SimpleNamespace
+
+    fields = ["time", "plant.zs", "plant.zus", "plant.zdef", "plant.zs_ddot", "plant.F_tire",
+              "estimator.alpha_hat", "fault.alpha"]
+    data = np.zeros(3, dtype=[(f, "f8") for f in fields])
+    data["time"] = (0.0, 1.0, 2.0)
+    data["fault.alpha"] = (1.0, 0.5, 0.5)
+    return tuple(run_metrics(SimpleNamespace(data=data), 1.0))
+
+
 def relative_change(new: float | None, ref: float | None) -> float | None:
     """100 (new - ref) / |ref| [%]; None where either is missing or ``ref`` is 0."""
     if new is None or ref is None or ref == 0:

@@ -42,11 +42,25 @@ class Task:
         return json.dumps(dict(self.params), sort_keys=True)
 
 
-def metrics_digest() -> str:
-    """Digest of the metrics' definitions (the source of ``fmus/metrics.py``)."""
+def result_code() -> list[Path]:
+    """The sources a run's result depends on besides its FMUs: the metrics' definitions
+    (``fmus/metrics.py``), the master's engine (``master/engine``: stepping, exchange,
+    recording), the scenarios (``master/scenarios``: systems, modes, start values) and the
+    worker's run function."""
     from fmus import metrics
 
-    return hashlib.sha256(Path(metrics.__file__).read_bytes()).hexdigest()[:16]
+    here = Path(__file__).resolve().parent.parent
+    return [Path(metrics.__file__), *sorted((here / "engine").glob("*.py")),
+            *sorted((here / "scenarios").glob("*.py")), here / "sweep" / "worker.py"]
+
+
+def metrics_digest() -> str:
+    """Digest of :func:`result_code` (names and contents): the table's ``metrics_digest``;
+    a row of other code is not reused, and a worker with other code refuses the run."""
+    h = hashlib.sha256()
+    for f in result_code():
+        h.update(f"{f.parent.name}/{f.name}".encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def build_digest(files: list[Path], digests: dict[Path, str]) -> str:

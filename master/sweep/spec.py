@@ -50,10 +50,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fmus.errors import SpecError
+from fmus.metrics import metric_names
 
 from ..scenarios.modes import BASES, MODES, PAPER
 
 SETTINGS = ("config", "stop")  # level keys that are point settings, not start values
+MAX_POINTS = 1_000_000  # points a spec may make (each a row per mode; all are enumerated)
 # columns of the results table that an axis may not be named after
 RESERVED = ("point", "block", "config", "mode", "stop", "step", "params", "wall_time",
             "status", "key", "spec", "fmu_digest", "metrics_digest", "environment")
@@ -310,16 +312,22 @@ def load(path: Path) -> Spec:
     if not isinstance(axes_t, dict):
         raise _err(path, "axes", "expected a table of axes")
     axes = {name: _axis(path, name, t) for name, t in axes_t.items()}
+    metrics = set(metric_names())
     for name, axis in axes.items():
         shared = name == "config" and all(set(lv) == {"config"} for lv in axis.levels.values())
-        if name in RESERVED and not shared:
-            raise _err(path, f"axes.{name}", f"{name!r} is a column of the results table; "
-                       "name the axis otherwise (an axis 'config' may only set config)")
+        if (name in RESERVED and not shared) or name in metrics:
+            raise _err(path, f"axes.{name}", f"{name!r} is a column of the results table"
+                       f"{' (a metric)' if name in metrics else ''}; name the axis otherwise"
+                       " (an axis 'config' may only set config)")
     blocks_t = doc.get("blocks", [{"name": "all"}])
     if not isinstance(blocks_t, list) or not blocks_t:
         raise _err(path, "blocks", "expected a non-empty array of tables [[blocks]]")
     blocks = [_block(path, i, t, axes) for i, t in enumerate(blocks_t)]
     _shared_targets(path, blocks, axes)
+    size = sum(math.prod(len(b.select[n]) for n in axes if b.select[n]) for b in blocks)
+    if size > MAX_POINTS:
+        raise _err(path, "axes", f"the blocks' grids make {size:.3g} points: at most "
+                   f"{MAX_POINTS} (a sample is drawn from the whole grid); split the spec")
     report = _report(path, doc.get("report", {}), axes)
     return Spec(path, str(sw.get("name", path.stem)), scenario, step, stop, modes, config,
                 base, axes, blocks, sample, report)

@@ -97,7 +97,9 @@ def _axis_type(spec: Spec, name: str) -> pa.DataType:
 
 def to_arrow(rows: list[dict], spec: Spec, metrics: list[str]) -> pa.Table:
     """The rows as a table: fixed columns, the spec's axes, the columns of kept rows that
-    the spec no longer has, the ``metrics`` (float64), then wall time and status."""
+    the spec no longer has, the ``metrics`` (float64), then wall time and status. An axis
+    column whose values have several types (rows of specs that typed it differently) is
+    text."""
     rows = sorted(rows, key=_order)
     seen: dict[str, None] = {}
     for r in rows:
@@ -112,9 +114,17 @@ def to_arrow(rows: list[dict], spec: Spec, metrics: list[str]) -> pa.Table:
     arrays = {}
     for c in columns:
         values = [r.get(c) for r in rows]
-        if types.get(c) == pa.float64():
-            values = [None if v is None else float(v) for v in values]
-        arrays[c] = pa.array(values, type=types.get(c))
+        try:
+            if types.get(c) == pa.float64():
+                values = [None if v is None else float(v) for v in values]
+            arrays[c] = pa.array(values, type=types.get(c))
+        except (pa.ArrowException, TypeError, ValueError):
+            if c not in axes and c not in legacy:
+                raise
+            # an axis whose labels changed type between the specs of the table's rows
+            # (values 30, then levels "slow"): every label kept, as text
+            arrays[c] = pa.array([None if v is None else str(v) for v in values],
+                                 type=pa.string())
     return pa.table(arrays).replace_schema_metadata({_META: json.dumps(metrics).encode()})
 
 

@@ -69,9 +69,9 @@ def run_task(task: Task) -> dict:
         sink = _FirstError()
         try:
             if task.metrics and task.metrics != metrics_digest():
-                raise MasterError(f"this worker's fmus/metrics.py ({metrics_digest()}) "
-                                  f"is not the client's ({task.metrics}): install the same "
-                                  "semiactive-ftc on the workers")
+                raise MasterError(f"this worker's metrics and master code ({metrics_digest()}"
+                                  f") are not the client's ({task.metrics}): install the "
+                                  "same semiactive-ftc on the workers")
             system = mode_system(task.mode, shipping.fmu_folder(task.digest), task.config)
             overrides.apply(system, dict(task.params))
             res = simulate(system, task.stop, task.step, sink=sink, pool=_pool())

@@ -277,3 +277,38 @@ def test_two_axes_setting_one_target_in_different_blocks_are_fine(tmp_path):
     for p in pts:  # every label says what ran
         label = p.labels["speed"] if p.labels["speed"] is not None else p.labels["kmh"]
         assert p.params["road.speed"] == label
+
+
+def test_a_grid_too_large_is_refused_before_it_is_enumerated(tmp_path):
+    axes = "".join(f'[axes.{name}]\nset = "road.{target}"\nrange = [1, 1000, 1]\n'
+                   for name, target in (("a", "seed"), ("b", "speed"), ("c", "bump_start")))
+    text = '[sweep]\nmodes = ["ftc"]\nsample = { random = 5, seed = 1 }\n' + axes
+    with pytest.raises(SpecError) as e:  # it took a MemoryError traceback
+        load(_spec(tmp_path, text))
+    assert "make 1e+09 points: at most 1000000" in str(e.value)
+
+
+def test_an_axis_named_like_a_metric_is_refused(tmp_path):
+    with pytest.raises(SpecError) as e:
+        load(_spec(tmp_path, '[sweep]\nmodes = ["ftc"]\n[axes.peak_zs]\nset = "road.speed"\n'
+                   'values = [30]\n'))
+    assert "axes.peak_zs" in str(e.value) and "(a metric)" in str(e.value)
+
+
+def test_an_axis_that_changed_type_keeps_every_row(tmp_path, fmu_dir):
+    """Rows of a spec with values 30, 60 and of one with levels "slow", "fast" in one
+    table: every label kept (as text), none lost after the runs."""
+    a = load(_spec(tmp_path, '[sweep]\nstop = 0.2\nmodes = ["passive-c0"]\n[axes.speed]\n'
+                   'set = "road.speed"\nvalues = [30, 60]\n'))
+    b = load(_spec(tmp_path, '[sweep]\nstop = 0.2\nmodes = ["passive-c0"]\n'
+                   '[axes.speed.levels]\n"slow" = { "road.speed" = 20 }\n'
+                   '"fast" = { "road.speed" = 90 }\n'))
+    rows = []
+    for spec in (a, b):
+        pts = points(spec)
+        tasks, _ = plan_mod.plan(spec, pts, fmu_dir)
+        rows += [table.row(spec, pts[t.point], t, {"metrics": {"peak_zs": 0.1},
+                                                   "status": "ok"}) for t in tasks]
+    table.write(tmp_path / "t.parquet", rows, b, ["peak_zs"])
+    back, _ = table.read(tmp_path / "t.parquet")
+    assert sorted(r["speed"] for r in back) == ["30", "60", "fast", "slow"]

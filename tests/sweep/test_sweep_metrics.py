@@ -49,6 +49,26 @@ def test_a_worker_with_other_metrics_refuses_the_run(fmu_dir):
     shipping.register_local("local-test", fmu_dir)
     out = run_task(Task("k", 0, "passive-c0", "paper", 0.01, 1e-3, (), "local-test",
                         metrics="0123456789abcdef"))
-    assert "is not the client's" in out["status"] and out["metrics"] == {}
+    assert "not the client's" in out["status"] and out["metrics"] == {}
     ok = run_task(Task("k", 0, "passive-c0", "paper", 0.01, 1e-3, (), "local-test"))
     assert ok["status"] == "ok" and ok["metrics"]["peak_zs"] == 0.0
+
+
+@pytest.mark.parametrize("changed", ["fmus/metrics.py", "master/engine/cosim.py",
+                                     "master/scenarios/systems.py", "master/sweep/worker.py"])
+def test_rows_are_not_reused_after_a_change_of_the_code_behind_them(monkeypatch, changed):
+    """The table's metrics_digest (in every run key) covers the metrics and the master's
+    engine, scenarios and run function: a row of other code is run again."""
+    from pathlib import Path
+
+    from master.sweep import plan
+
+    before = plan.metrics_digest()
+    read = Path.read_bytes
+
+    def edited(self: Path) -> bytes:
+        data = read(self)
+        return data + b"\n# edited\n" if self.as_posix().endswith(changed) else data
+
+    monkeypatch.setattr(Path, "read_bytes", edited)
+    assert plan.metrics_digest() != before
