@@ -14,6 +14,7 @@ import logging
 import os
 import signal
 import sys
+import threading
 import uuid
 from collections.abc import Callable
 
@@ -50,15 +51,40 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+CONNECT_TIMEOUT = 30.0  # [s] for a scheduler to answer (Dask's own timeout misses a
+# server that accepts the connection and never answers: it waited for ever)
+
+
+def _connect(scheduler: str):
+    """A client of the Dask scheduler at ``scheduler``, or one line saying why not (a
+    server that never answers, or that is not a Dask scheduler)."""
+    from distributed import Client
+
+    box: dict = {}
+
+    def connect() -> None:
+        try:
+            box["client"] = Client(scheduler, timeout="20s")
+        except BaseException as e:  # reported below, in the caller's thread
+            box["error"] = e
+
+    thread = threading.Thread(target=connect, name="sftc-connect", daemon=True)
+    thread.start()
+    thread.join(CONNECT_TIMEOUT)
+    if thread.is_alive():
+        raise MasterError(f"--scheduler {scheduler}: no answer within {CONNECT_TIMEOUT:.0f} "
+                          "s (is a Dask scheduler listening there?)")
+    if "error" in box:
+        raise MasterError(f"--scheduler {scheduler}: cannot connect "
+                          f"({one_line(box['error'])}; is a Dask scheduler listening there?)")
+    return box["client"]
+
+
 def _client(workers: int | None, scheduler: str | None):
-    from distributed import Client, LocalCluster
+    from distributed import LocalCluster
 
     if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as e:
-            raise MasterError(f"--scheduler {scheduler}: cannot connect ({one_line(e)})"
-                              ) from None
+        client = _connect(scheduler)
         try:
             client.wait_for_workers(1, timeout=60)
         except TimeoutError:

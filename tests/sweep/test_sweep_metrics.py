@@ -72,3 +72,43 @@ def test_rows_are_not_reused_after_a_change_of_the_code_behind_them(monkeypatch,
 
     monkeypatch.setattr(Path, "read_bytes", edited)
     assert plan.metrics_digest() != before
+
+
+def _server(answer: bytes | None):
+    """A TCP server on a free port of 127.0.0.1 that accepts and then says ``answer``
+    (None: nothing, ever); its address."""
+    import socket
+    import threading
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    s.listen(4)
+
+    def serve() -> None:
+        held = []
+        while True:
+            c, _ = s.accept()
+            held.append(c)
+            if answer is not None:
+                c.recv(4096)
+                c.sendall(answer)
+
+    threading.Thread(target=serve, daemon=True).start()
+    return f"tcp://127.0.0.1:{s.getsockname()[1]}"
+
+
+@pytest.mark.parametrize("answer, words", [
+    (None, "no answer within 2 s"),
+    (b"HTTP/1.1 200 OK\r\nContent-Length: 2\r\n\r\nhi", "cannot connect"),
+])
+def test_a_scheduler_address_that_is_no_dask_scheduler_is_one_line(monkeypatch, answer,
+                                                                   words):
+    from fmus.errors import MasterError
+    from master.sweep import execution
+
+    monkeypatch.setattr(execution, "CONNECT_TIMEOUT", 2.0)  # 30 s in use
+    address = _server(answer)
+    with pytest.raises(MasterError) as e:  # it waited for ever, or gave a traceback
+        execution._connect(address)
+    msg = str(e.value)
+    assert msg.startswith(f"--scheduler {address}: ") and words in msg and "\n" not in msg
