@@ -4,6 +4,7 @@ malformed parameter file in one line."""
 from __future__ import annotations
 
 import io
+import os
 import re
 import zipfile
 
@@ -74,3 +75,27 @@ def test_an_entry_outside_the_archive_is_refused(passive_ssp, tmp_path):
     bad = rewrite(passive_ssp, tmp_path / "z.ssp", members={"../escaped.txt": b"x"})
     assert "points outside the archive" in one_line(cli("simulate", str(bad), "--quiet"))
     assert not (tmp_path / "escaped.txt").exists()
+
+
+def _add_to_fmu(fmu: bytes, name: str, data: bytes) -> bytes:
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(fmu)) as zin, zipfile.ZipFile(out, "w") as zout:
+        for info in zin.infolist():
+            zout.writestr(info, zin.read(info.filename))
+        zout.writestr(name, data, compress_type=zipfile.ZIP_DEFLATED)
+    return out.getvalue()
+
+
+def test_zip_bomb_inside_an_fmu_of_the_archive_is_refused_before_unpacking(passive_ssp,
+                                                                          tmp_path):
+    """The archive (2.9 MiB) is within its limit; its FMUs unpack to 2.1 MiB plus 3."""
+    bomb = rewrite(passive_ssp, tmp_path / "f.ssp", members={
+        "resources/RoadProfile.fmu": lambda fmu: _add_to_fmu(fmu, "resources/zeros.bin",
+                                                            bytes(3 * 2**20))})
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    r = cli("simulate", str(bomb), "--quiet", "--max-archive-mb", "4",
+            env={**os.environ, "TMPDIR": str(tmp)})
+    line = one_line(r)
+    assert "RoadProfile.fmu: the FMUs unpack to" in line and "--max-archive-mb" in line
+    assert list(tmp.iterdir()) == []  # nothing left behind
