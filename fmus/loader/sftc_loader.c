@@ -582,6 +582,22 @@ static int start_runtime(size_t* np, char* err, size_t errsize) {
 
     const char* (*get_version)(void);
     SYM(get_version, "Py_GetVersion");
+    char compiled[16];
+    snprintf(compiled, sizeof compiled, "%d.%d.", PY_MAJOR_VERSION, PY_MINOR_VERSION);
+    if (strncmp(get_version(), compiled, strlen(compiled)) != 0) {
+        /* pythonfmu's library and the FMU's compiled kernels are built for one Python
+         * version: another one in the process cannot run them (and, without numpy for
+         * it, failed with a misleading "No module named 'numpy'") */
+        Dl_info info;
+        const char* where = dladdr((void*)get_version, &info) && info.dli_fname
+                            ? info.dli_fname : "?";
+        snprintf(err, errsize, "this FMU runs its model in Python %d.%d (its pythonfmu "
+                 "library and compiled kernels are built for it), and the Python in this "
+                 "process is %.*s (%s): a process holds one Python. " RUNTIME_HELP,
+                 PY_MAJOR_VERSION, PY_MINOR_VERSION,
+                 (int)strcspn(get_version(), " "), get_version(), where);
+        return -1;
+    }
 
     snprintf(lit_home, sizeof lit_home, "None");  /* the bundled runtime's folder, if started */
     /* which site-packages to add: those recorded, only for the recorded runtime */
@@ -599,12 +615,7 @@ static int start_runtime(size_t* np, char* err, size_t errsize) {
             return -1;
         int recorded = have_config && same_file(runtime, cfg.libpython);
         int bundled = recorded && cfg.bundled;
-        char compiled[16];
-        snprintf(compiled, sizeof compiled, "%d.%d.", PY_MAJOR_VERSION, PY_MINOR_VERSION);
-        if (strncmp(get_version(), compiled, strlen(compiled)) != 0) {
-            /* not the version whose PyConfig this library was compiled against: leave the
-             * initialization to pythonfmu (what it did before this loader existed) */
-        } else {
+        {
             void (*config_init)(PyConfig*);
             void (*config_init_isolated)(PyConfig*);
             PyStatus (*set_bytes)(PyConfig*, wchar_t**, const char*);

@@ -134,3 +134,29 @@ def test_cli_run_under_a_temporary_folder_with_awkward_characters(fmu_dir, tmp_p
     assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
     assert (tmp_path / "out" / "metrics.json").is_file()
     shutil.rmtree(tmp)
+
+
+def _other_libpython() -> Path | None:
+    """A shared libpython of another minor version than this one, if the machine has one."""
+    mine = f"libpython{sys.version_info.major}.{sys.version_info.minor}.so"
+    roots = [Path("/usr/lib/x86_64-linux-gnu"), Path("/usr/local/lib"),
+             *Path.home().glob(".pyenv/versions/3.*/lib")]
+    for root in roots:
+        for lib in sorted(root.glob("libpython3.*.so.1.0")):
+            if not lib.name.startswith(mine) and "m.so" not in lib.name:
+                return lib
+    return None
+
+
+OTHER = _other_libpython()
+
+
+@pytest.mark.skipif(OTHER is None, reason="no shared libpython of another Python version")
+def test_a_host_holding_another_python_version_is_told_so(host, extracted):
+    env = {**clean_env(), "LD_PRELOAD": str(OTHER)}
+    r = subprocess.run([str(host), "uri", "QuarterCar", str(extracted["QuarterCar"]), ""],
+                       env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
+    (line,) = [x for x in _lines(r, "LOG uri 3 ") if "fmi2Instantiate" in x]
+    assert "this FMU runs its model in Python 3.11" in line and str(OTHER) in line
+    assert "No module named" not in r.stdout  # it said numpy was missing
