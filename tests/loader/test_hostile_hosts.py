@@ -24,7 +24,7 @@ from urllib.parse import quote
 
 import pytest
 
-from master.interop.hosts import ROOT, clean_env
+from master.interop.hosts import ROOT, clean_env, shared_tool
 
 pytestmark = pytest.mark.interop
 MODELS = ("QuarterCar", "RoadProfile")
@@ -110,11 +110,16 @@ def test_resource_location_refused_in_one_line(host, awkward, uri, why):
     assert len(errors) == 1 and why in errors[0] and uri in errors[0], r.stdout
 
 
-def test_python_exception_at_instantiation_has_a_category(host, fmu_dir, tmp_path):
-    folder = _extract(fmu_dir / "QuarterCar.fmu", tmp_path / "QuarterCar")
+def _plant_exception(folder: Path) -> Path:
+    """The extracted QuarterCar in ``folder`` with an exception raised at import."""
     entry = next((folder / "resources").glob("*_fmu.py"))
     entry.write_text(entry.read_text().replace(
         "\nclass QuarterCar(", '\nraise RuntimeError("planted at import")\n\nclass QuarterCar('))
+    return folder
+
+
+def test_python_exception_at_instantiation_has_a_category(host, fmu_dir, tmp_path):
+    folder = _plant_exception(_extract(fmu_dir / "QuarterCar.fmu", tmp_path / "QuarterCar"))
     r = _run(host, "guid", "QuarterCar", str(folder), "{whatever}")
     assert r.returncode == 2, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
     assert "ABORT" not in r.stdout
@@ -160,3 +165,31 @@ def test_a_host_holding_another_python_version_is_told_so(host, extracted):
     (line,) = [x for x in _lines(r, "LOG uri 3 ") if "fmi2Instantiate" in x]
     assert "this FMU runs its model in Python 3.11" in line and str(OTHER) in line
     assert "No module named" not in r.stdout  # it said numpy was missing
+
+
+OMS, OMS_WHERE = shared_tool("SFTC_OMSIMULATOR", "omsimulator")
+
+
+@pytest.mark.needs_tools
+@pytest.mark.skipif(OMS is None, reason=f"OMSimulator not found: {OMS_WHERE}")
+def test_omsimulator_survives_a_python_exception_at_instantiation(fmu_dir, tmp_path):
+    """OMSimulator made a std::string of the NULL category and aborted (exit 134)."""
+    from master.interop import ssp
+
+    fmus = tmp_path / "fmus"
+    fmus.mkdir()
+    for f in fmu_dir.glob("*.fmu"):
+        shutil.copy2(f, fmus)
+    folder = _plant_exception(_extract(fmu_dir / "QuarterCar.fmu", tmp_path / "QuarterCar"))
+    (fmus / "QuarterCar.fmu").unlink()
+    shutil.make_archive(str(fmus / "QuarterCar"), "zip", folder)
+    (fmus / "QuarterCar.zip").rename(fmus / "QuarterCar.fmu")
+    archive = ssp.export("passive_c0", "ftc", tmp_path / "planted.ssp", fmus)
+    work = tmp_path / "work"
+    work.mkdir()
+    r = subprocess.run([str(OMS / "bin" / "OMSimulator"), str(archive), "--stopTime=0.01",
+                        "--stepSize=0.001", f"--tempDir={work}", "--resultFile=r.csv"],
+                       cwd=work, env=clean_env(), capture_output=True, text=True, timeout=300)
+    text = r.stdout + r.stderr
+    assert r.returncode == 1, (r.returncode, text[-3000:])  # a failed run, not an abort
+    assert "planted at import" in text and "basic_string" not in text
