@@ -360,21 +360,21 @@ def _check_archive(zf: zipfile.ZipFile, path: Path, limits: Limits) -> None:
             raise SspError(f"{path}: entry {name!r} is a symbolic link")
 
 
-def _check_fmu(fmu: Path, limits: Limits, before: int) -> int:
-    """An FMU of an archive is an archive too, unpacked when it is instantiated: checked
+def _check_fmus(fmus: list[Path], limits: Limits) -> None:
+    """Each FMU of an archive is an archive too, unpacked when it is instantiated: checked
     like the archive (entries, no entry outside it, no links) before anything reads it,
-    and the FMUs together (``before``: the sizes of those checked so far) may unpack to
-    at most ``limits.max_bytes``. Returns the new total."""
-    try:
-        with zipfile.ZipFile(fmu) as zf:
-            _check_archive(zf, fmu, limits)
-            total = before + sum(i.file_size for i in zf.infolist())
-    except zipfile.BadZipFile as e:
-        raise SspError(f"{fmu}: not an FMU ({e})") from None
-    if total > limits.max_bytes:
-        raise SspError(f"{fmu}: the FMUs unpack to {total / 2**20:.1f} MiB, more than the "
-                       f"limit of {limits.max_bytes / 2**20:g} MiB (--max-archive-mb)")
-    return total
+    and the FMUs together may unpack to at most ``limits.max_bytes``."""
+    total = 0
+    for fmu in dict.fromkeys(Path(f) for f in fmus):
+        try:
+            with zipfile.ZipFile(fmu) as zf:
+                _check_archive(zf, fmu, limits)
+                total += sum(i.file_size for i in zf.infolist())
+        except zipfile.BadZipFile as e:
+            raise SspError(f"{fmu}: not an FMU ({e})") from None
+        if total > limits.max_bytes:
+            raise SspError(f"{fmu}: the FMUs unpack to {total / 2**20:.1f} MiB, more than "
+                           f"the limit of {limits.max_bytes / 2**20:g} MiB (--max-archive-mb)")
 
 
 def _parse_xml(path: Path, limits: Limits, what: str) -> ET.Element:
@@ -462,8 +462,6 @@ def read(path: Path, workdir: Path | None = None,
         raise SspError(f"{src.ssd}: nested systems are not supported")
     instances: list[Instance] = []
     outputs: list[str] = []
-    checked: set[Path] = set()
-    unpacked = 0
     for comp in sys_el.findall("ssd:Elements/ssd:Component", NS):
         name, source = comp.get("name"), comp.get("source")
         if not name or not source:
@@ -474,9 +472,6 @@ def read(path: Path, workdir: Path | None = None,
         fmu = _inside(src.dir, source, f"component {name!r}: source")
         if not fmu.is_file():
             raise SspError(f"component {name!r}: source {source!r} not found")
-        if fmu not in checked:
-            unpacked = _check_fmu(fmu, limits, unpacked)
-            checked.add(fmu)
         starts: dict = {}
         for pb in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
             if pb.get("prefix"):
@@ -496,6 +491,7 @@ def read(path: Path, workdir: Path | None = None,
         outputs += [f"{name}.{c.get('name')}"
                     for c in comp.findall("ssd:Connectors/ssd:Connector", NS)
                     if c.get("kind") == "output"]
+    _check_fmus([i.fmu for i in instances], limits)  # nothing has read them yet
     connections = []
     for c in sys_el.findall("ssd:Connections/ssd:Connection", NS):
         lt = c.find("ssc:LinearTransformation", NS)
