@@ -248,13 +248,15 @@ class RealVariables(Reporting):
 
     def _bad_reals(self, function: str, vrs: list[int]) -> set:
         """The references of ``vrs`` that are no declared Real, rejected in one message
-        (a call with ten million of them is one log line, not ten million)."""
+        naming the first three (a call with ten million of them is one log line, not ten
+        million)."""
         known = self._real_setters
         bad = [vr for vr in vrs if vr not in known]
         if bad:
-            more = (f" (and {len(bad) - 1} more of the {len(vrs)} value references)"
-                    if len(bad) > 1 else "")
-            self._reject(f"{function}: {self._describe_vr(bad[0], 'Real')}{more}")
+            named = "; ".join(self._describe_vr(vr, "Real") for vr in bad[:3])
+            more = (f" (and {len(bad) - 3} more of the {len(vrs)} value references)"
+                    if len(bad) > 3 else "")
+            self._reject(f"{function}: {named}{more}")
         return set(bad)
 
     def _real_var(self, vr: int, function: str) -> Real | None:

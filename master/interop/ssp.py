@@ -360,18 +360,19 @@ def _check_archive(zf: zipfile.ZipFile, path: Path, limits: Limits) -> None:
             raise SspError(f"{path}: entry {name!r} is a symbolic link")
 
 
-def _check_fmus(fmus: list[Path], limits: Limits) -> None:
+def _check_fmus(instances: list[Instance], limits: Limits) -> None:
     """Each FMU of an archive is an archive too, unpacked when it is instantiated: checked
     like the archive (entries, no entry outside it, no links) before anything reads it,
     and the FMUs together may unpack to at most ``limits.max_bytes``."""
     total = 0
-    for fmu in dict.fromkeys(Path(f) for f in fmus):
+    for fmu, name in {Path(i.fmu): i.name for i in reversed(instances)}.items():
         try:
             with zipfile.ZipFile(fmu) as zf:
                 _check_archive(zf, fmu, limits)
                 total += sum(i.file_size for i in zf.infolist())
         except zipfile.BadZipFile as e:
-            raise SspError(f"{fmu}: not an FMU ({e})") from None
+            raise SspError(f"component {name!r}: {str(fmu)!r} is not a readable FMU "
+                           f"({e})") from None
         if total > limits.max_bytes:
             raise SspError(f"{fmu}: the FMUs unpack to {total / 2**20:.1f} MiB, more than "
                            f"the limit of {limits.max_bytes / 2**20:g} MiB (--max-archive-mb)")
@@ -491,7 +492,7 @@ def read(path: Path, workdir: Path | None = None,
         outputs += [f"{name}.{c.get('name')}"
                     for c in comp.findall("ssd:Connectors/ssd:Connector", NS)
                     if c.get("kind") == "output"]
-    _check_fmus([i.fmu for i in instances], limits)  # nothing has read them yet
+    _check_fmus(instances, limits)  # nothing has read them yet
     connections = []
     for c in sys_el.findall("ssd:Connections/ssd:Connection", NS):
         lt = c.find("ssc:LinearTransformation", NS)

@@ -153,7 +153,8 @@ def test_many_bad_references_in_one_call_are_one_message(fmu_dir):
         assert _status(lambda: d.fmu.getReal(bad)) == ERROR
         errors = [m for _, status, m in d.log if status >= ERROR]
         assert len(errors) == 2, errors[:5]
-        assert all(f"and {n - 1} more of the" in m for m in errors)
+        assert all(f"and {n - 3} more of the {n + 1 - (m.startswith('fmi2GetReal'))}" in m
+                   for m in errors), errors
         assert d.get("alpha", "F_req", "zr") == before  # nothing set, not even alpha
 
 

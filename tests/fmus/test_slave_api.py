@@ -46,8 +46,8 @@ def test_the_plants_set_hook_restarts_its_road_on_every_path() -> None:
         s.set_real([vr[n] for n in names], [0.0] * len(names))
         assert (s.core.road_age == 0.0) is restarted, names
     s.core.road_age = 0.5
-    s.set_real([vr["zr"], 10**6], [0.0, 0.0])  # an unknown reference: the checked path
-    assert s.core.road_age == 0.0
+    s.set_real([vr["zr"], 10**6], [0.5, 0.0])  # an unknown reference: nothing is set
+    assert s.core.road_age == 0.5 and s.zr == 0.0
 
 
 def test_the_offer_names_what_the_loader_reads() -> None:

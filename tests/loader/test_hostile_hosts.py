@@ -145,7 +145,7 @@ def _other_libpython() -> Path | None:
     """A shared libpython of another minor version than this one, if the machine has one."""
     mine = f"libpython{sys.version_info.major}.{sys.version_info.minor}.so"
     roots = [Path("/usr/lib/x86_64-linux-gnu"), Path("/usr/local/lib"),
-             *Path.home().glob(".pyenv/versions/3.*/lib")]
+             *Path(sys.base_prefix).parent.glob("*/lib")]  # e.g. versions beside this one
     for root in roots:
         for lib in sorted(root.glob("libpython3.*.so.1.0")):
             if not lib.name.startswith(mine) and "m.so" not in lib.name:

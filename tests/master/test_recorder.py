@@ -17,8 +17,9 @@ QUIET = {"sink": lambda *a: None}
 # -- memory bounded by the output, not by the run length ------------------------------------
 
 def test_recorder_allocates_nothing_for_the_whole_run_up_front(fmu_dir):
-    """--stop 1e9 used to allocate a table for 1e12 steps up front (MemoryError); now the
-    recorder grows by chunks: interrupt after 50 ms and look at what was kept."""
+    """--stop 1e9 used to allocate a table for 1e12 steps up front (MemoryError; now more
+    than 1e9 steps are refused); the recorder grows by chunks: a run of 1e9 steps (the
+    most allowed), interrupted after 50 ms, kept only what it recorded."""
     system = passive_system(fmu_dir, 1.0)
 
     def stop_soon(t, _stop):
@@ -26,7 +27,7 @@ def test_recorder_allocates_nothing_for_the_whole_run_up_front(fmu_dir):
             raise KeyboardInterrupt
 
     with pytest.raises(MasterError, match="interrupted") as e:
-        simulate(system, 1e9, 1e-3, progress=stop_soon, **QUIET)
+        simulate(system, 1e6, 1e-3, progress=stop_soon, **QUIET)
     part = e.value.result
     assert 50 <= len(part.data) <= 52 and part.metadata["rows"] == len(part.data)
 
