@@ -49,6 +49,66 @@ def test_a_worker_with_other_metrics_refuses_the_run(fmu_dir):
     shipping.register_local("local-test", fmu_dir)
     out = run_task(Task("k", 0, "passive-c0", "paper", 0.01, 1e-3, (), "local-test",
                         metrics="0123456789abcdef"))
-    assert "is not the client's" in out["status"] and out["metrics"] == {}
+    assert "not the client's" in out["status"] and out["metrics"] == {}
     ok = run_task(Task("k", 0, "passive-c0", "paper", 0.01, 1e-3, (), "local-test"))
     assert ok["status"] == "ok" and ok["metrics"]["peak_zs"] == 0.0
+
+
+@pytest.mark.parametrize("changed", ["fmus/metrics.py", "master/engine/cosim.py",
+                                     "master/scenarios/systems.py", "master/sweep/worker.py"])
+def test_rows_are_not_reused_after_a_change_of_the_code_behind_them(monkeypatch, changed):
+    """The table's metrics_digest (in every run key) covers the metrics and the master's
+    engine, scenarios and run function: a row of other code is run again."""
+    from pathlib import Path
+
+    from master.sweep import plan
+
+    before = plan.metrics_digest()
+    read = Path.read_bytes
+
+    def edited(self: Path) -> bytes:
+        data = read(self)
+        return data + b"\n# edited\n" if self.as_posix().endswith(changed) else data
+
+    monkeypatch.setattr(Path, "read_bytes", edited)
+    assert plan.metrics_digest() != before
+
+
+def _server(answer: bytes | None):
+    """A TCP server on a free port of 127.0.0.1 that accepts and then says ``answer``
+    (None: nothing, ever); its address."""
+    import socket
+    import threading
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    s.listen(4)
+
+    def serve() -> None:
+        held = []
+        while True:
+            c, _ = s.accept()
+            held.append(c)
+            if answer is not None:
+                c.recv(4096)
+                c.sendall(answer)
+
+    threading.Thread(target=serve, daemon=True).start()
+    return f"tcp://127.0.0.1:{s.getsockname()[1]}"
+
+
+@pytest.mark.parametrize("answer, words", [
+    (None, "no answer within 2 s"),
+    (b"HTTP/1.1 200 OK\r\nContent-Length: 2\r\n\r\nhi", "cannot connect"),
+])
+def test_a_scheduler_address_that_is_no_dask_scheduler_is_one_line(monkeypatch, answer,
+                                                                   words):
+    from fmus.errors import MasterError
+    from master.sweep import execution
+
+    monkeypatch.setattr(execution, "CONNECT_TIMEOUT", 2.0)  # 30 s in use
+    address = _server(answer)
+    with pytest.raises(MasterError) as e:  # it waited for ever, or gave a traceback
+        execution._connect(address)
+    msg = str(e.value)
+    assert msg.startswith(f"--scheduler {address}: ") and words in msg and "\n" not in msg
