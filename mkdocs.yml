@@ -28,6 +28,7 @@ nav:
   - Results:
       - Results and validation: results.md
       - FTC law on the envelope (every row): controller_envelope.md
+      - Independent roads and declared sensors (every check): fidelity_envelope.md
       - Baselines: baselines.md
       - Benchmark (every metric): benchmark.md
   - FMUs and hosts:

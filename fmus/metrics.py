@@ -152,9 +152,10 @@ def metric_names() -> tuple[str, ...]:
 
     fields = ["time", "plant.zs", "plant.zus", "plant.zdef", "plant.zs_ddot", "plant.F_tire",
               "estimator.alpha_hat", "fault.alpha"]
-    data = np.zeros(3, dtype=[(f, "f8") for f in fields])
-    data["time"] = (0.0, 1.0, 2.0)
-    data["fault.alpha"] = (1.0, 0.5, 0.5)
+    n = 1000  # 1 s at 1 ms: a sampling rate the comfort weighting accepts
+    data = np.zeros(n, dtype=[(f, "f8") for f in fields])
+    data["time"] = np.arange(n) * 1e-3
+    data["fault.alpha"] = np.where(data["time"] < 0.5, 1.0, 0.5)
     return tuple(run_metrics(SimpleNamespace(data=data), 1.0))
 
 

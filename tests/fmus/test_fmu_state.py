@@ -121,6 +121,6 @@ def test_a_state_with_a_parameter_out_of_range_is_refused_and_changes_nothing(fm
             d.fmu.setFMUstate(bad)
         d.fmu.freeFMUstate(bad)
         errors = [m for _, status, m in d.log if status >= 3]
-        assert any("ms = -5.0 is outside the allowed range [0.0, inf] kg" in m
+        assert any("ms = -5.0 is outside the allowed range [1e-06, inf] kg" in m
                    for m in errors), errors
         assert _run(d, inputs, outputs, 100, 200) == expected  # as if nothing happened
