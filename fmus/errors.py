@@ -8,9 +8,12 @@ message, which is one line naming the culprit (variable, allowed range, file)::
 
     SemiactiveFtcError
     ├── LoaderBuildError (RuntimeError)   the FMUs' C loader could not be compiled
+    ├── RuntimeBundleError (RuntimeError) this Python cannot be bundled into portable FMUs
+    ├── ElfError (ValueError)             a binary that is not a readable 64-bit ELF file
     ├── SynthesisError (RuntimeError)     a convex problem was not solved to 'optimal'
     ├── OutputError (OSError)             an output that cannot or must not be written
     ├── InputError (OSError)              an input file missing or not what it should be
+    ├── UsageError (ValueError)           a command-line argument that cannot be used
     ├── SspError (ValueError)             an SSD/SSP file this master cannot run
     ├── InteropError (RuntimeError)       a third-party host failed
     └── MasterError (RuntimeError)        a co-simulation failure (with the partial result)
@@ -46,6 +49,10 @@ class SynthesisError(SemiactiveFtcError, RuntimeError):
 class OutputError(SemiactiveFtcError, OSError):
     """An output path that cannot be written, one that would overwrite an input, or one
     that another run or sweep is writing right now."""
+
+
+class UsageError(SemiactiveFtcError, ValueError):
+    """A command-line argument that cannot be used (the message names the option)."""
 
 
 class InputError(SemiactiveFtcError, OSError):

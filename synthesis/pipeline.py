@@ -15,6 +15,7 @@ import numpy as np
 from fmus import provenance
 from fmus.core.design import ControllerDesign
 from fmus.core.model import TABLE1, QuarterCarParameters
+from fmus.errors import OutputError
 
 from . import artifact as art_io
 from . import estimator_design, observer_theorem1
@@ -242,8 +243,12 @@ def synthesize(out: Path | None = art_io.DEFAULT_PATH, plots: bool = True,
 
 def _write(a: dict, out: Path, plots: bool, figures: Path) -> None:
     """The artifact, and in ``figures`` the Bode plots and the level scan."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    art_io.write(a, out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        art_io.write(a, out)
+    except OSError as e:
+        raise OutputError(f"--out {str(out)!r}: cannot write the artifact ({e.strerror or e})"
+                          ) from None
     if plots:
         figures.mkdir(parents=True, exist_ok=True)
         from .bode import plot, plot_level_scan
@@ -281,11 +286,7 @@ def main_synthesize(argv: list[str] | None = None) -> int:
                     "artifact; the docs' are docs/figures)")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ns = ap.parse_args(argv)
-    try:
-        s = synthesize(ns.out, figures=ns.figures)
-    except Exception as exc:  # one-line reason, non-zero exit
-        print(f"synthesize: {exc}", file=sys.stderr)
-        return 1
+    s = synthesize(ns.out, figures=ns.figures)  # a SemiactiveFtcError: the CLI's one line
     if ns.json:
         print(json.dumps(art_io._clean(s), sort_keys=True))
     else:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmus.errors import InputError
+from fmus.errors import InputError, UsageError
 
 from ..engine.results import Result, read_csv
 
@@ -62,7 +62,7 @@ def select(columns: Sequence[str], patterns: Sequence[str] | None,
             for pat in filter(None, (p.strip() for p in item.split(","))):
                 hits = fnmatch.filter(columns, pat)
                 if not hits:
-                    raise ValueError(f"--vars {pat!r} matches no column; the columns are: "
+                    raise UsageError(f"--vars {pat!r} matches no column; the columns are: "
                                      f"{', '.join(columns)}")
                 chosen.update(dict.fromkeys(hits))
         return list(chosen), 0
@@ -113,7 +113,7 @@ def plot(csvs: Sequence[Path], out: Path | None = None, variables: Sequence[str]
     from .plots import plt, save
 
     if not csvs:
-        raise ValueError("no result CSV given")
+        raise UsageError("no result CSV given")
     if fmu_dir is None:
         from fmus.build import DEFAULT_OUT
 

@@ -6,7 +6,7 @@ with its recorder, the metadata, and the signals. Used as a context manager arou
 master's loop: Ctrl-C (SIGINT) and SIGTERM are deferred to the end of the current step
 (an exception raised inside an FMU's Python code would become fmi2Fatal); whatever
 happens every FMU is terminated and freed, and a failure raises one
-:class:`~master.engine.slave.MasterError` carrying the result recorded so far, marked
+:class:`~fmus.errors.MasterError` carrying the result recorded so far, marked
 incomplete.
 """
 

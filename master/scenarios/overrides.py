@@ -24,7 +24,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from fmus.errors import OverrideError
+from fmus.errors import InputError, OverrideError
 
 from ..engine.system import System
 from .systems import spec_ties
@@ -43,7 +43,11 @@ _DECLARED: dict[tuple[str, int, int], dict] = {}
 def declared(fmu: Path) -> dict:
     """The ScalarVariables of an FMU by name (read once per file version)."""
     path = Path(fmu)
-    st = path.stat()
+    try:
+        st = path.stat()
+    except OSError:
+        raise InputError(f"{path}: no such FMU (semiactive-ftc build makes the project's; "
+                         "or give the folder of yours with --fmus)") from None
     key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
     if key not in _DECLARED:
         md = read_model_description(str(path), validate=False)

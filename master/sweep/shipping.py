@@ -1,7 +1,7 @@
 """How the FMUs reach the workers: shipped from the client as bytes, never a shared path.
 
-The client reads the FMU files once into an :class:`FmuBundle` (about 1.7 MB for the
-seven FMUs) and registers it with the scheduler as a Dask worker plugin
+The client reads the FMU files once into an :class:`FmuBundle` (about 6.7 MB for the
+eight FMUs) and registers it with the scheduler as a Dask worker plugin
 (:class:`FmuShipping`). The scheduler hands the plugin to every worker that is connected
 or connects later (a worker restarted by its nanny after a crash too); its ``setup``
 writes the files into that worker's local directory, in a folder named after the bundle's

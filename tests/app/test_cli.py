@@ -70,6 +70,13 @@ def test_every_subcommand_help_opens_with_a_description():
         assert rest.split("\n\n")[0].strip()[:15] == p.description[:15], name
 
 
+def test_build_help_names_every_fmu():
+    from fmus.build import SPECS
+
+    text = " ".join(_cli("build", "--help").stdout.split())
+    assert all(spec.model in text for spec in SPECS), text
+
+
 def test_host_env_help_says_it_is_optional():
     r = _cli("host-env", "--help")
     assert "No host needs them" in " ".join(r.stdout.split())

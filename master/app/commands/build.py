@@ -13,8 +13,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser(
         "build", help="build every FMU (rebuilds only stale ones)",
-        description=f"Build the seven FMUs (QuarterCar, RoadProfile, FaultProfile, "
-        f"FafeEstimator, LpvFtcController, PassiveDamper, Sensors) into {DEFAULT_OUT}/, "
+        description=f"Build the eight FMUs (QuarterCar, RoadProfile, FaultProfile, "
+        f"FafeEstimator, LpvFtcController, BaselineController, PassiveDamper, Sensors) "
+        f"into {DEFAULT_OUT}/, "
         "rebuilding only those older than their sources; the designs they bundle are "
         "synthesized first if missing. The other commands build the FMUs they need "
         "themselves.")
