@@ -98,7 +98,25 @@ def host_env_lines(shell: bool = True) -> str:
 ROOT = Path(__file__).resolve().parents[2]
 # where third-party tools are looked for when their variable is unset: ../shared/tools
 # beside the checkout (docs/tools.md says where to get and how to build each)
-SHARED_TOOLS = (ROOT.parent / "shared" / "tools",)
+
+
+def _main_checkout(root: Path) -> Path:
+    """The checkout a git worktree ``root`` belongs to (``root`` itself otherwise): its
+    ``.git`` file names the worktree's git dir, whose ``commondir`` is the main one's."""
+    dotgit = root / ".git"
+    try:
+        if dotgit.is_file():
+            gitdir = Path(dotgit.read_text().split("gitdir:", 1)[1].strip())
+            common = (gitdir / (gitdir / "commondir").read_text().strip()).resolve()
+            return common.parent
+    except (OSError, IndexError):
+        pass
+    return root
+
+
+# beside the checkout, or beside the main checkout of a worktree
+SHARED_TOOLS = tuple(dict.fromkeys(r.parent / "shared" / "tools"
+                                   for r in (ROOT, _main_checkout(ROOT))))
 
 
 def shared_tool(env_var: str, relative: str) -> tuple[Path | None, str]:

@@ -334,12 +334,17 @@ def test_runnable_blocks_work_from_a_fresh_copy(tmp_path):
 @pytest.mark.needs_tools
 @pytest.mark.parametrize("tool", sorted({b.needs for b in _all_blocks() if b.needs}))
 def test_blocks_of_third_party_tools_ran(tool):
-    """A block that needs a third-party tool ran above only where the tool was found."""
+    """A block that needs a third-party tool ran above only where the tool was found:
+    skipped, with where it was looked for, where it is absent; where it is found, the path
+    the blocks run it from is an executable file or a folder holding one."""
     blocks = [b for b in _all_blocks() if b.needs == tool]
-    _, absent = find_tools(blocks)
+    found, absent = find_tools(blocks)
     if tool in absent:
         pytest.skip(f"{', '.join(f'{b.doc}:{b.line}' for b in blocks)} need {tool}, not "
                     f"found ({absent[tool]}); docs/tools.md says where to get it")
+    (path,) = [Path(found[var]) for var in found if var == TOOLS[tool][0]]
+    assert (os.access(path, os.X_OK) and path.is_file()) or any(
+        os.access(f, os.X_OK) and f.is_file() for f in path.rglob("*")), path
 
 
 def test_driver_skips_a_block_whose_tool_is_absent(tmp_path):
