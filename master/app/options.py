@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from fmus import DEFAULT_OUT
 
@@ -37,6 +38,28 @@ STRICT_HELP = ("refuse a communication step outside the range an FMU declares it
                "results validated for (default: a warning)")
 
 
+def seconds(text: str) -> float:
+    """argparse type of a time or step in s: finite and > 0 (the option is named by argparse)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: must be a finite time > 0 s")
+    return value
+
+
+def count(text: str) -> int:
+    """argparse type of a number of passes: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: must be an integer >= 0")
+    return value
+
+
 def add_scenario(p: argparse.ArgumentParser) -> None:
     """The positional SCENARIO of ``run`` and ``order``."""
     p.add_argument("scenario", choices=sorted(SCENARIOS), help=SCENARIO_HELP)
@@ -59,7 +82,7 @@ def add_portable(p: argparse.ArgumentParser, text: str = PORTABLE_HELP) -> None:
 
 
 def add_iterate_loops(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--iterate-loops", type=int, default=0, metavar="N", help=ITERATE_HELP)
+    p.add_argument("--iterate-loops", type=count, default=0, metavar="N", help=ITERATE_HELP)
 
 
 def add_strict(p: argparse.ArgumentParser) -> None:

@@ -31,11 +31,16 @@ def test_run_passive_writes_csv_metrics_and_plot(tmp_path, fmu_dir):
     assert res.names[0] == "time" and "plant.zs" in res.names and res.complete
 
 
-def test_bad_step_exits_nonzero_with_one_line_reason(tmp_path, fmu_dir):
-    r = _cli("run", "passive", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--step", "-1",
-             "--quiet")
-    assert r.returncode != 0
-    assert "communication step -1.0 s is not allowed" in r.stderr
+@pytest.mark.parametrize("option, value", [("--step", "-1"), ("--step", "0"),
+                                           ("--stop", "nan"), ("--stop", "-1"),
+                                           ("--iterate-loops", "-5")])
+def test_bad_step_stop_or_passes_are_refused_before_anything_runs(tmp_path, fmu_dir, option,
+                                                                   value):
+    r = _cli("run", "passive", "--out", str(tmp_path / "out"), "--fmus", str(fmu_dir),
+             option, value, "--quiet")
+    assert r.returncode == 2 and f"argument {option}: '{value}' is not allowed" in r.stderr
+    assert "Traceback" not in r.stderr
+    assert not list(tmp_path.iterdir())  # no result folder, no lock, nothing written
 
 
 @pytest.mark.slow

@@ -25,9 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "a run that differs from the scenario's own, by --set, --step, --stop, "
                    "--algorithm or --order, goes to a folder of its own named after the "
                    "differences, e.g. results/bump_fault.alpha0=0.7_road.speed=60)")
-    p.add_argument("--step", type=float, default=STEP, help="communication step in s "
+    p.add_argument("--step", type=options.seconds, default=STEP, help="communication step in s "
                    "(default %(default)s)")
-    p.add_argument("--stop", type=float, default=None, help=f"stop time in s (default "
+    p.add_argument("--stop", type=options.seconds, default=None, help=f"stop time in s (default "
                    f"{STOP_TIME:g}; the rough scenarios: 600)")
     options.add_fmus(p)
     p.add_argument("--algorithm", choices=[*SCHEMES, "adaptive"], default="gauss-seidel",
@@ -41,9 +41,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "of the input defect (default 1e-3)")
     p.add_argument("--atol", default=None, help="adaptive: absolute tolerance, one value or "
                    "instance.input=VALUE,... with *=VALUE for the rest (default 1e-9)")
-    p.add_argument("--h-min", type=float, default=None, help="adaptive: smallest step in s "
+    p.add_argument("--h-min", type=options.seconds, default=None,
+                   help="adaptive: smallest step in s "
                    "(default 1.25e-4; steps are h_min * 2**k, --step is the first)")
-    p.add_argument("--h-max", type=float, default=None, help="adaptive: largest step in s "
+    p.add_argument("--h-max", type=options.seconds, default=None,
+                   help="adaptive: largest step in s "
                    "(default 0.064)")
     options.add_quiet(p, "no progress output and no adaptive statistics on screen (they are "
                       "in each run's JSON)")

@@ -17,9 +17,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("simulate", help="run any SSP system with the fmpy master")
     p.add_argument("system", help="SYSTEM.ssp (or .ssd, or an unpacked SSP folder)")
-    p.add_argument("--step", type=float, default=None, help="communication step in s "
+    p.add_argument("--step", type=options.seconds, default=None, help="communication step in s "
                    "(default: the file's, else 1 ms)")
-    p.add_argument("--stop", type=float, default=None, help="stop time in s (default: "
+    p.add_argument("--stop", type=options.seconds, default=None, help="stop time in s (default: "
                    "the file's)")
     p.add_argument("--algorithm", choices=SCHEMES, default="gauss-seidel",
                    help="coupling scheme: Gauss-Seidel in the document's component order, "
