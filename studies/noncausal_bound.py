@@ -35,7 +35,7 @@ import cvxpy as cp
 import numpy as np
 from scipy.linalg import expm
 
-from fmus.core.model import TABLE1, QuarterCarParameters
+from fmus.core.model import TABLE1, QuarterCarParameters, state_space
 from fmus.core.quarter_car import QuarterCar
 from fmus.metrics import performance_index, signal_metrics
 from synthesis import artifact as art_io
@@ -68,12 +68,37 @@ def road_samples(row: Row, n: int) -> np.ndarray:
 
 
 def discrete_model(p: QuarterCarParameters, h: float):
-    """x_{k+1} = Ad x_k + bF F_k + br zr_k, x = (zs, zs_dot, zus, zus_dot), exact ZOH."""
-    A = np.array([[0, 1, 0, 0], [-p.ks / p.ms, 0, p.ks / p.ms, 0], [0, 0, 0, 1],
-                  [p.ks / p.mus, 0, -(p.ks + p.kt) / p.mus, 0]], dtype=float)
-    B = np.array([[0, 0], [-1 / p.ms, 0], [0, 0], [1 / p.mus, p.kt / p.mus]], dtype=float)
-    M = expm(np.block([[A, B], [np.zeros((2, 6))]]) * h)
+    """x_{k+1} = Ad x_k + bF F_k + br zr_k, x = (zs, zs_dot, zus, zus_dot), exact ZOH of
+    eq. (4) with no damper in A (c = 0): the force F is the whole damper."""
+    ss = state_space(p, c=0.0)
+    B = np.hstack([ss.B2, ss.B1])
+    M = expm(np.block([[ss.A, B], [np.zeros((2, 6))]]) * h)
     return M[:4, :4], M[:4, 4], M[:4, 5]
+
+
+def _problem(zr: np.ndarray, ref: dict, p: QuarterCarParameters, X, F) -> tuple[list, object]:
+    """The dynamics constraints and J of a force expression ``F`` (kN) over the states
+    ``X`` (mm, mm/s), both cvxpy expressions: the convex core of both optimisations."""
+    n = zr.size - 1
+    Ad, bF, br = discrete_model(p, H)
+    cons = [X[0] == 0,
+            X[1:].T == Ad @ X[:-1].T + np.outer(bF * 1e6, np.ones(1)) @ cp.reshape(
+                F, (1, n), order="C") + np.outer(br * 1e3, zr[:-1])]
+    zdef = X[:-1, 0] - X[:-1, 2]
+    acc = (-p.ks * 1e-3 * zdef - 1e3 * F) / p.ms
+    tyre = p.kt * (1e-3 * X[:-1, 2] - zr[:-1])
+    J = (cp.norm(acc, 2) / np.sqrt(n) / ref["rms_zs_ddot"]
+         + 1e-3 * cp.norm(X[:, 0] - X[:, 2], "inf") / ref["peak_zdef"]
+         + cp.norm(tyre, 2) / np.sqrt(n) / ref["rms_F_tire"]) / 3.0
+    return cons, J
+
+
+def _solve(cons: list, J, what: str) -> float:
+    prob = cp.Problem(cp.Minimize(J), cons)
+    prob.solve(solver=cp.CLARABEL)
+    if prob.status not in ("optimal", "optimal_inaccurate"):
+        raise RuntimeError(f"{what}: solver status {prob.status}")
+    return float(prob.value)
 
 
 def plant_run(F_of, zr: np.ndarray, alpha: float, p: QuarterCarParameters = TABLE1) -> dict:
@@ -102,54 +127,28 @@ def optimum(zr: np.ndarray, ref: dict, p: QuarterCarParameters, bounds=None):
     """min J over the force sequence (``bounds``: per-step (lo, hi) arrays in N, or free).
     Solved in mm and kN (Clarabel fails on the problem in m and N)."""
     n = zr.size - 1
-    Ad, bF, br = discrete_model(p, H)
-    X = cp.Variable((n + 1, 4))  # mm, mm/s
-    F = cp.Variable(n)  # kN
-    cons = [X[0] == 0,
-            X[1:].T == Ad @ X[:-1].T + np.outer(bF * 1e6, np.ones(1)) @ cp.reshape(
-                F, (1, n), order="C") + np.outer(br * 1e3, zr[:-1])]
-    zdef = X[:-1, 0] - X[:-1, 2]
-    acc = (-p.ks * 1e-3 * zdef - 1e3 * F) / p.ms
-    tyre = p.kt * (1e-3 * X[:-1, 2] - zr[:-1])
-    J = (cp.norm(acc, 2) / np.sqrt(n) / ref["rms_zs_ddot"]
-         + 1e-3 * cp.norm(X[:, 0] - X[:, 2], "inf") / ref["peak_zdef"]
-         + cp.norm(tyre, 2) / np.sqrt(n) / ref["rms_F_tire"]) / 3.0
+    X, F = cp.Variable((n + 1, 4)), cp.Variable(n)  # mm, mm/s; kN
+    cons, J = _problem(zr, ref, p, X, F)
     if bounds is not None:
         cons += [F >= bounds[0] * 1e-3, F <= bounds[1] * 1e-3]
-    prob = cp.Problem(cp.Minimize(J), cons)
-    prob.solve(solver=cp.CLARABEL)
-    if prob.status not in ("optimal", "optimal_inaccurate"):
-        raise RuntimeError(f"non-causal optimum: solver status {prob.status}")
-    return float(prob.value), 1e3 * np.asarray(F.value), 1e-3 * np.asarray(X.value)
+    value = _solve(cons, J, "non-causal optimum")
+    return value, 1e3 * np.asarray(F.value), 1e-3 * np.asarray(X.value)
 
 
 def coefficient_step(zr: np.ndarray, ref: dict, p: QuarterCarParameters, c_bar: np.ndarray,
                      v_bar: np.ndarray, alpha: float, radius: float) -> np.ndarray:
     """One convex step of the semi-active problem: the delivered force c_k v_k linearised
-    at (c_bar, v_bar [m/s]), c_k in [alpha c_min, alpha c_max] and within ``radius`` of c_bar
-    (N.s/m). Solved in mm, kN and kN.s/m."""
+    at (c_bar, v_bar [m/s]), c_k in [alpha c_min, alpha c_max] and within ``radius`` of
+    c_bar (N.s/m). Solved in mm, kN and kN.s/m."""
     n = zr.size - 1
-    Ad, bF, br = discrete_model(p, H)
-    X = cp.Variable((n + 1, 4))
-    c = cp.Variable(n)  # kN.s/m
+    X, c = cp.Variable((n + 1, 4)), cp.Variable(n)  # mm, mm/s; kN.s/m
     cb = c_bar * 1e-3
     v = X[:-1, 1] - X[:-1, 3]  # mm/s
     F = cp.multiply(1e-3 * cb, v) + cp.multiply(v_bar, c - cb)  # kN (v_bar in m/s)
-    cons = [X[0] == 0,
-            X[1:].T == Ad @ X[:-1].T + np.outer(bF * 1e6, np.ones(1)) @ cp.reshape(
-                F, (1, n), order="C") + np.outer(br * 1e3, zr[:-1]),
-            c >= alpha * p.c_min * 1e-3, c <= alpha * p.c_max * 1e-3,
-            cp.abs(c - cb) <= radius * 1e-3]
-    zdef = X[:-1, 0] - X[:-1, 2]
-    acc = (-p.ks * 1e-3 * zdef - 1e3 * F) / p.ms
-    tyre = p.kt * (1e-3 * X[:-1, 2] - zr[:-1])
-    J = (cp.norm(acc, 2) / np.sqrt(n) / ref["rms_zs_ddot"]
-         + 1e-3 * cp.norm(X[:, 0] - X[:, 2], "inf") / ref["peak_zdef"]
-         + cp.norm(tyre, 2) / np.sqrt(n) / ref["rms_F_tire"]) / 3.0
-    prob = cp.Problem(cp.Minimize(J), cons)
-    prob.solve(solver=cp.CLARABEL)
-    if prob.status not in ("optimal", "optimal_inaccurate"):
-        raise RuntimeError(f"semi-active step: solver status {prob.status}")
+    cons, J = _problem(zr, ref, p, X, F)
+    cons += [c >= alpha * p.c_min * 1e-3, c <= alpha * p.c_max * 1e-3,
+             cp.abs(c - cb) <= radius * 1e-3]
+    _solve(cons, J, "semi-active step")
     return 1e3 * np.asarray(c.value)
 
 
