@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import fnmatch
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -87,11 +88,18 @@ def read(path: Path) -> Result:
     if not path.is_file():
         raise InputError(f"{path}: no such file" if not path.exists() else
                          f"{path}: not a file")
+    what = "not a result CSV (time, then instance.variable columns, one row or more)"
     try:
-        return read_csv(path)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # numpy's "input contained no data": said below
+            res = read_csv(path)
     except (ValueError, OSError, IndexError) as e:
-        raise InputError(f"{path}: not a result CSV (time, then instance.variable "
-                         f"columns): {e}") from None
+        raise InputError(f"{path}: {what}: {e}") from None
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+    if header[0] != "time" or len(header) < 2 or res.data.size == 0:
+        raise InputError(f"{path}: {what}")
+    return res
 
 
 def in_result_set(out: Path) -> Path | None:

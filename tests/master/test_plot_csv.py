@@ -146,3 +146,14 @@ def test_a_figure_in_a_run_results_folder_says_the_next_run_replaces_it(csv, cap
     assert main(["plot", str(csv)]) == 0
     err = capsys.readouterr().err
     assert f"{csv.parent}/ is a run's result set" in err and "--out" in err
+
+
+@pytest.mark.parametrize("text", ["a,b\n1,2\n", "time,plant.zs\n", "time\n0\n"])
+def test_a_csv_that_is_no_result_is_one_line_naming_it(tmp_path, text):
+    from fmus.errors import InputError
+    from master.app.plot_csv import read
+
+    bad = tmp_path / "x.csv"
+    bad.write_text(text)
+    with pytest.raises(InputError, match=r"x\.csv: not a result CSV"):
+        read(bad)
