@@ -74,6 +74,11 @@ def main(argv: list[str] | None = None) -> int:
                 parser.error(f"unrecognized arguments: {' '.join(extra)}")
             args.rest = extra
         return args.func(args)
+    except BrokenPipeError:  # the reader of the output went away (`... | head`): no message
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no 2nd error at exit
+        return 141  # 128 + SIGPIPE, as a shell reports it
     except SemiactiveFtcError as e:
         print(f"semiactive-ftc: {e}", file=sys.stderr)
         return exit_code(e)

@@ -82,6 +82,13 @@ def test_build_help_names_every_fmu():
     assert all(spec.model in text for spec in SPECS), text
 
 
+def test_output_read_only_in_part_is_no_error(fmu_dir):
+    """``semiactive-ftc order bump | head -1``: the reader closes the pipe; no message."""
+    r = subprocess.run(f"{sys.executable} -m master order bump --fmus {fmu_dir} | head -1",
+                       shell=True, capture_output=True, text=True, timeout=120)
+    assert r.stdout.count("\n") == 1 and r.stderr == "", r.stderr
+
+
 def test_host_env_help_says_it_is_optional():
     r = _cli("host-env", "--help")
     assert "No host needs them" in " ".join(r.stdout.split())
