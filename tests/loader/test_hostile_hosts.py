@@ -18,13 +18,13 @@ import os
 import shutil
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 from urllib.parse import quote
 
 import pytest
 
-from master.interop.hosts import ROOT, clean_env, shared_tool
+from master.interop.hosts import clean_env, shared_tool
+from tests.c_hosts import compile_host, extract
 
 pytestmark = pytest.mark.interop
 MODELS = ("QuarterCar", "RoadProfile")
@@ -32,27 +32,13 @@ MODELS = ("QuarterCar", "RoadProfile")
 
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
-    exe = tmp_path_factory.mktemp("hostile_host") / "hostile_host"
-    cc = os.environ.get("CC") or "gcc"
-    r = subprocess.run([cc, "-std=c11", "-O1", "-Wall", "-Werror", "-pthread", "-o", str(exe),
-                        str(ROOT / "tests" / "c_host" / "hostile_host.c"), "-ldl"],
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    return exe
-
-
-def _extract(fmu: Path, folder: Path) -> Path:
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(folder)
-    for p in (folder / "binaries" / "linux64").rglob("*.so*"):
-        p.chmod(0o755)
-    return folder
+    return compile_host("hostile_host", tmp_path_factory.mktemp("hostile_host"))
 
 
 @pytest.fixture(scope="module")
 def extracted(fmu_dir, tmp_path_factory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("extracted")
-    return {m: _extract(fmu_dir / f"{m}.fmu", root / m) for m in MODELS}
+    return {m: extract(fmu_dir / f"{m}.fmu", root / m) for m in MODELS}
 
 
 def _run(host: Path, *args: str) -> subprocess.CompletedProcess:
@@ -83,7 +69,7 @@ def test_first_instantiation_from_a_thread_with_a_small_stack(host, extracted, k
 @pytest.fixture(scope="module")
 def awkward(fmu_dir, tmp_path_factory) -> Path:
     """QuarterCar extracted under a folder named with é, %, # and a space."""
-    return _extract(fmu_dir / "QuarterCar.fmu",
+    return extract(fmu_dir / "QuarterCar.fmu",
                     tmp_path_factory.mktemp("uri") / "é 100% #1" / "QuarterCar")
 
 
@@ -119,7 +105,7 @@ def _plant_exception(folder: Path) -> Path:
 
 
 def test_python_exception_at_instantiation_has_a_category(host, fmu_dir, tmp_path):
-    folder = _plant_exception(_extract(fmu_dir / "QuarterCar.fmu", tmp_path / "QuarterCar"))
+    folder = _plant_exception(extract(fmu_dir / "QuarterCar.fmu", tmp_path / "QuarterCar"))
     r = _run(host, "guid", "QuarterCar", str(folder), "{whatever}")
     assert r.returncode == 2, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
     assert "ABORT" not in r.stdout
@@ -180,7 +166,7 @@ def test_omsimulator_survives_a_python_exception_at_instantiation(fmu_dir, tmp_p
     fmus.mkdir()
     for f in fmu_dir.glob("*.fmu"):
         shutil.copy2(f, fmus)
-    folder = _plant_exception(_extract(fmu_dir / "QuarterCar.fmu", tmp_path / "QuarterCar"))
+    folder = _plant_exception(extract(fmu_dir / "QuarterCar.fmu", tmp_path / "QuarterCar"))
     (fmus / "QuarterCar.fmu").unlink()
     shutil.make_archive(str(fmus / "QuarterCar"), "zip", folder)
     (fmus / "QuarterCar.zip").rename(fmus / "QuarterCar.fmu")

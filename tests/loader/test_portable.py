@@ -32,6 +32,7 @@ from master.interop import ssp
 from master.interop.hosts import ROOT, clean_env
 from tests import checkers as ck
 from tests import hidden_python
+from tests.c_hosts import compile_host, extract
 
 pytestmark = [pytest.mark.interop,
               pytest.mark.skipif(bool(hidden_python.REASON), reason=hidden_python.REASON)]
@@ -147,21 +148,7 @@ def test_omsimulator_runs_the_portable_bump_without_python(fmu_dir, portable, tm
 
 @pytest.fixture(scope="module")
 def c_host(tmp_path_factory) -> Path:
-    exe = tmp_path_factory.mktemp("c_host") / "two_fmus"
-    cc = os.environ.get("CC") or "gcc"
-    r = subprocess.run([cc, "-std=c11", "-O1", "-Wall", "-Werror", "-o", str(exe),
-                        str(ROOT / "tests" / "c_host" / "two_fmus.c"), "-ldl"],
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    return exe
-
-
-def _extract(fmu: Path, folder: Path) -> Path:
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(folder)
-    for p in (folder / "binaries" / "linux64").rglob("*.so*"):
-        p.chmod(0o755)
-    return folder
+    return compile_host("two_fmus", tmp_path_factory.mktemp("two_fmus"))
 
 
 def _output_vr(fmu: Path) -> str:
@@ -174,8 +161,8 @@ def _output_vr(fmu: Path) -> str:
 def _two(c_host: Path, portable: Path, tmp: Path, edit_second=None, delete_first=False,
          **env: str) -> tuple[subprocess.CompletedProcess, Path]:
     """QuarterCar then RoadProfile, extracted into tmp, in the C host in the namespace."""
-    a = _extract(portable / "QuarterCar.fmu", tmp / "a")
-    b = _extract(portable / "RoadProfile.fmu", tmp / "b")
+    a = extract(portable / "QuarterCar.fmu", tmp / "a")
+    b = extract(portable / "RoadProfile.fmu", tmp / "b")
     if edit_second is not None:
         edit_second(b)
     cmd = [c_host, *(["--delete-first"] if delete_first else []),
