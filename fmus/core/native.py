@@ -10,7 +10,6 @@ is constructed (its ``_k``); setting ``_k = None`` on one object selects its Pyt
 
 from __future__ import annotations
 
-import hashlib
 import importlib
 import os
 from pathlib import Path
@@ -27,7 +26,11 @@ else:
         KERNELS = importlib.import_module("._kernels", __package__)
     except ImportError as e:  # not compiled (a source tree without `pip install -e .`)
         REASON = f"{type(e).__name__}: {e}"
-    if KERNELS is not None and SOURCE.is_file():
+    if KERNELS is not None and SOURCE.is_file():  # a source tree, not an FMU
+        # imported here only: inside an FMU whose instantiation fails, OpenSSL's _hashlib
+        # turns pythonfmu 0.7.0's double free at exit into heap corruption
+        import hashlib
+
         compiled = getattr(KERNELS, "SOURCE_SHA256", "")
         if compiled != hashlib.sha256(SOURCE.read_bytes()).hexdigest():
             # a checkout updated since `pip install -e .`: the module's state layouts and
