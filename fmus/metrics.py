@@ -397,11 +397,17 @@ def _uniform(t, x) -> tuple[np.ndarray, float]:
 
 def wk_rms(t, zs_ddot, w: Weighting = WK) -> float | None:
     """ISO 2631-1 frequency-weighted RMS acceleration a_w (eq. 1) of the body acceleration
-    over the whole run, W_k (vertical) by default; None for fewer than 3 samples."""
+    over the whole run, W_k (vertical) by default; None for fewer than 3 samples, and for a
+    record too coarse for the weighting (below 27.8 Hz for W_k, e.g. a variable-step run
+    recorded at its 64 ms steps): it cannot hold the 4-8 Hz band the weighting stresses."""
     t = np.asarray(t, dtype=float)
     if len(t) < 3 or not t[-1] > t[0]:
         return None
     x, fs = _uniform(t, zs_ddot)
+    try:
+        digital_sections(fs, w)
+    except ValueError:
+        return None
     return float(np.sqrt(np.mean(np.square(weighted(x, fs, w)))))
 
 

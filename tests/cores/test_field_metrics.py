@@ -105,3 +105,13 @@ def test_signal_metrics_report_the_field_figures():
         assert key in m and m[key] > 0
     assert {c.key for c in metrics.COLUMNS} >= {"wk_rms_zs_ddot", "rms_tyre_load",
                                                  "travel_used"}
+
+
+def test_a_record_too_coarse_for_the_weighting_has_no_comfort_figure():
+    """A variable-step run recorded at 64 ms (15.6 Hz) cannot hold the 4-8 Hz band: None,
+    and the run's other metrics are computed."""
+    t = np.arange(0.0, 6.0, 0.064)
+    x = np.sin(2 * np.pi * 1.0 * t)
+    assert metrics.wk_rms(t, x) is None
+    m = metrics.field_metrics(t, x, 100.0 * x, 0.01 * x)
+    assert m["wk_rms_zs_ddot"] is None and m["rms_tyre_load"] > 0 and m["travel_used"] > 0
