@@ -34,7 +34,13 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from .lpv_controller import ALPHA_FLOOR, CompensationSchedule, ExcitationSchedule, domain_bounds
+from .lpv_controller import (
+    ALPHA_FLOOR,
+    CompensationSchedule,
+    ExcitationSchedule,
+    compensation_gain,
+    domain_bounds,
+)
 from .model import QuarterCarParameters
 
 LAWS = {1: "skyhook", 2: "skyhook-onoff", 3: "groundhook", 4: "hybrid", 5: "add",
@@ -165,7 +171,7 @@ class FtcLayer:
         v = float(x[1]) - float(x[3])
         if self.fault_tolerant:
             self.kappa, lam = self.schedule.update(h, x, zs_ddot, v_var)
-            g = min(max(alpha_hat, self.alpha_floor), 1.0) ** self.kappa
+            g = compensation_gain(alpha_hat, self.alpha_floor, self.kappa)
         else:
             self.kappa, lam, g = 0.0, 1.0, 1.0
         lo, hi = domain_bounds(v, self.p, g**lam)

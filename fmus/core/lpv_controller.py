@@ -108,6 +108,12 @@ def domain_bounds(v: float, p: QuarterCarParameters, scale: float) -> tuple[floa
     return (a, b) if a <= b else (b, a)
 
 
+
+def compensation_gain(alpha_hat: float, alpha_floor: float, kappa: float) -> float:
+    """g = min(max(alpha_hat, alpha_floor), 1)^kappa: how much of the estimated loss of
+    force the request makes up (kappa = 1 all of it, 0 none); every FTC law layer's."""
+    return min(max(alpha_hat, alpha_floor), 1.0) ** kappa
+
 class LpvController:
     """LPV-(FTC) controller core; see the module docstring."""
 
@@ -177,8 +183,7 @@ class LpvController:
         """g = max(alpha_hat, ALPHA_FLOOR)^kappa (FTC), 1 (nominal)."""
         if not self.fault_tolerant:
             return 1.0
-        a = min(max(alpha_hat, self.alpha_floor), 1.0)
-        return a**self.kappa
+        return compensation_gain(alpha_hat, self.alpha_floor, self.kappa)
 
     def outputs(self) -> tuple[float, float, float, float]:
         """(F_req, u, rho, eps) computed at the last sample (no direct feed-through)."""
