@@ -366,8 +366,13 @@ def digital_weighting(f, fs: float, w: Weighting = WK) -> np.ndarray:
 def weighted(x, fs: float, w: Weighting = WK) -> np.ndarray:
     """The samples ``x`` (evenly spaced at ``fs``) through the digital weighting, from rest
     (direct form II transposed, one section after the other)."""
+    return _through(x, digital_sections(fs, w), w.k)
+
+
+def _through(x, sections: list[tuple[np.ndarray, np.ndarray]], k: float) -> np.ndarray:
+    """``x`` through the second-order ``sections``, then the gain ``k``."""
     y = np.asarray(x, dtype=float).copy()
-    for b, a in digital_sections(fs, w):
+    for b, a in sections:
         b0, b1, b2 = (float(v) for v in b)
         a1, a2 = float(a[1]), float(a[2])
         s1 = s2 = 0.0
@@ -378,7 +383,7 @@ def weighted(x, fs: float, w: Weighting = WK) -> np.ndarray:
             s2 = b2 * xi - a2 * yi
             out[i] = yi
         y = out
-    return w.k * y
+    return k * y
 
 
 def _uniform(t, x) -> tuple[np.ndarray, float]:
@@ -405,10 +410,10 @@ def wk_rms(t, zs_ddot, w: Weighting = WK) -> float | None:
         return None
     x, fs = _uniform(t, zs_ddot)
     try:
-        digital_sections(fs, w)
+        sections = digital_sections(fs, w)
     except ValueError:
         return None
-    return float(np.sqrt(np.mean(np.square(weighted(x, fs, w)))))
+    return float(np.sqrt(np.mean(np.square(_through(x, sections, w.k)))))
 
 
 def field_metrics(t, zs_ddot, F_tire, zdef, *, static_load: float | None = None,
