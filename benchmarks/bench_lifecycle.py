@@ -1,4 +1,4 @@
-"""Memory growth over FMU lifecycles (issue 6), not a test.
+"""Memory growth over FMU lifecycles, not a test.
 
     .venv/bin/python benchmarks/bench_lifecycle.py [--cycles 500] [--steps 100]
 

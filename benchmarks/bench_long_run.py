@@ -1,4 +1,4 @@
-"""Peak memory of a long run (issue 15): a passive run of 1e5 s recorded every 10 ms.
+"""Peak memory of a long run: a passive run of 1e5 s recorded every 10 ms.
 
     .venv/bin/python benchmarks/bench_long_run.py [--stop 1e5] [--step 0.01] [--interval 0.01]
 

@@ -1,4 +1,4 @@
-"""Benchmark of the sweep engine (issue 10): runs per second on 1 and 2 local workers, and
+"""Benchmark of the sweep engine: runs per second on 1 and 2 local workers, and
 the engine's overhead per run over a bare run of the same point.
 
     .venv/bin/python benchmarks/bench_sweep.py [--runs 12] [--stop 6] [--out FILE.md]

@@ -1,4 +1,4 @@
-"""Errors in variables of the body-balance regression, measured offline (issue 14).
+"""Errors in variables of the body-balance regression, measured offline.
 
 The realistic loop (LPV-FTC on the estimates, default sensor noise) runs with the learning
 switched off (alpha_hat stays 1, so the requests do not depend on the estimate), and the

@@ -1,4 +1,4 @@
-"""The fault estimator on the operating envelope (issue 14), in-process.
+"""The fault estimator on the operating envelope, in-process.
 
 Runs the monolithic reference loop (synthesis/closed_loop.py, bit-identical to the FMU
 co-simulation at the same step, tests/synthesis/test_reference.py) over the grid of the issue, FTC

@@ -1,4 +1,4 @@
-"""The fault estimator against the failure modes of issue 14, each on one short
+"""The fault estimator against its known failure modes, each on one short
 representative row of the envelope (realistic configuration: Sensors with default noise,
 estimator in sensors mode, LPV-FTC on the estimates), asserting the acceptance figure.
 

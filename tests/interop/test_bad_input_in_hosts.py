@@ -1,4 +1,4 @@
-"""Bad input in third-party hosts: no crash, and no silent wrong answer (issue 6).
+"""Bad input in third-party hosts: no crash, and no silent wrong answer.
 
 Each host runs in a subprocess (master.interop.hosts.run_isolated), so a segfault or abort is a
 test failure. The FMUs answer a bad parameter or input with fmi2Discard; what the host
