@@ -6,7 +6,7 @@ The rows come from a seeded generator (``ROW_SEED``; ``SFTC_PROPERTY_SEED`` in t
 environment draws another set), from ranges that hold none of the seeds the estimator and
 the law were tuned on (road seeds 1-20) nor the envelope's (101-120). Each row runs the
 in-process reference loop (synthesis/closed_loop.py, which the FMUs reproduce to 1e-9,
-tests/test_realistic_configuration.py) for ``T_END``:
+tests/master/test_realistic_configuration.py) for ``T_END``:
 
 * healthy: alpha_hat >= 0.9 for >= 99 % of the run, start-up included, and never below
   0.7 (README "Results: the fault estimator on the envelope");
