@@ -204,12 +204,14 @@ static PyObject *plant_rk4(PyObject *self, PyObject *const *args, Py_ssize_t nar
 
 enum { LAW_FT, LAW_SCHED, LAW_FLOOR, LAW_CB, LAW_FU, LAW_CMIN, LAW_CMAX, LAW_MU,
        LAW_RHO_MIN, LAW_RHO_MAX, LAW_TAU_S, LAW_TAU_L, LAW_R0, LAW_R1, LAW_WHP, LAW_PHI0,
-       LAW_PHI1, LAW_SNR0, LAW_SNR1, LAW_TAU_REL, LAW_VFLOOR, LAW_N };
+       LAW_PHI1, LAW_SNR0, LAW_SNR1, LAW_TAU_REL, LAW_KURT0, LAW_KURT1, LAW_PHIL0,
+       LAW_PHIL1, LAW_VFLOOR, LAW_N };
 #define ETA_MAX 32
 
 /* law_step(Phi, Gam, eta, sched, cfg, n, h, x0, x1, x2, x3, zs_ddot, alpha_hat, v_var)
  *   Phi (n x n), Gam (n x 5): the sample's ZOH of the filter with K(rho) closed around
- *   it; eta (n, updated); sched (6: e_s, e_l, e_hp, v_hp, v_prev, kappa, updated); cfg:
+ *   it; eta (n, updated); sched (8: e_s, e_l, e_hp, v_hp, v_prev, kappa, e_4, e_hpl,
+ *   updated); cfg:
  *   LAW_N constants (see lpv_controller.py, _native_config). Returns (F_req, u, rho, eps,
  *   kappa). */
 static PyObject *law_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
@@ -233,7 +235,7 @@ static PyObject *law_step(PyObject *self, PyObject *const *args, Py_ssize_t narg
     double *eta = f64(args[2], &vb[2], n, 1, "eta");
     if (!eta) goto done;
     got = 3;
-    double *sc = f64(args[3], &vb[3], 6, 1, "sched");
+    double *sc = f64(args[3], &vb[3], 8, 1, "sched");
     if (!sc) goto done;
     got = 4;
     double *c = f64(args[4], &vb[4], LAW_N, 0, "cfg");
@@ -266,6 +268,8 @@ static PyObject *law_step(PyObject *self, PyObject *const *args, Py_ssize_t narg
             sc[0] += (v * v - sc[0]) * kss;
             sc[2] += (sc[3] * sc[3] - sc[2]) * kss;
             sc[1] += (v * v - sc[1]) * kl;
+            sc[6] += ((v * v) * (v * v) - sc[6]) * kl;
+            sc[7] += (sc[3] * sc[3] - sc[7]) * kl;
             double floor_ = c[LAW_VFLOOR] * c[LAW_VFLOOR];
             double ratio = (sc[1] + floor_) / (sc[0] + floor_);
             double sigma = (ratio - c[LAW_R0]) / (c[LAW_R1] - c[LAW_R0]);
@@ -279,7 +283,15 @@ static PyObject *law_step(PyObject *self, PyObject *const *args, Py_ssize_t narg
             double arm = (snr - c[LAW_SNR0]) / (c[LAW_SNR1] - c[LAW_SNR0]);
             arm = PYMAX(arm, 0.0);
             arm = PYMIN(arm, 1.0);
-            double target = arm * (1.0 - (1.0 - sigma) * s);
+            double kurt = sc[6] / ((sc[1] + floor_) * (sc[1] + floor_));
+            double imp = (kurt - c[LAW_KURT0]) / (c[LAW_KURT1] - c[LAW_KURT0]);
+            imp = PYMAX(imp, 0.0);
+            imp = PYMIN(imp, 1.0);
+            double phi_l = sc[7] / (sc[1] + floor_);
+            double s_l = (phi_l - c[LAW_PHIL0]) / (c[LAW_PHIL1] - c[LAW_PHIL0]);
+            s_l = PYMAX(s_l, 0.0);
+            s_l = PYMIN(s_l, 1.0);
+            double target = arm * (1.0 - PYMAX((1.0 - sigma) * s, imp * s_l));
             kappa = sc[5];
             if (target >= kappa)
                 kappa = target;

@@ -33,6 +33,7 @@ kappa = 1 restores the healthy design's force, kappa = 0 is the nominal controll
 :class:`ExcitationSchedule` (the law shipped) sets kappa and lam from the measured
 deflection rate; :class:`CompensationSchedule` is full compensation (kappa = lam = 1).
 Nominal mode: g = 1.
+
 """
 
 from __future__ import annotations
@@ -156,10 +157,11 @@ class LpvController:
         its LAW_* enum), or None for a schedule it does not know (then Python runs)."""
         sc = self.schedule
         if type(sc) is CompensationSchedule:
-            kind, sp = 0.0, (1.0,) * 6 + (0.0, 0.0, 1.0, 1.0)
+            kind, sp = 0.0, (1.0,) * 6 + (0.0, 0.0, 1.0, 1.0) + (0.0, 1.0, 0.0, 1.0)
         elif type(sc) is ExcitationSchedule:
             kind, sp = 1.0, (sc.tau_short, sc.tau_long, sc.r0, sc.r1, sc.w_hp, sc.phi0,
-                             sc.phi1, sc.snr0, sc.snr1, sc.tau_release)
+                             sc.phi1, sc.snr0, sc.snr1, sc.tau_release, sc.kurt0, sc.kurt1,
+                             sc.phi_long0, sc.phi_long1)
         else:
             return None
         p = self.p
@@ -261,7 +263,7 @@ class LpvController:
 class CompensationSchedule:
     """The compensation exponent kappa of the FTC law: full compensation (kappa = 1)."""
 
-    state = np.zeros(6)  # none; the compiled step's argument (never written for this one)
+    state = np.zeros(8)  # none; the compiled step's argument (never written for this one)
 
     def reset(self) -> None:
         pass
@@ -289,16 +291,23 @@ class ExcitationSchedule(CompensationSchedule):
     - high-frequency fraction phi: mean square of v high-passed at f_hp against that of v,
       both over tau_short (a bump's frequency grows with the speed), s(phi) the ramp from
       phi0 to phi1.
-    The target is arm * (1 - (1 - sigma) s(phi)): compensate a continuous excitation and an
-    isolated one at or below the body mode, not an isolated high-frequency event (where the
-    leaking damper's softness pays). Causal safety: kappa follows a higher target at once,
-    but comes down to a lower one only while the excitation is not above its running level
-    (short mean square <= long), with time constant tau_release; so a compensation in place
-    when an event starts is kept through the event instead of being withdrawn at its sharpest
-    point, and a quiet road leaves nothing armed for the next event. The clamp exponent is
-    1 - sigma: the filter state keeps the healthy intent on a continuous road (the faulty
-    damper is used at its ceiling for as long as the healthy controller wants more) and is
-    bound to the faulty domain during an event.
+    - impulsiveness: the kurtosis of v over tau_long (mean fourth power over the squared
+      mean square), mapped from [kurt0, kurt1] to imp in [0, 1]: about 3 on a random road (the
+      response to a Gaussian road), 10-50 and more while sharp events stand out of a quiet
+      road (a train of speed bumps), with s_long the ramp of the high-frequency fraction over
+      tau_long from phi_long0 to phi_long1 (a slow bump's aftermath is low-frequency).
+    The target is arm * (1 - max((1 - sigma) s(phi), imp s_long)): compensate a continuous
+    excitation and an isolated one at or below the body mode, not an isolated high-frequency
+    event (where the leaking damper's softness pays), nor between sharp events that follow
+    each other (the body's low-frequency aftermath of one is the run-up to the next, and a
+    compensation armed there would be in place at the next one). Causal safety: kappa
+    follows a higher target at once, but comes down to a lower one only while the excitation
+    is not above its running level (short mean square <= long), with time constant
+    tau_release; so a compensation in place when an event starts is kept through the event
+    instead of being withdrawn at its sharpest point, and a quiet road leaves nothing armed
+    for the next event. The clamp exponent is 1 - sigma: the filter state keeps the healthy
+    intent on a continuous road (the faulty damper is used at its ceiling for as long as the
+    healthy controller wants more) and is bound to the faulty domain during an event.
 
     Both the ratios divide by a mean square plus V_FLOOR^2 (1 mm/s): they stay continuous
     functions of the signal instead of 0/0 at rest."""
@@ -307,28 +316,34 @@ class ExcitationSchedule(CompensationSchedule):
 
     def __init__(self, tau_short: float = 0.1, tau_long: float = 2.0, r0: float = 0.2,
                  r1: float = 0.6, f_hp: float = 3.0, phi0: float = 0.15, phi1: float = 0.3,
-                 snr0: float = 4.0, snr1: float = 16.0, tau_release: float = 2.0):
+                 snr0: float = 4.0, snr1: float = 16.0, tau_release: float = 2.0,
+                 kurt0: float = 8.0, kurt1: float = 12.0, phi_long0: float = 0.3,
+                 phi_long1: float = 0.5):
         for name, v in (("tau_short", tau_short), ("tau_long", tau_long), ("f_hp", f_hp),
                         ("tau_release", tau_release)):
             _check(name, v, 0.0, math.inf, lo_open=True)
-        for name, v in (("r0", r0), ("phi0", phi0), ("snr0", snr0)):
+        for name, v in (("r0", r0), ("phi0", phi0), ("snr0", snr0), ("kurt0", kurt0),
+                        ("phi_long0", phi_long0)):
             _check(name, v, 0.0, math.inf)
         for lo, hi, a, b in (("r0", "r1", r0, r1), ("phi0", "phi1", phi0, phi1),
-                             ("snr0", "snr1", snr0, snr1)):
+                             ("snr0", "snr1", snr0, snr1), ("kurt0", "kurt1", kurt0, kurt1),
+                             ("phi_long0", "phi_long1", phi_long0, phi_long1)):
             if not b > a:
                 raise ValueError(f"{hi} = {b!r} is not allowed: must be > {lo} = {a!r}")
         self.tau_short, self.tau_long, self.r0, self.r1 = tau_short, tau_long, r0, r1
         self.w_hp, self.phi0, self.phi1 = 2.0 * math.pi * f_hp, phi0, phi1
         self.snr0, self.snr1, self.tau_release = snr0, snr1, tau_release
+        self.kurt0, self.kurt1 = kurt0, kurt1
+        self.phi_long0, self.phi_long1 = phi_long0, phi_long1
         self.reset()
 
-    _KEYS = ("e_s", "e_l", "e_hp", "v_hp", "v_prev", "kappa")  # the order of ``state``
+    _KEYS = ("e_s", "e_l", "e_hp", "v_hp", "v_prev", "kappa", "e_4", "e_hpl")  # ``state``
 
     def reset(self) -> None:
-        self.state = np.zeros(6)  # _KEYS (the compiled step's too): nothing armed at first
+        self.state = np.zeros(8)  # _KEYS (the compiled step's too): nothing armed at first
 
     def update(self, h: float, x, zs_ddot: float, v_var: float = 0.0) -> tuple[float, float]:
-        e_s, e_l, e_hp, v_hp, v_prev, kappa = self.state.tolist()
+        e_s, e_l, e_hp, v_hp, v_prev, kappa, e_4, e_hpl = self.state.tolist()
         v = x[1] - x[3]
         a = 1.0 / (1.0 + self.w_hp * h)  # backward-Euler first-order high-pass
         v_hp = a * (v_hp + v - v_prev)
@@ -336,6 +351,8 @@ class ExcitationSchedule(CompensationSchedule):
         e_s += (v * v - e_s) * ks
         e_hp += (v_hp * v_hp - e_hp) * ks
         e_l += (v * v - e_l) * kl
+        e_4 += ((v * v) * (v * v) - e_4) * kl
+        e_hpl += (v_hp * v_hp - e_hpl) * kl
         floor = self.V_FLOOR * self.V_FLOOR
         ratio = (e_l + floor) / (e_s + floor)
         sigma = min(max((ratio - self.r0) / (self.r1 - self.r0), 0.0), 1.0)
@@ -343,12 +360,16 @@ class ExcitationSchedule(CompensationSchedule):
         s = min(max((phi - self.phi0) / (self.phi1 - self.phi0), 0.0), 1.0)
         snr = e_s / (v_var + floor)
         arm = min(max((snr - self.snr0) / (self.snr1 - self.snr0), 0.0), 1.0)
-        target = arm * (1.0 - (1.0 - sigma) * s)
+        kurt = e_4 / ((e_l + floor) * (e_l + floor))
+        imp = min(max((kurt - self.kurt0) / (self.kurt1 - self.kurt0), 0.0), 1.0)
+        phi_l = e_hpl / (e_l + floor)
+        s_l = min(max((phi_l - self.phi_long0) / (self.phi_long1 - self.phi_long0), 0.0), 1.0)
+        target = arm * (1.0 - max((1.0 - sigma) * s, imp * s_l))
         if target >= kappa:
             kappa = target
         elif e_s <= e_l:  # calm: the compensation may come down
             kappa += (target - kappa) * min(1.0, h / self.tau_release)
-        self.state[:] = (e_s, e_l, e_hp, v_hp, v, kappa)
+        self.state[:] = (e_s, e_l, e_hp, v_hp, v, kappa, e_4, e_hpl)
         return kappa, 1.0 - sigma
 
     def get_state(self) -> dict:

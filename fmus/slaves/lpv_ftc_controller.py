@@ -63,7 +63,15 @@ VARIABLES = (
         ("snr1", "1", "... above which the excitation asks for compensation in full",
          _EXC.snr1),
         ("tau_release", "s", "Time constant with which the compensation comes down, only "
-         "while the excitation is not above its running level", _EXC.tau_release))),
+         "while the excitation is not above its running level", _EXC.tau_release),
+        ("kurt0", "1", "Kurtosis of the deflection rate over tau_long below which the "
+         "excitation is continuous (about 3 on a random road)", _EXC.kurt0),
+        ("kurt1", "1", "Kurtosis above which sharp events stand out of a quiet road (no "
+         "compensation while they are high-frequency)", _EXC.kurt1),
+        ("phi_long0", "1", "High-frequency fraction over tau_long below which an impulsive "
+         "excitation is still compensated", _EXC.phi_long0),
+        ("phi_long1", "1", "High-frequency fraction over tau_long above which an impulsive "
+         "excitation is not compensated", _EXC.phi_long1))),
     *(Var(name, "parameter", *SPEC_DOC[name], min=0.0) for name in SPEC),
     Var("q_road", "parameter", "m2/s", "Road-rate noise density of the observer's model",
         DEFAULT_Q_ROAD, min=0.0),
@@ -111,7 +119,7 @@ _X = ("zdef_hat", "zs_dot_hat", "zt_hat", "zus_dot_hat")
 # the parameters of the FTC schedule and of the observer on the sensors: declared here and
 # shared by every controller on the same layer (fmus/slaves/baseline_controller.py)
 SCHEDULE_PARAMETERS = ("tau_short", "tau_long", "r0", "r1", "f_hp", "phi0", "phi1", "snr0",
-                       "snr1", "tau_release")
+                       "snr1", "tau_release", "kurt0", "kurt1", "phi_long0", "phi_long1")
 OBSERVER_PARAMETERS = (*SPEC, "q_road", "leak", "sigma_bias", "q_bias")
 
 

@@ -142,11 +142,41 @@ def test_excitation_schedule_features():
     assert slow[-1][0] > 0.8
 
 
+def _event_train(s: ExcitationSchedule, h: float, period: float, f_event: float,
+                 f_after: float) -> np.ndarray:
+    """kappa over five sharp events (0.15 s at f_event) each followed by a decaying
+    oscillation at f_after until the next one, on a quiet road."""
+    kappa = []
+    for ti in np.arange(0.0, 2.0, h):  # a quiet road first
+        kappa.append(s.update(h, (0.0, 1e-4 * np.sin(6.0 * ti), 0.0, 0.0), 1e-8)[0])
+    for _ in range(5):
+        for ti in np.arange(0.0, period, h):
+            v = (0.4 * np.sin(2 * np.pi * f_event * ti) if ti < 0.15 else
+                 0.05 * np.exp(-(ti - 0.15) / 0.5) * np.sin(2 * np.pi * f_after * ti))
+            kappa.append(s.update(h, (0.0, v, 0.0, 0.0), 1e-8)[0])
+    return np.array(kappa)
+
+
+def test_a_train_of_sharp_events_is_not_compensated():
+    """Sharp events in a row on a quiet road (a train of speed bumps): the body's
+    low-frequency aftermath of one is the run-up to the next, so nothing is compensated
+    there (the kurtosis of v stands far above a random road's 3); without the
+    impulsiveness feature (kurt0 above any kurtosis reached) the aftermath arms kappa and the
+    next event meets it."""
+    h = 1e-3
+    k = _event_train(ExcitationSchedule(), h, 1.44, 7.0, 1.3)
+    assert k.max() < 0.25
+    k_off = _event_train(ExcitationSchedule(kurt0=1e6, kurt1=2e6), h, 1.44, 7.0, 1.3)
+    assert k_off.max() > 0.9
+
+
 @pytest.mark.parametrize("kw, name", [({"tau_short": 0.0}, "tau_short"),
                                       ({"r0": 0.5, "r1": 0.5}, "r1"),
                                       ({"phi0": 0.5, "phi1": 0.4}, "phi1"),
                                       ({"snr0": 5.0, "snr1": 5.0}, "snr1"),
                                       ({"tau_release": 0.0}, "tau_release"),
+                                      ({"kurt0": 9.0, "kurt1": 8.0}, "kurt1"),
+                                      ({"phi_long0": 0.5, "phi_long1": 0.5}, "phi_long1"),
                                       ({"f_hp": -1.0}, "f_hp")])
 def test_bad_schedule_parameters(kw, name):
     with pytest.raises(ValueError, match=name):
@@ -160,7 +190,8 @@ def test_state_roundtrip_bit_identical(art):
         c.step(1e-3, x, 0.2, 0.7)
         e.step(1e-3, 0.01, 0.2, 500.0)
     sc, se = c.get_state(), e.get_state()
-    assert set(sc["schedule"]) == {"e_s", "e_l", "e_hp", "v_hp", "v_prev", "kappa"}
+    assert set(sc["schedule"]) == {"e_s", "e_l", "e_hp", "v_hp", "v_prev", "kappa", "e_4",
+                                   "e_hpl"}
     assert se["hold"] > 0.0  # the gate's hold timer is part of the saved state
     assert "s_road" in se and "P_road" in se  # and the smooth-road filter
     json.dumps(sc)
