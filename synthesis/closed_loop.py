@@ -122,7 +122,8 @@ def simulate(artifact: Design, *, alpha: float = 0.5, mode: str = "ftc", h: floa
              p: QuarterCarParameters = TABLE1, height: float = 0.03, start: float = 1.0,
              duration: float = 0.5, estimator_tuning: dict | None = None,
              config: str = "paper", road: dict | None = None, fault: dict | None = None,
-             sensors: dict | None = None, plant_p: QuarterCarParameters | None = None) -> dict:
+             sensors: dict | None = None, plant_p: QuarterCarParameters | None = None,
+             law: dict | None = None) -> dict:
     """One closed-loop run; returns time series (numpy arrays).
 
     mode: 'ftc' | 'nominal' | 'oracle' (the FTC controller fed the true alpha of the
@@ -135,7 +136,7 @@ def simulate(artifact: Design, *, alpha: float = 0.5, mode: str = "ftc", h: floa
     RoadProfile start values; fault: constant ``alpha`` unless ``fault`` gives FaultProfile
     start values; ``sensors``: Sensors start values (realistic). ``p``: the parameters the
     estimator and controller are designed with; ``plant_p``: the plant's (default ``p``;
-    e.g. a loaded car)."""
+    e.g. a loaded car); ``law``: further LpvController keywords (e.g. ``v_guard``)."""
     if config not in CONFIGS:
         raise ValueError(f"config = {config!r} is not allowed: choose one of {CONFIGS}")
     if mode not in MODES:
@@ -147,7 +148,7 @@ def simulate(artifact: Design, *, alpha: float = 0.5, mode: str = "ftc", h: floa
     plant = QuarterCar(p if plant_p is None else plant_p)
     c = artifact.controller
     law = LpvController(c, p, mu=mu, rho_min=c.rho_min, rho_max=c.rho_max,
-                        fault_tolerant=mode in ("ftc", "oracle"))
+                        fault_tolerant=mode in ("ftc", "oracle"), **(law or {}))
     n = int(round(t_end / h))
     if config == "realistic":
         spec = declared_spec(sensors)

@@ -205,7 +205,7 @@ static PyObject *plant_rk4(PyObject *self, PyObject *const *args, Py_ssize_t nar
 enum { LAW_FT, LAW_SCHED, LAW_FLOOR, LAW_CB, LAW_FU, LAW_CMIN, LAW_CMAX, LAW_MU,
        LAW_RHO_MIN, LAW_RHO_MAX, LAW_TAU_S, LAW_TAU_L, LAW_R0, LAW_R1, LAW_WHP, LAW_PHI0,
        LAW_PHI1, LAW_SNR0, LAW_SNR1, LAW_TAU_REL, LAW_KURT0, LAW_KURT1, LAW_PHIL0,
-       LAW_PHIL1, LAW_VFLOOR, LAW_N };
+       LAW_PHIL1, LAW_VGUARD, LAW_CGUARD, LAW_VFLOOR, LAW_N };
 #define ETA_MAX 32
 
 /* law_step(Phi, Gam, eta, sched, cfg, n, h, x0, x1, x2, x3, zs_ddot, alpha_hat, v_var)
@@ -324,7 +324,10 @@ static PyObject *law_step(PyObject *self, PyObject *const *args, Py_ssize_t narg
         if (clipped != Fd)
             eta[n - 1] = (clipped - base) / c[LAW_FU];
         double u = c[LAW_FU] * eta[n - 1];
-        result = Py_BuildValue("(ddddd)", clipped / g, u, rho, eps, kappa);
+        double F_req = clipped / g;
+        if (fabs(v) > c[LAW_VGUARD])  /* the travel guard: never softer than c_guard */
+            F_req = v * PYMAX(F_req / v, c[LAW_CGUARD]);
+        result = Py_BuildValue("(ddddd)", F_req, u, rho, eps, kappa);
     }
 done:
     for (int i = 0; i < got; i++)

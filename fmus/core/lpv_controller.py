@@ -34,6 +34,11 @@ kappa = 1 restores the healthy design's force, kappa = 0 is the nominal controll
 deflection rate; :class:`CompensationSchedule` is full compensation (kappa = lam = 1).
 Nominal mode: g = 1.
 
+Travel guard (docs/design.md "The travel guard"): while the deflection rate v the law uses
+exceeds v_guard in magnitude, the request is never softer than c_guard |v| (default c0):
+F_req = v max(F_req / v, c_guard). The design's linear weights are for the small motions of
+a road; on a pothole the soft LPV car reached 1.36 times the passive car's peak deflection.
+c_guard = 0 switches the guard off.
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ from .design import ControllerDesign
 from .model import QuarterCarParameters
 
 ALPHA_FLOOR = 0.2  # the request compensates at most a 5x loss of force
+V_GUARD = 0.6  # [m/s] deflection rate above which the travel guard holds the request
 DEFAULT_MU = 50.0  # [N] dead zone of rho(eps), eq. (13); see docs/design.md, deviation 5
 _CACHE_SIZE = 64
 
@@ -121,7 +127,8 @@ class LpvController:
     def __init__(self, design: ControllerDesign, p: QuarterCarParameters, *, mu: float,
                  rho_min: float, rho_max: float, fault_tolerant: bool,
                  schedule: CompensationSchedule | None = None,
-                 alpha_floor: float = ALPHA_FLOOR):
+                 alpha_floor: float = ALPHA_FLOOR, v_guard: float = V_GUARD,
+                 c_guard: float | None = None):
         problems = p.problems()
         if problems:
             raise ValueError("; ".join(problems))
@@ -137,6 +144,10 @@ class LpvController:
         self.fault_tolerant = bool(fault_tolerant)
         _check("alpha_floor", alpha_floor, 0.0, 1.0, lo_open=True)
         self.alpha_floor = float(alpha_floor)
+        c_guard = p.c0 if c_guard is None else c_guard
+        _check("v_guard", v_guard, 0.0, math.inf)
+        _check("c_guard", c_guard, 0.0, p.c_max)
+        self.v_guard, self.c_guard = float(v_guard), float(c_guard)
         self.schedule = schedule if schedule is not None else ExcitationSchedule()
         self._d_lo, self._d_hi = d_lo, d_hi
         self.fu = float(design.force_unit)
@@ -167,7 +178,7 @@ class LpvController:
         p = self.p
         return np.array((float(self.fault_tolerant), kind, self.alpha_floor, self.c_b,
                          self.fu, p.c_min, p.c_max, self.mu, self.rho_min, self.rho_max,
-                         *sp, ExcitationSchedule.V_FLOOR))
+                         *sp, self.v_guard, self.c_guard, ExcitationSchedule.V_FLOOR))
 
     def reset(self) -> None:
         self.eta = np.zeros(self.n_eta)
@@ -242,6 +253,8 @@ class LpvController:
             self.eta[-1] = (clipped - base) / self.fu
         self.u = self.fu * self.eta[-1]
         self.F_req = clipped / g
+        if abs(v) > self.v_guard:  # the travel guard: never softer than c_guard
+            self.F_req = v * max(self.F_req / v, self.c_guard)
 
     def get_state(self) -> dict:
         return {"eta": [float(v) for v in self.eta], "F_req": self.F_req, "u": self.u,

@@ -8,10 +8,12 @@ from ..core.controller_ecu import CONFIGS, ControllerEcu
 from ..core.lpv_controller import (
     ALPHA_FLOOR,
     DEFAULT_MU,
+    V_GUARD,
     CompensationSchedule,
     ExcitationSchedule,
     LpvController,
 )
+from ..core.model import TABLE1
 from ..core.sensors import SPEC, SPEC_DOC, SensorSpec
 from ..core.suspension_observer import (
     DEFAULT_LEAK,
@@ -42,6 +44,12 @@ VARIABLES = (
         min=0.01, max=1.0),
     Var("alpha_floor", "parameter", "1", "Smallest alpha_hat the request compensates "
         "(F_req = Fd / max(alpha_hat, alpha_floor)^kappa)", ALPHA_FLOOR, min=0.0, max=1.0),
+    Var("v_guard", "parameter", "m/s", "Travel guard: deflection rate (in magnitude) above "
+        "which the request is never softer than c_guard (docs/design.md 'The travel guard')",
+        V_GUARD, min=0.0),
+    Var("c_guard", "parameter", "N.s/m", "Travel guard: the least damping coefficient of the "
+        "request while the deflection rate exceeds v_guard (0: no guard)", TABLE1.c0,
+        min=0.0, max=TABLE1.c_max),
     Var("ftc_law", "parameter", "", "1: compensation scheduled on the excitation (kappa, "
         "anti-windup domain from the measured deflection rate; docs/design.md 'The FTC law'); 2: "
         "full compensation F_req = Fd / alpha_hat on the domain alpha_hat D", 1, min=1, max=2,
@@ -169,7 +177,8 @@ class LpvFtcControllerSlave(FtcSlave):
         law = LpvController(
             d.controller, p, mu=self.parameter("mu"), rho_min=self.parameter("rho_min"),
             rho_max=self.parameter("rho_max"), fault_tolerant=bool(self.fault_tolerant),
-            schedule=schedule, alpha_floor=self.parameter("alpha_floor"))
+            schedule=schedule, alpha_floor=self.parameter("alpha_floor"),
+            v_guard=self.parameter("v_guard"), c_guard=self.parameter("c_guard"))
         observer = sensors_observer(self, p) if config == "sensors" else None
         self.core = ControllerEcu(law, p, config, observer)
 

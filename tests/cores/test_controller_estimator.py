@@ -31,10 +31,10 @@ def art() -> Design:
     return art_io.load()
 
 
-def ctrl(art, ftc: bool, mu: float = 50.0, schedule=None) -> LpvController:
+def ctrl(art, ftc: bool, mu: float = 50.0, schedule=None, **kw) -> LpvController:
     c = art.controller
     return LpvController(c, TABLE1, mu=mu, rho_min=c.rho_min, rho_max=c.rho_max,
-                         fault_tolerant=ftc, schedule=schedule)
+                         fault_tolerant=ftc, schedule=schedule, **kw)
 
 
 def test_rho_of_eps_breakpoints():
@@ -93,9 +93,10 @@ def _sample(c: LpvController, x, zs_ddot: float, alpha_hat: float, h: float = 1e
        st.floats(0, 1), st.booleans(), st.booleans())
 def test_sample_eps_rho_clamp_and_request(samples, ah, ftc, full):
     """eq. (13)-(14) on the domain g D, the anti-windup clamp on g^lam D, F_req = Fd / g:
-    the delivered force alpha_hat proj_D(F_req) of a leaking damper is the clamped request."""
+    the delivered force alpha_hat proj_D(F_req) of a leaking damper is the clamped request
+    (the travel guard off: test_travel_guard)."""
     a = art_io.load()
-    c = ctrl(a, ftc, schedule=CompensationSchedule() if full else None)
+    c = ctrl(a, ftc, schedule=CompensationSchedule() if full else None, c_guard=0.0)
     for x in samples:
         Fd = _sample(c, x[:4], x[4], ah)
         v = x[1] - x[3]
@@ -109,6 +110,34 @@ def test_sample_eps_rho_clamp_and_request(samples, ah, ftc, full):
         if not ftc:
             assert g == 1.0 and c.kappa == 0.0
         assert math.isfinite(c.F_req) and c.F_req * g == pytest.approx(c.c_b * v + c.u)
+
+
+@pytest.mark.parametrize("ft", [True, False])
+def test_travel_guard(art, ft):
+    """Above v_guard the request is never softer than c_guard |v| (the same sign as v),
+    below it and with c_guard = 0 the law is untouched; nominal and FTC alike."""
+    guarded, free = ctrl(art, ft), ctrl(art, ft, c_guard=0.0)
+    assert guarded.v_guard == 0.6 and guarded.c_guard == TABLE1.c0
+    rng = np.random.default_rng(3)
+    engaged = 0
+    for _ in range(2000):
+        x = (0.0, *rng.normal(0.0, (0.6, 0.0, 0.2)))
+        zs_ddot, alpha_hat = rng.normal(0.0, 3.0), rng.uniform(0.3, 1.0)
+        for law in (guarded, free):
+            law.step(1e-3, x, zs_ddot, alpha_hat)
+        v = x[1] - x[3]
+        if abs(v) > 0.6:
+            assert guarded.F_req / v >= TABLE1.c0 * (1 - 1e-12)
+            assert guarded.F_req == pytest.approx(max(free.F_req / v, TABLE1.c0) * v)
+            engaged += free.F_req / v < TABLE1.c0
+        else:
+            assert guarded.F_req == free.F_req
+        guarded.set_state(free.get_state())  # the same law state at every sample
+    assert engaged > 100
+    with pytest.raises(ValueError, match="c_guard"):
+        ctrl(art, ft, c_guard=TABLE1.c_max + 1.0)
+    with pytest.raises(ValueError, match="v_guard"):
+        ctrl(art, ft, v_guard=-1.0)
 
 
 def test_excitation_schedule_features():

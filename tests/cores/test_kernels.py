@@ -159,9 +159,9 @@ def test_paper_estimator_kernel_equals_the_operator_filters(pure) -> None:
 
 @pytest.mark.parametrize("ft", [True, False])
 def test_law_kernel_equals_python(pure, ft) -> None:
-    """The LPV law's sample (filter update, FTC schedule, eq. 13-14 scheduling and
-    anti-windup): outputs within 1e-9 relative (1e-9 N absolute) of the Python sample's,
-    from the same state at every sample; the schedule's state identical."""
+    """The LPV law's sample (filter update, FTC schedule, eq. 13-14 scheduling,
+    anti-windup and travel guard): outputs within 1e-9 relative (1e-9 N absolute) of the
+    Python sample's, from the same state at every sample; the schedule's state identical."""
     from fmus.core.lpv_controller import CompensationSchedule, LpvController
 
     c = _artifact().controller
@@ -173,7 +173,7 @@ def test_law_kernel_equals_python(pure, ft) -> None:
                                  schedule=schedule() if schedule else None)
         a, b = make(), pure(make)
         assert a._k is not None and a._cfg is not None and b._k is None
-        clamps = 0
+        clamps = guards = 0
         for _ in range(3000):
             x = [rnd.gauss(0.0, s) for s in (0.01, 0.2, 0.002, 0.5)]
             zs_ddot, alpha_hat = rnd.gauss(0.0, 2.0), rnd.uniform(0.0, 1.0)
@@ -183,8 +183,10 @@ def test_law_kernel_equals_python(pure, ft) -> None:
                 assert abs(u - v) <= 1e-9 * abs(v) + 1e-9
             assert a.schedule.get_state() == b.schedule.get_state()
             clamps += a.eps > 0.0
+            guards += abs(x[1] - x[3]) > a.v_guard
             a.set_state(b.get_state())
         assert clamps > 100  # the anti-windup and the rho scheduling are exercised
+        assert guards > 100  # and the travel guard
 
 
 @pytest.mark.parametrize("config", ["paper", "realistic"])
