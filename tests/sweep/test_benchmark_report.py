@@ -81,9 +81,11 @@ def test_the_benchmark_spec_runs_every_law_with_and_without_ftc():
     assert set(spec.modes) <= set(MODES)
     pts = points(spec)
     assert all(p.config == "realistic" for p in pts)
-    assert len(pts) == 14
-    # the held-out rows: neither the tuning's speeds (50, 60 km/h) nor its road seed 1
-    assert all(p.labels["speed"] not in (50, 60) and p.labels["seed"] != 1 for p in pts)
+    assert len(pts) == 32
+    # the held-out rows: road and sensor seeds 101-120 (the baselines were tuned on the 3 cm
+    # bump at 50 km/h and road seed 1, the LPV law and the estimator on seeds 1-20)
+    assert all(101 <= p.params["road.seed"] == p.params["sensors.seed"] <= 120 for p in pts)
+    assert not any(p.labels["road"] == "bump 3 cm" and p.labels["speed"] == 50 for p in pts)
 
 
 def test_baseline_modes_run_on_the_sensors_only(tmp_path):
