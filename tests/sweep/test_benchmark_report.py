@@ -81,7 +81,7 @@ def test_the_benchmark_spec_runs_every_law_with_and_without_ftc():
     assert set(spec.modes) <= set(MODES)
     pts = points(spec)
     assert all(p.config == "realistic" for p in pts)
-    assert len(pts) == 32
+    assert len(pts) == 60
     # the held-out rows: road and sensor seeds 101-120 (the baselines were tuned on the 3 cm
     # bump at 50 km/h and road seed 1, the LPV law and the estimator on seeds 1-20)
     assert all(101 <= p.params["road.seed"] == p.params["sensors.seed"] <= 120 for p in pts)
@@ -113,3 +113,4 @@ def test_tuned_gains_are_the_defaults():
     for law in doc["laws"].values():
         for name, v in law["gains"].items():
             assert getattr(g, name) == pytest.approx(v, rel=1e-3), name
+
