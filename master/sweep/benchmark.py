@@ -180,12 +180,17 @@ def pareto(points, title: str, path: Path) -> list[str]:
 def section(rows: list[dict], spec: Spec, out: Path, faulty_of) -> list[str]:
     """The markdown of the benchmark, its figures under ``out/figures``."""
     points = _points(rows, faulty_of)
+    n_all = len({r["point"] for r in rows if r.get("status") == "ok"})
+    lines = ["## Benchmark: every law against passive c0", ""]
+    if len(points) < n_all:
+        lines += [f"{n_all - len(points)} of {n_all} points are left out: no healthy point "
+                  f"with the same road ran `{REF}` (J's reference; add a block with fault "
+                  "= healthy and that mode for each road).", ""]
     if not points:
-        return []
-    lines = ["## Benchmark: every law against passive c0", "",
-             "Per point, each run against the healthy passive c0 car on the same road (J's "
-             "reference); healthy: alpha = 1 throughout, faulty: alpha < 1 at some time. "
-             "Worst is the largest value (every metric here: lower is better).", ""]
+        return lines
+    lines += ["Per point, each run against the healthy passive c0 car on the same road (J's "
+              "reference); healthy: alpha = 1 throughout, faulty: alpha < 1 at some time. "
+              "Worst is the largest value (every metric here: lower is better).", ""]
     for metric in METRICS:
         lines += metric_table(points, metric)
     lines += ftc_harm(points) + best_counts(points)

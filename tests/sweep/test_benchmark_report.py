@@ -114,3 +114,14 @@ def test_tuned_gains_are_the_defaults():
         for name, v in law["gains"].items():
             assert getattr(g, name) == pytest.approx(v, rel=1e-3), name
 
+
+def test_points_without_a_healthy_reference_are_counted_not_dropped_silently(tmp_path):
+    """A faulty point whose road has no healthy passive c0 run is left out of the tables,
+    and the section says how many and why; with none left it still says so."""
+    spec = load(ROOT / "sweeps" / "benchmark.toml")
+    orphan = [_row(2, m, 1.0, 0.5, road="ISO C") for m in ("passive-c0", "nominal", "ftc")]
+    lines = benchmark.section(_rows() + orphan, spec, tmp_path, _faulty)
+    assert any(line.startswith("1 of 3 points are left out") for line in lines)
+    lines = benchmark.section(orphan, spec, tmp_path, _faulty)
+    assert lines[0].startswith("## Benchmark") and "1 of 1 points are left out" in lines[2]
+    assert not any(line.startswith("**J") for line in lines)
