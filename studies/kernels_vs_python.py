@@ -11,6 +11,7 @@ signal over its scale, and two metrics on each path (RMS zs_ddot, alpha_hat MAE)
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 import numpy as np
@@ -21,6 +22,7 @@ from synthesis.closed_loop import simulate
 
 
 def main() -> int:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     if native.KERNELS is None:
         print(f"the compiled kernels are not loaded: {native.REASON}", file=sys.stderr)
         return 1

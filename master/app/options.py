@@ -49,6 +49,17 @@ def seconds(text: str) -> float:
     return value
 
 
+def efficiency(text: str) -> float:
+    """argparse type of a damper efficiency alpha: a number in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: must be in [0, 1]")
+    return value
+
+
 def count(text: str) -> int:
     """argparse type of a number of passes: an integer >= 0."""
     try:

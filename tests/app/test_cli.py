@@ -43,6 +43,13 @@ def test_bad_step_stop_or_passes_are_refused_before_anything_runs(tmp_path, fmu_
     assert not list(tmp_path.iterdir())  # no result folder, no lock, nothing written
 
 
+@pytest.mark.parametrize("value", ["2", "-0.1", "nan", "x"])
+def test_convergence_refuses_an_efficiency_outside_0_1_naming_the_option(tmp_path, value):
+    r = _cli("convergence", "--alpha", value, "--out", str(tmp_path / "out"))
+    assert r.returncode == 2 and f"argument --alpha: '{value}' is not allowed" in r.stderr
+    assert "fault.alpha0" not in r.stderr and not list(tmp_path.iterdir())
+
+
 @pytest.mark.slow
 def test_same_command_twice_gives_byte_identical_csvs(tmp_path, fmu_dir):
     for name in ("a", "b"):

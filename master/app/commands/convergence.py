@@ -17,7 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "one process without FMUs, at 0.1 ms): the largest deviation of zs, zdef and "
         "alpha_hat and the observed order, per mode, as JSON, Markdown and a log-log plot.")
     p.add_argument("--out", default="results/convergence", help="folder (default %(default)s)")
-    p.add_argument("--alpha", type=float, default=0.5, help="true damper efficiency "
+    p.add_argument("--alpha", type=options.efficiency, default=0.5, help="true damper "
+                   "efficiency in [0, 1] "
                    "(default %(default)s)")
     p.add_argument("--mode", nargs="+", default=["ftc", "nominal"], choices=["ftc", "nominal"])
     options.add_fmus(p)
