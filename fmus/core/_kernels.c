@@ -325,7 +325,7 @@ static PyObject *law_step(PyObject *self, PyObject *const *args, Py_ssize_t narg
             eta[n - 1] = (clipped - base) / c[LAW_FU];
         double u = c[LAW_FU] * eta[n - 1];
         double F_req = clipped / g;
-        if (fabs(v) > c[LAW_VGUARD])  /* the travel guard: never softer than c_guard */
+        if (v > c[LAW_VGUARD])  /* the travel guard, in rebound: never softer than c_guard */
             F_req = v * PYMAX(F_req / v, c[LAW_CGUARD]);
         result = Py_BuildValue("(ddddd)", F_req, u, rho, eps, kappa);
     }

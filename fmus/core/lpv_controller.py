@@ -34,10 +34,11 @@ kappa = 1 restores the healthy design's force, kappa = 0 is the nominal controll
 deflection rate; :class:`CompensationSchedule` is full compensation (kappa = lam = 1).
 Nominal mode: g = 1.
 
-Travel guard (docs/design.md "The travel guard"): while the deflection rate v the law uses
-exceeds v_guard in magnitude, the request is never softer than c_guard |v| (default c0):
-F_req = v max(F_req / v, c_guard). The design's linear weights are for the small motions of
-a road; on a pothole the soft LPV car reached 1.36 times the passive car's peak deflection.
+Travel guard (docs/design.md "The travel guard"): while the suspension extends (rebound,
+zdef = zs - zus growing) faster than v_guard, the request is never softer than c_guard v
+(default c0): F_req = v max(F_req / v, c_guard) for v > v_guard. The design's linear
+weights are for the small motions of a road; on a pothole, where the wheel drops away from
+the body, the soft LPV car reached 1.36 times the passive car's peak deflection.
 c_guard = 0 switches the guard off.
 """
 
@@ -52,7 +53,7 @@ from .design import ControllerDesign
 from .model import QuarterCarParameters
 
 ALPHA_FLOOR = 0.2  # the request compensates at most a 5x loss of force
-V_GUARD = 0.6  # [m/s] deflection rate above which the travel guard holds the request
+V_GUARD = 0.6  # [m/s] rebound rate above which the travel guard holds the request
 DEFAULT_MU = 50.0  # [N] dead zone of rho(eps), eq. (13); see docs/design.md, deviation 5
 _CACHE_SIZE = 64
 
@@ -253,7 +254,7 @@ class LpvController:
             self.eta[-1] = (clipped - base) / self.fu
         self.u = self.fu * self.eta[-1]
         self.F_req = clipped / g
-        if abs(v) > self.v_guard:  # the travel guard: never softer than c_guard
+        if v > self.v_guard:  # the travel guard, in rebound: never softer than c_guard
             self.F_req = v * max(self.F_req / v, self.c_guard)
 
     def get_state(self) -> dict:

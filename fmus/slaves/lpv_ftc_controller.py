@@ -44,11 +44,11 @@ VARIABLES = (
         min=0.01, max=1.0),
     Var("alpha_floor", "parameter", "1", "Smallest alpha_hat the request compensates "
         "(F_req = Fd / max(alpha_hat, alpha_floor)^kappa)", ALPHA_FLOOR, min=0.0, max=1.0),
-    Var("v_guard", "parameter", "m/s", "Travel guard: deflection rate (in magnitude) above "
-        "which the request is never softer than c_guard (docs/design.md 'The travel guard')",
-        V_GUARD, min=0.0),
+    Var("v_guard", "parameter", "m/s", "Travel guard: rebound rate (zdef_dot > 0, the "
+        "suspension extending) above which the request is never softer than c_guard "
+        "(docs/design.md 'The travel guard')", V_GUARD, min=0.0),
     Var("c_guard", "parameter", "N.s/m", "Travel guard: the least damping coefficient of the "
-        "request while the deflection rate exceeds v_guard (0: no guard)", TABLE1.c0,
+        "request while the rebound rate exceeds v_guard (0: no guard)", TABLE1.c0,
         min=0.0, max=TABLE1.c_max),
     Var("ftc_law", "parameter", "", "1: compensation scheduled on the excitation (kappa, "
         "anti-windup domain from the measured deflection rate; docs/design.md 'The FTC law'); 2: "

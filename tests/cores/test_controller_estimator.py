@@ -114,26 +114,28 @@ def test_sample_eps_rho_clamp_and_request(samples, ah, ftc, full):
 
 @pytest.mark.parametrize("ft", [True, False])
 def test_travel_guard(art, ft):
-    """Above v_guard the request is never softer than c_guard |v| (the same sign as v),
-    below it and with c_guard = 0 the law is untouched; nominal and FTC alike."""
+    """In rebound faster than v_guard (v = zdef_dot > v_guard) the request is never softer
+    than c_guard v; in compression, below v_guard and with c_guard = 0 the law is untouched;
+    nominal and FTC alike."""
     guarded, free = ctrl(art, ft), ctrl(art, ft, c_guard=0.0)
     assert guarded.v_guard == 0.6 and guarded.c_guard == TABLE1.c0
     rng = np.random.default_rng(3)
-    engaged = 0
+    engaged = compressed = 0
     for _ in range(2000):
         x = (0.0, *rng.normal(0.0, (0.6, 0.0, 0.2)))
         zs_ddot, alpha_hat = rng.normal(0.0, 3.0), rng.uniform(0.3, 1.0)
         for law in (guarded, free):
             law.step(1e-3, x, zs_ddot, alpha_hat)
         v = x[1] - x[3]
-        if abs(v) > 0.6:
+        if v > 0.6:
             assert guarded.F_req / v >= TABLE1.c0 * (1 - 1e-12)
             assert guarded.F_req == pytest.approx(max(free.F_req / v, TABLE1.c0) * v)
             engaged += free.F_req / v < TABLE1.c0
         else:
             assert guarded.F_req == free.F_req
+            compressed += v < -0.6
         guarded.set_state(free.get_state())  # the same law state at every sample
-    assert engaged > 100
+    assert engaged > 50 and compressed > 50  # both directions fast, the guard in one
     with pytest.raises(ValueError, match="c_guard"):
         ctrl(art, ft, c_guard=TABLE1.c_max + 1.0)
     with pytest.raises(ValueError, match="v_guard"):

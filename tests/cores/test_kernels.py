@@ -183,7 +183,7 @@ def test_law_kernel_equals_python(pure, ft) -> None:
                 assert abs(u - v) <= 1e-9 * abs(v) + 1e-9
             assert a.schedule.get_state() == b.schedule.get_state()
             clamps += a.eps > 0.0
-            guards += abs(x[1] - x[3]) > a.v_guard
+            guards += x[1] - x[3] > a.v_guard
             a.set_state(b.get_state())
         assert clamps > 100  # the anti-windup and the rho scheduling are exercised
         assert guards > 100  # and the travel guard
