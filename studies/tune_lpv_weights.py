@@ -11,10 +11,11 @@ healthy, LPV nominal, realistic configuration) by its mean J against passive c0,
 in-process loop of studies/controller_study.py (the product cores the FMUs wrap; on these
 rows its J is within 0.1 % of the FMUs').
 
-The best candidate and the committed weights are then judged on the benchmark's rows
-(sweeps/benchmark.toml: the 3 cm bump at 30 and 70 km/h, healthy and alpha = 0.5, ISO C
-seed 2 at 30 and 90 km/h, alpha 1, 0.5, 0.3), nominal and FTC with the true alpha (the
-estimator is not in this loop). Nothing replaces synthesis/artifact.json here.
+The best candidate and the committed weights are then judged on held-out rows of the
+benchmark (sweeps/benchmark.toml: the 3 cm bump at 30 and 110 km/h, healthy and alpha =
+0.5; ISO C on road seeds 101-104 at 30, 60 and 90 km/h for 12 s, alpha 1, 0.5, 0.3),
+nominal and FTC with the true alpha (the estimator is not in this loop). Nothing replaces
+synthesis/artifact.json here.
 
     nice -n 10 .venv/bin/python studies/tune_lpv_weights.py [--out results/benchmark]
 
@@ -46,10 +47,10 @@ DE = {"seed": 1, "popsize": 5, "maxiter": 4, "polish": False, "tol": 0.0,
       "init": "latinhypercube"}
 TRAINING = (dict(road="bump", height=0.03, speed=50),
             dict(road="iso", cls="C", speed=60, seed=1, stop=12.0))
-HELD_OUT = ([dict(road="bump", height=0.03, speed=v, alpha=a) for v in (30, 70)
+HELD_OUT = ([dict(road="bump", height=0.03, speed=v, alpha=a) for v in (30, 110)
              for a in (1.0, 0.5)]
-            + [dict(road="iso", cls="C", speed=v, seed=2, alpha=a) for v in (30, 90)
-               for a in (1.0, 0.5, 0.3)])
+            + [dict(road="iso", cls="C", speed=v, seed=s, alpha=a, stop=12.0)
+               for v in (30, 60, 90) for s in (101, 102, 103, 104) for a in (1.0, 0.5, 0.3)])
 UNCERTIFIED = 10.0
 
 
