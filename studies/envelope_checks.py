@@ -15,8 +15,11 @@ same road, speed, seed and load):
 * the events' healthy LPV car: J <= 1.02 x c0.
 
     .venv/bin/python studies/envelope_checks.py [results/envelope/sweep/runs.parquet]
+        [--spec sweeps/envelope.toml]
 
-prints the checks as markdown, every miss listed.
+prints the checks as markdown, every miss listed, over the table's runs of that spec (a
+table keeps the runs of every spec it was written with, told apart by its ``spec``
+column).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 
 from fmus.metrics import performance_index
+from master.sweep import spec as sweep_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 CONSTANT = ("0.7", "0.5", "0.3")
@@ -105,9 +109,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("table", type=Path, nargs="?",
                     default=ROOT / "results" / "envelope" / "sweep" / "runs.parquet")
+    ap.add_argument("--spec", type=Path, default=ROOT / "sweeps" / "envelope.toml")
     a = ap.parse_args()
-    rows = pq.read_table(a.table).to_pylist()
-    print(f"# Envelope checks on {len(rows)} FMU runs ({a.table})\n")
+    digest = sweep_spec.digest(sweep_spec.load(a.spec))
+    rows = [r for r in pq.read_table(a.table).to_pylist() if r.get("spec") == digest]
+    print(f"# Envelope checks on {len(rows)} FMU runs of {a.spec.name} ({a.table})\n")
     print("\n".join(checks(rows)))
 
 
