@@ -38,37 +38,31 @@ STRICT_HELP = ("refuse a communication step outside the range an FMU declares it
                "results validated for (default: a warning)")
 
 
-def seconds(text: str) -> float:
-    """argparse type of a time or step in s: finite and > 0 (the option is named by argparse)."""
+def _checked(text: str, parse, ok, must: str):
+    """``parse(text)`` if it parses and ``ok`` holds for it, else the argparse error saying
+    what it must be (argparse names the option)."""
     try:
-        value = float(text)
+        value = parse(text)
     except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: must be a finite time > 0 s")
+        value = None
+    if value is None or not ok(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: must be {must}")
     return value
+
+
+def seconds(text: str) -> float:
+    """argparse type of a time or step in s: finite and > 0."""
+    return _checked(text, float, lambda v: math.isfinite(v) and v > 0.0, "a finite time > 0 s")
 
 
 def efficiency(text: str) -> float:
     """argparse type of a damper efficiency alpha: a number in [0, 1]."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: must be in [0, 1]")
-    return value
+    return _checked(text, float, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
 
 
 def count(text: str) -> int:
     """argparse type of a number of passes: an integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: must be an integer >= 0")
-    return value
+    return _checked(text, int, lambda v: v >= 0, "an integer >= 0")
 
 
 def add_scenario(p: argparse.ArgumentParser) -> None:
