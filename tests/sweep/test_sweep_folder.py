@@ -10,22 +10,10 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
+from tests.sweep.test_spec import TWO_CONFIGS
 from tests.sweep.test_sweep import _cli
 
 pytestmark = pytest.mark.slow
-
-FULL = """
-[sweep]
-stop = 0.2
-modes = ["ftc", "passive-c0"]
-[axes.config]
-set = "config"
-values = ["paper", "realistic"]
-[axes.speed]
-set = "road.speed"
-values = [30, 60]
-"""
-
 
 def _sweep(spec: Path, out: Path, fmu_dir: Path, *args: str):
     r = _cli("sweep", str(spec), "--out", str(out), "--workers", "1", "--fmus", str(fmu_dir),
@@ -49,7 +37,7 @@ def _labelled_as_run(rows: list[dict]) -> None:
 
 def test_a_subset_and_a_passive_only_spec_add_to_the_full_table(tmp_path, fmu_dir):
     full = tmp_path / "full.toml"
-    full.write_text(FULL)
+    full.write_text(TWO_CONFIGS)
     out = tmp_path / "out"
     _sweep(full, out, fmu_dir)
     first = _rows(out)
@@ -58,7 +46,7 @@ def test_a_subset_and_a_passive_only_spec_add_to_the_full_table(tmp_path, fmu_di
     assert "4 runs: 0 run now, 4 reused" in r.stdout and "dropped" not in r.stderr
     assert sorted(r["key"] for r in _rows(out)) == sorted(r["key"] for r in first)
     passive = tmp_path / "passive.toml"
-    passive.write_text(FULL.replace('["ftc", "passive-c0"]', '["passive-c0"]')
+    passive.write_text(TWO_CONFIGS.replace('["ftc", "passive-c0"]', '["passive-c0"]')
                        .replace('values = ["paper", "realistic"]', 'values = ["paper"]'))
     r = _sweep(passive, out, fmu_dir)
     assert "2 runs: 0 run now, 2 reused" in r.stdout and "dropped" not in r.stderr
