@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+from fmpy.fmi1 import FMICallException
+
 from master.engine.slave import Slave
 
 
@@ -36,6 +39,14 @@ class Driver:
     def step(self, h: float) -> None:
         self.fmu.doStep(self.t, h)
         self.t += h
+
+    def refused_step(self, h: float) -> list[tuple[int, str]]:
+        """A doStep the FMU must refuse with fmi2Discard (a clear, non-fatal error, never
+        fmi2Fatal); the (status, message) pairs it logged."""
+        with pytest.raises(FMICallException) as e:
+            self.step(h)
+        assert e.value.status == 2, e.value.status  # fmi2Discard
+        return [(status, m) for _, status, m in self.log]
 
     def close(self) -> None:
         self.slave.free()

@@ -34,11 +34,9 @@ BAD_PARAMETERS = [
 @pytest.mark.parametrize("model, params, expected", BAD_PARAMETERS)
 def test_bad_parameter_is_logged_and_discarded(fmu_dir, model, params, expected):
     with Driver(fmu_dir / f"{model}.fmu", params) as d:
-        with pytest.raises(FMICallException) as e:
-            d.step(1e-3)
-        assert e.value.status == DISCARD
-        errors = [m for _, status, m in d.log if status == 3]
-        assert errors, d.log
+        logged = d.refused_step(1e-3)
+        errors = [m for status, m in logged if status == 3]
+        assert errors, logged
         text = " ".join(errors)
         for piece in expected:
             assert piece in text, (piece, text)
@@ -56,10 +54,8 @@ def test_bad_input_is_discarded_and_recoverable(fmu_dir, model, name, value, exp
     with Driver(fmu_dir / f"{model}.fmu") as d:
         d.step(1e-3)
         d.set(**{name: value})
-        with pytest.raises(FMICallException) as e:
-            d.step(1e-3)
-        assert e.value.status == DISCARD
-        assert any(expected in m for _, _, m in d.log), d.log
+        logged = d.refused_step(1e-3)
+        assert any(expected in m for _, m in logged), logged
         # the discarded step did not advance: the driver's time did not either
         d.set(**{name: 0.0 if name != "alpha" else 1.0})
         d.step(1e-3)  # a valid input is accepted again

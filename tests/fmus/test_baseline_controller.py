@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 from fmpy import read_model_description
-from fmpy.fmi1 import FMICallException
 
 from fmus.core.baseline_laws import LAW_IDS, LAWS, BaselineGains, BaselineLaw, FtcLayer
 from fmus.core.controller_ecu import ControllerEcu
@@ -105,10 +104,8 @@ def test_ftc_compensates_the_estimate_and_nominal_ignores_it(fmu_dir, law):
 ])
 def test_bad_parameters_are_logged_and_discarded(fmu_dir, params, expected):
     with _ctrl(fmu_dir, **params) as d:
-        with pytest.raises(FMICallException) as e:
-            d.step(1e-3)
-        assert e.value.status == 2  # fmi2Discard
-        assert any(expected in m for _, status, m in d.log if status == 3), d.log
+        logged = d.refused_step(1e-3)
+        assert any(expected in m for status, m in logged if status == 3), logged
 
 
 def test_full_compensation_schedule_is_the_lpv_controllers():

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 from fmpy import read_model_description
-from fmpy.fmi1 import FMICallException
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -130,10 +129,8 @@ def test_modes_differ_only_where_they_should(fmu_dir, ftc_law):
 ])
 def test_bad_parameters_are_logged_and_discarded(fmu_dir, params, expected):
     with _ctrl(fmu_dir, **params) as d:
-        with pytest.raises(FMICallException) as e:
-            d.step(1e-3)
-        assert e.value.status == 2  # fmi2Discard
-        assert any(expected in m for _, status, m in d.log if status == 3), d.log
+        logged = d.refused_step(1e-3)
+        assert any(expected in m for status, m in logged if status == 3), logged
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])

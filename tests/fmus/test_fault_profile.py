@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fmpy.fmi1 import FMICallException
 
 from tests.fmu_driver import Driver
 
@@ -48,7 +47,4 @@ def test_constant_step_ramp_square(fmu_dir):
 ])
 def test_invalid_parameters_are_a_clear_non_fatal_error(fmu_dir, params, text):
     with Driver(fmu_dir / "FaultProfile.fmu", params) as d:
-        with pytest.raises(FMICallException) as e:
-            d.step(1e-3)
-        assert e.value.status == 2
-        assert text in " ".join(m for _, _, m in d.log)
+        assert text in " ".join(m for _, m in d.refused_step(1e-3))

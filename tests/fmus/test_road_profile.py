@@ -52,11 +52,6 @@ def test_speed_sets_the_time_on_the_bump(fmu_dir, speed, duration):
 
 
 def test_invalid_length_is_a_clear_non_fatal_error(fmu_dir):
-    from fmpy.fmi1 import FMICallException
-
     with Driver(fmu_dir / "RoadProfile.fmu", {"bump_length": -1.0}) as d:
-        with pytest.raises(FMICallException) as e:
-            d.step(1e-3)
-        assert e.value.status == 2  # fmi2Discard, never fmi2Fatal
-        messages = " ".join(m for _, _, m in d.log)
+        messages = " ".join(m for _, m in d.refused_step(1e-3))
         assert "bump_length = -1.0" in messages and "> 0 m" in messages

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fmpy.fmi1 import FMICallException
 
 from fmus.core.sensors import DEFAULT_SIGMA
 from tests.fmu_driver import Driver
@@ -76,7 +75,4 @@ def test_zero_noise_is_the_true_signal(fmu_dir):
 ])
 def test_invalid_parameters_are_a_clear_non_fatal_error(fmu_dir, params, text):
     with Driver(fmu_dir / "Sensors.fmu", params) as d:
-        with pytest.raises(FMICallException) as e:
-            d.step(1e-3)
-        assert e.value.status == 2  # fmi2Discard, never fmi2Fatal
-        assert text in " ".join(m for _, _, m in d.log)
+        assert text in " ".join(m for _, m in d.refused_step(1e-3))
