@@ -70,12 +70,13 @@ def checks(rows: list[dict]) -> list[str]:
             r["J"] = performance_index(r, ref[_where(r)])["J"]
     ftc = [r for r in rows if r["mode"] == "ftc"]
     declared = [r for r in ftc if "undeclared" not in r.get("sensors", "x1")]
+    undeclared = [r for r in ftc if "undeclared" in r.get("sensors", "x1")]
     healthy = [r for r in declared if r["fault"] == "1"]
     out = _check("healthy, declared sensors: alpha_hat < 0.9 for <= 1 % of the run", healthy,
                  lambda r: r["alpha_hat_false_alarm"] <= 0.01,
                  lambda r: r["alpha_hat_false_alarm"], ".4f")
     out += _check("healthy, undeclared noise: share of the run with alpha_hat < 0.9",
-                  [r for r in ftc if r["fault"] == "1" and r not in healthy],
+                  [r for r in undeclared if r["fault"] == "1"],
                   lambda r: r["alpha_hat_false_alarm"] <= 0.01,
                   lambda r: r["alpha_hat_false_alarm"], ".4f")
     out += _check("faulty, declared, constant: |alpha_hat - alpha| over the second half "
